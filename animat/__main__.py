@@ -1,0 +1,5 @@
+import sys
+
+from animat.cli import main
+
+sys.exit(main())

@@ -1,0 +1,228 @@
+"""The ``animat`` command line.
+
+User mistakes (unknown preset or key, bad values, malformed files) end with one line on
+stderr and exit code 2, never a traceback; set ``ANIMAT_DEBUG=1`` to see the traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import sys
+from collections.abc import Sequence
+
+EXIT_USAGE = 2
+
+
+class UserError(Exception):
+    """A mistake in what the user asked for; printed as one line."""
+
+
+def _parse_place(items: Sequence[str]) -> list[tuple[str, float, float]]:
+    out = []
+    for item in items:
+        name, eq, rest = item.partition("=")
+        parts = rest.split(",")
+        try:
+            if not eq or not name or len(parts) != 2:
+                raise ValueError
+            x, y = float(parts[0]), float(parts[1])
+        except ValueError:
+            raise UserError(
+                "--place takes NAME=X,Y in metres (for example robot=0,0 or light=1,0), "
+                f"got {item!r}"
+            ) from None
+        out.append((name.strip(), x, y))
+    return out
+
+
+def compact_json(obj) -> str:
+    """JSON with indentation, but lists of numbers or strings on one line."""
+    text = json.dumps(obj, indent=2)
+    return re.sub(
+        r"\[\s*([^\[\]{}]*?)\s*\]",
+        lambda m: "[" + ", ".join(p.strip() for p in m.group(1).split(",")) + "]",
+        text,
+    )
+
+
+def cmd_experiments(args) -> int:
+    from animat.presets import PRESETS
+
+    width = max(len(n) for n in PRESETS)
+    for p in PRESETS.values():
+        print(f"{p.name:<{width}}  {p.cycles:>6} cycles  {p.description}")
+    return 0
+
+
+def cmd_config(args) -> int:
+    from animat.runner import resolve_config
+    from robot.config import keys, to_dict
+
+    cfg = resolve_config(args.preset, args.set)
+    flat = to_dict(cfg)
+    for key in keys(cfg):
+        value = flat
+        for part in key.split("."):
+            value = value[part]
+        print(f"{key} = {json.dumps(value)}")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from animat.runner import run_episode
+
+    out = args.out or os.path.join("runs", f"{args.preset}-seed{args.seed}")
+    result = run_episode(
+        args.preset,
+        cycles=args.cycles,
+        seed=args.seed,
+        overrides=args.set,
+        controller=args.controller,
+        out_dir=out,
+        progress=None if not args.quiet else False,
+    )
+    m = result.metrics
+    perf = m["performance"]
+    parts = [f"{m['preset']} seed {m['seed']}: {m['cycles']} cycles, controller {m['controller']}"]
+    parts.append(f"performance {perf:.3f}" if perf is not None else "performance n/a")
+    beh = ", ".join(
+        f"{k} {v:.3f}"
+        for k, v in m["behaviours"].items()
+        if v is not None and len(m["behaviours"]) > 1
+    )
+    if beh:
+        parts.append(beh)
+    if "mean_distance_first_100" in m:
+        parts.append(
+            f"distance first/last 100: {m['mean_distance_first_100']:.3f}/"
+            f"{m['mean_distance_last_100']:.3f} m"
+        )
+    if "danger_rate" in m:
+        parts.append(f"danger rate {m['danger_rate']:.3f}")
+    parts.append(f"{m['timing']['cycles_per_s']:,.0f} cycles/s")
+    print("; ".join(parts))
+    print(f"wrote {', '.join(sorted(result.files.values()))}")
+    return 0
+
+
+def cmd_sense(args) -> int:
+    from animat.runner import resolve_config
+    from robot.sim import SimRobot
+
+    cfg = resolve_config(args.preset, args.set)
+    places = _parse_place(args.place)
+    with SimRobot(cfg, seed=args.seed) as robot:
+        obs = robot.observe()
+        for name, x, y in places:
+            obs = robot.set_position(name, x, y)
+        report = {
+            "preset": args.preset,
+            "positions": {n: [round(v, 4) for v in robot.get_position(n)] for n in robot.names()},
+            "raw": {k: [round(float(v), 6) for v in vals] for k, vals in obs.raw.items()},
+            "messages": {k: obs.message_text(k) for k in obs.messages},
+        }
+        if obs.internal:
+            report["internal"] = obs.internal
+    print(compact_json(report))
+    return 0
+
+
+def cmd_bench(args) -> int:
+    if args.what == "sim":
+        from animat.bench import bench_sim, print_sim
+
+        print_sim(bench_sim(cycles=args.cycles, repeats=args.repeats))
+        return 0
+    if args.what == "lcs":
+        try:
+            from animat.bench_lcs import main as lcs_main
+        except ImportError:
+            raise UserError("the LCS benchmark is not available in this build") from None
+        lcs_main(quick=args.quick)
+        return 0
+    raise UserError(f"unknown benchmark {args.what!r}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="animat",
+        description="Learning classifier systems on a simulated MuJoCo robot "
+        "(Dorigo & Schnepf 1993), with a CAN path to hardware.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    sub.required = True
+
+    p = sub.add_parser("experiments", help="list the presets")
+    p.set_defaults(func=cmd_experiments)
+
+    def add_common(p, seed=True):
+        p.add_argument("preset", help="a preset name (see `animat experiments`)")
+        p.add_argument(
+            "--set",
+            action="append",
+            default=[],
+            metavar="KEY=VALUE",
+            help="override a config field, e.g. --set light.radius=0.8 (repeatable; "
+            "`animat config PRESET` lists the keys)",
+        )
+        if seed:
+            p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+
+    p = sub.add_parser("config", help="print a preset's resolved config, key by key")
+    add_common(p, seed=False)
+    p.set_defaults(func=cmd_config)
+
+    p = sub.add_parser("run", help="run one headless episode and write its files")
+    add_common(p)
+    p.add_argument("--cycles", type=int, default=None, help="episode length (default: preset's)")
+    p.add_argument(
+        "--controller",
+        default="oracle",
+        help="lcs, random, oracle (hand-written reference policy) or fixed:BITS "
+        "(e.g. fixed:0101 moves east); default oracle",
+    )
+    p.add_argument("--out", default=None, help="output folder (default runs/PRESET-seedS)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("sense", help="print what the robot senses (raw readings and messages)")
+    add_common(p)
+    p.add_argument(
+        "--place",
+        action="append",
+        default=[],
+        metavar="NAME=X,Y",
+        help="place the robot or a source first, e.g. --place robot=0,0 --place light=1,0",
+    )
+    p.set_defaults(func=cmd_sense)
+
+    p = sub.add_parser("bench", help="benchmarks: sim (cycle overhead) or lcs")
+    p.add_argument("what", choices=["sim", "lcs"], help="what to benchmark")
+    p.add_argument("--cycles", type=int, default=3000, help="cycles per repeat (sim)")
+    p.add_argument("--repeats", type=int, default=5, help="repeats; medians are reported")
+    p.add_argument("--quick", action="store_true", help="short run (lcs)")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("animat: interrupted; the files written so far are complete", file=sys.stderr)
+        return 130
+    except (UserError, ValueError, TypeError, FileNotFoundError, PermissionError) as exc:
+        if os.environ.get("ANIMAT_DEBUG"):
+            raise
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"animat: error: {msg}", file=sys.stderr)
+        return EXIT_USAGE
+
+
+if __name__ == "__main__":
+    sys.exit(main())

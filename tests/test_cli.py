@@ -1,0 +1,212 @@
+"""The command line: runs, files, judgements, determinism and clean errors (issue 2)."""
+
+import csv
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+
+from animat.cli import main
+
+
+def run_cli(capsys, *args):
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def read_csv(path):
+    with open(path, newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.mark.parametrize("bits,angle", [("0101", 90), ("1111", 315)])
+def test_fixed_moves_in_its_direction(tmp_path, capsys, bits, angle):
+    code, _, _ = run_cli(
+        capsys,
+        "run",
+        "light-circle",
+        "--controller",
+        f"fixed:{bits}",
+        "--cycles",
+        "30",
+        "--out",
+        str(tmp_path),
+    )
+    assert code == 0
+    rows = read_csv(tmp_path / "episode.csv")
+    assert len(rows) == 30 and rows[0]["motor"] == bits
+    dx = float(rows[-1]["robot_x"]) - float(rows[0]["robot_x"])
+    dy = float(rows[-1]["robot_y"]) - float(rows[0]["robot_y"])
+    assert math.hypot(dx, dy) > 0.4
+    got = math.degrees(math.atan2(dx, dy)) % 360
+    assert min(abs(got - angle), 360 - abs(got - angle)) < 45
+
+
+def test_fixed_stay_does_not_move(tmp_path, capsys):
+    code, _, _ = run_cli(
+        capsys,
+        "run",
+        "light-circle",
+        "--controller",
+        "fixed:0100",
+        "--cycles",
+        "30",
+        "--out",
+        str(tmp_path),
+    )
+    rows = read_csv(tmp_path / "episode.csv")
+    assert code == 0
+    assert all(abs(float(r["robot_x"])) < 1e-3 and abs(float(r["robot_y"])) < 1e-3 for r in rows)
+
+
+def test_oracle_and_random_on_light_circle(tmp_path, capsys):
+    perf = {}
+    for ctrl in ("oracle", "random"):
+        out = tmp_path / ctrl
+        code, stdout, _ = run_cli(
+            capsys, "run", "light-circle", "--controller", ctrl, "--out", str(out), "--seed", "4"
+        )
+        assert code == 0 and "performance" in stdout
+        metrics = json.loads((out / "metrics.json").read_text())
+        perf[ctrl] = metrics["performance"]
+        for key in (
+            "preset",
+            "seed",
+            "cycles",
+            "config",
+            "performance",
+            "behaviours",
+            "model",
+            "control_period_s",
+            "physics_timestep_s",
+            "timing",
+        ):
+            assert key in metrics
+        assert metrics["cycles"] == 1000 and metrics["config"]["light"]["radius"] == 1.2
+    assert perf["oracle"] >= 0.95
+    assert perf["random"] < 0.5
+
+
+def test_same_seed_same_bytes(tmp_path, capsys):
+    outs = []
+    for k in range(3):
+        out = tmp_path / str(k)
+        seed = "7" if k < 2 else "8"
+        main(
+            [
+                "run",
+                "light-random",
+                "--controller",
+                "random",
+                "--cycles",
+                "200",
+                "--seed",
+                seed,
+                "--out",
+                str(out),
+                "--set",
+                "sensors.noise_std=0.1",
+            ]
+        )
+        outs.append((out / "episode.csv").read_bytes())
+    capsys.readouterr()
+    assert outs[0] == outs[1]
+    assert outs[0] != outs[2]
+
+
+def test_set_changes_the_world(tmp_path, capsys):
+    code, _, _ = run_cli(
+        capsys,
+        "run",
+        "light-circle",
+        "--cycles",
+        "5",
+        "--out",
+        str(tmp_path),
+        "--set",
+        "light.radius=0.8",
+        "--set",
+        "light.speed=0.1",
+    )
+    assert code == 0
+    rows = read_csv(tmp_path / "episode.csv")
+    assert math.hypot(float(rows[0]["light_x"]), float(rows[0]["light_y"])) == pytest.approx(
+        0.8, abs=1e-4
+    )
+
+
+def test_sense_prints_messages(capsys):
+    code, out, _ = run_cli(
+        capsys, "sense", "light-circle", "--place", "robot=0,0", "--place", "light=-1,1"
+    )
+    assert code == 0
+    report = json.loads(out)
+    assert report["messages"]["light"] == "1001"
+    assert report["positions"]["light"] == [-1.0, 1.0]
+    assert len(report["raw"]["us"]) == 4
+
+
+def test_experiments_lists_presets(capsys):
+    code, out, _ = run_cli(capsys, "experiments")
+    assert code == 0 and "light-circle" in out
+
+
+def test_config_lists_keys(capsys):
+    code, out, _ = run_cli(capsys, "config", "light-circle", "--set", "light.radius=0.9")
+    assert code == 0 and "light.radius = 0.9" in out and "sensors.noise_std = 0.0" in out
+
+
+BAD = [
+    (["run", "nosuch"], "unknown preset 'nosuch'"),
+    (["run", "light-circle", "--set", "light.radios=1"], "unknown config key 'light.radios'"),
+    (["run", "light-circle", "--set", "light.radius=-1"], "light.radius must be > 0"),
+    (["run", "light-circle", "--set", "robot.speed=-0.2"], "robot.speed must be > 0"),
+    (["run", "light-circle", "--set", "light.speed=-1"], "light.speed must be >= 0"),
+    (["run", "light-circle", "--set", "noequals"], "--set takes key=value"),
+    (["run", "light-circle", "--cycles", "0"], "--cycles takes a whole number >= 1"),
+    (["run", "light-circle", "--controller", "fixed:012"], "4 bits"),
+    (["run", "light-circle", "--controller", "brain"], "unknown controller"),
+    (["sense", "light-circle", "--place", "robot=1"], "--place takes NAME=X,Y"),
+    (["sense", "light-circle", "--place", "robot:1,2"], "--place takes NAME=X,Y"),
+    (["sense", "light-circle", "--place", "food=1,2"], "no entity 'food'"),
+    (
+        ["sense", "light-circle", "--set", "robot.model=/nonexistent/robot.xml"],
+        "MJCF file not found",
+    ),
+]
+
+
+@pytest.mark.parametrize("argv,message", BAD)
+def test_bad_input_is_one_clear_line(tmp_path, capsys, argv, message):
+    code, out, err = run_cli(capsys, *argv, *(["--out", str(tmp_path)] if argv[0] == "run" else []))
+    assert code == 2
+    assert message in err
+    assert err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_malformed_mjcf(tmp_path, capsys):
+    bad = tmp_path / "bad.xml"
+    bad.write_text("<mujoco><worldbody><body name='x'><geom type='box' size='1'</worldbody>")
+    code, _, err = run_cli(capsys, "sense", "light-circle", "--set", f"robot.model={bad}")
+    assert code == 2 and "malformed MJCF file" in err and err.count("\n") == 1
+    incomplete = tmp_path / "incomplete.xml"
+    incomplete.write_text(
+        "<mujoco model='bot'><worldbody><body name='chassis'>"
+        "<geom type='box' size='.1 .1 .1'/></body></worldbody></mujoco>"
+    )
+    code, _, err = run_cli(capsys, "sense", "light-circle", "--set", f"robot.model={incomplete}")
+    assert code == 2 and "lacks the named elements joint slide_x" in err
+
+
+def test_subprocess_error_has_no_traceback():
+    proc = subprocess.run(
+        [sys.executable, "-m", "animat", "run", "light-circle", "--set", "light.radius=-1"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip() == "animat: error: light.radius must be > 0, got -1.0"

@@ -1,0 +1,77 @@
+"""Contract tests over everything registered: every preset and world runs, is deterministic,
+and every MJCF element is named."""
+
+import mujoco
+import pytest
+
+import robot
+from animat.presets import PRESETS
+from animat.runner import run_episode
+from robot.worlds import WORLDS
+
+OBJECTS = [
+    (mujoco.mjtObj.mjOBJ_BODY, "nbody"),
+    (mujoco.mjtObj.mjOBJ_GEOM, "ngeom"),
+    (mujoco.mjtObj.mjOBJ_SITE, "nsite"),
+    (mujoco.mjtObj.mjOBJ_JOINT, "njnt"),
+    (mujoco.mjtObj.mjOBJ_ACTUATOR, "nu"),
+    (mujoco.mjtObj.mjOBJ_SENSOR, "nsensor"),
+    (mujoco.mjtObj.mjOBJ_LIGHT, "nlight"),
+    (mujoco.mjtObj.mjOBJ_MATERIAL, "nmat"),
+    (mujoco.mjtObj.mjOBJ_TEXTURE, "ntex"),
+]
+
+
+@pytest.mark.parametrize("world", list(WORLDS))
+def test_every_element_named(world):
+    with robot.make(world) as r:
+        m = r.model
+        for obj, count in OBJECTS:
+            for i in range(getattr(m, count)):
+                name = mujoco.mj_id2name(m, obj, i)
+                if obj == mujoco.mjtObj.mjOBJ_BODY and i == 0:
+                    assert name == "world"
+                    continue
+                assert name, f"{world}: unnamed {obj.name} #{i}"
+
+
+@pytest.mark.parametrize("model", ["rob1", "rob2"])
+def test_models_load_alone(model):
+    from models import model_path
+
+    m = mujoco.MjModel.from_xml_path(model_path(model))
+    assert m.nsensor == 20 and m.nu == 2
+    for obj, count in OBJECTS:
+        for i in range(1 if obj == mujoco.mjtObj.mjOBJ_BODY else 0, getattr(m, count)):
+            assert mujoco.mj_id2name(m, obj, i)
+
+
+@pytest.mark.parametrize("world", list(WORLDS))
+def test_every_world_deterministic(world):
+    def roll(seed):
+        with robot.make(world, seed=seed) as r:
+            out = []
+            for k in range(30):
+                obs = r.step((k * 7) % 16)
+                out.append(
+                    (
+                        obs.messages,
+                        r.get_position("robot"),
+                        tuple(r.get_position(s) for s in r.sources),
+                    )
+                )
+            return out
+
+    assert roll(1) == roll(1)
+
+
+@pytest.mark.parametrize("preset", list(PRESETS))
+@pytest.mark.parametrize("controller", ["random", "oracle"])
+def test_every_preset_runs_and_repeats(tmp_path, preset, controller):
+    a = run_episode(preset, cycles=40, seed=2, controller=controller, out_dir=str(tmp_path / "a"))
+    b = run_episode(preset, cycles=40, seed=2, controller=controller, out_dir=str(tmp_path / "b"))
+    assert (tmp_path / "a/episode.csv").read_bytes() == (tmp_path / "b/episode.csv").read_bytes()
+    ma, mb = dict(a.metrics), dict(b.metrics)
+    ma.pop("timing"), mb.pop("timing")
+    assert ma == mb
+    assert 0.0 <= a.metrics["performance"] <= 1.0
