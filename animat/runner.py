@@ -23,6 +23,7 @@ from animat.presets import RunConfig, get_preset
 from animat.tasks import OracleController, Scene, Task, make_task
 from controllers import Controller, FixedController, RandomController
 from robot.config import ConfigError, override, to_dict
+from robot.interface import RobotInterface
 from robot.sensors import message_text
 from robot.sim import SimRobot
 
@@ -128,6 +129,7 @@ def run_episode(
     progress: bool | None = None,
     config: RunConfig | None = None,
     hooks: Sequence[Any] = (),
+    interface: Callable[[SimRobot], RobotInterface] | None = None,
 ) -> EpisodeResult:
     """Run one headless episode of a preset and write its files to ``out_dir`` (if given).
 
@@ -140,8 +142,13 @@ def run_episode(
         out_dir: where to write ``metrics.json``, ``episode.csv`` (and ``ruleset.json``).
         progress: show a progress bar (default: when stderr is a terminal).
         config: a resolved config to use instead of ``preset`` + ``overrides``.
-        hooks: objects with ``on_cycle(cycle, robot, obs, motor, row)`` and ``close()``
-            (recorders); called every cycle.
+        hooks: observers of the episode (recorders): each may have
+            ``on_start(robot, controller, task, cfg)``, then gets
+            ``on_cycle(cycle, robot, obs, motor, (correct, reward, behaviour))`` after every
+            cycle and ``close()`` at the end, also when the run is interrupted.
+        interface: wraps the simulated robot in the body the controller talks to (for
+            hardware-in-the-loop: a CAN robot whose node serves the SimRobot); the task
+            still judges from the SimRobot's ground truth. The body is closed at the end.
     """
     p = get_preset(preset)
     cfg = config if config is not None else resolve_config(preset, overrides)
@@ -157,7 +164,12 @@ def run_episode(
     task = make_task(cfg, cfg.task)
     t_start = time.perf_counter()
     with SimRobot(cfg, seed=seed) as robot:
-        result = _loop(p.name, cfg, robot, ctrl, task, n, seed, out_dir, progress, hooks)
+        body = interface(robot) if interface is not None else robot
+        try:
+            result = _loop(p.name, cfg, robot, ctrl, task, n, seed, out_dir, progress, hooks, body)
+        finally:
+            if body is not robot:
+                body.close()
     result.metrics["timing"]["wall_s"] = round(time.perf_counter() - t_start, 4)
     if out_dir is not None:
         write_atomic(
@@ -178,9 +190,11 @@ def _loop(
     out_dir: str | None,
     progress: bool | None,
     hooks: Sequence[Any],
+    body: RobotInterface | None = None,
 ) -> EpisodeResult:
+    body = robot if body is None else body
     sources = robot.sources
-    obs = robot.observe()
+    obs = body.observe()
     msg_names = list(obs.messages)
     widths = obs.widths
     header = csv_header(robot, msg_names)
@@ -195,6 +209,9 @@ def _loop(
     pos = robot.get_position
     rpos = robot.robot_position
     hungry = False
+    for h in hooks:
+        if hasattr(h, "on_start"):
+            h.on_start(robot, ctrl, task, cfg)
     t0 = time.perf_counter()
     interrupted = False
     done = 0
@@ -203,7 +220,7 @@ def _loop(
         r_before = rpos()
         for t in range(n):
             motor = ctrl.act(obs.messages)
-            obs = robot.step(motor)
+            obs = body.step(motor)
             after = {s: pos(s) for s in sources}
             r_after = rpos()
             scene = Scene(r_before, r_after, before, after, hungry)
