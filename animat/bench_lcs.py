@@ -142,13 +142,22 @@ def learning_curve(seeds: int = 5, steps: int = 20_000, window: int = 1_000) -> 
     return np.array(rows)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Print the speed table (and, with ``--curve``, the multiplexer learning curve)."""
+def main(argv: list[str] | None = None, *, quick: bool | None = None) -> int:
+    """Print the speed table (and, with ``--curve``, the multiplexer learning curve).
+
+    Args:
+        argv: Command-line arguments (``--quick``, ``--curve``, ``--png FILE``); None reads
+            ``sys.argv`` unless ``quick`` is given.
+        quick: When given (the ``animat bench lcs`` CLI), run with this setting and parse no
+            command line.
+    """
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer, shorter repeats")
     ap.add_argument("--curve", action="store_true", help="also print the 5-seed learning curve")
     ap.add_argument("--png", default=None, help="write the learning curve to this PNG file")
-    args = ap.parse_args(argv)
+    args = ap.parse_args([] if argv is None and quick is not None else argv)
+    if quick is not None:
+        args.quick = quick
     res = bench_lcs(quick=args.quick)
     print(f"LCS speed (medians of {res['settings']['repeats']} repeats)")
     print(f"{'backend':8s} {'(a) mux steps/s':>16s} {'mux acc':>8s} {'(b) cycles/s':>13s}"

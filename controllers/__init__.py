@@ -13,8 +13,24 @@ from controllers.base import (
     motor_message,
     nearest_direction,
 )
+from controllers.lcs import (
+    ClassifierSystem,
+    LCSConfig,
+    LCSController,
+    RuleSet,
+    ruleset_from_dict,
+    ruleset_to_dict,
+)
+from controllers.rules import Rule
 
 __all__ = [
+    "ClassifierSystem",
+    "LCSConfig",
+    "LCSController",
+    "Rule",
+    "RuleSet",
+    "ruleset_from_dict",
+    "ruleset_to_dict",
     "DIRECTION_NAMES",
     "DIRECTION_VECTORS",
     "Controller",

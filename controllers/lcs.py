@@ -437,23 +437,28 @@ class ClassifierSystem:
     @property
     def rules(self) -> list[Rule]:
         """The population's rules, in population order."""
+        return [self.rule(i) for i in range(self.config.population_size)]
+
+    def rule(self, i: int) -> Rule:
+        """The rule of classifier ``i`` (cheaper than :attr:`rules` for one classifier)."""
         cb, ab = self.config.condition_bits, self.config.action_bits
-        out = []
-        for i in range(self.config.population_size):
-            conds = tuple(
-                unmask(int(self.care[i, j]), int(self.val[i, j]), cb)
-                for j in range(self.config.n_conditions)
-            )
-            out.append(
-                Rule(
-                    conds,
-                    unmask(int(self.act_care[i]), int(self.act_val[i]), ab),
-                    tuple(bool(x) for x in self.neg[i]),
-                    bool(self.internal[i]),
-                    tuple(bool(int(v) & self._tag) for v in self.val[i]),
-                )
-            )
-        return out
+        conds = tuple(
+            unmask(int(self.care[i, j]), int(self.val[i, j]), cb)
+            for j in range(self.config.n_conditions)
+        )
+        return Rule(
+            conds,
+            unmask(int(self.act_care[i]), int(self.act_val[i]), ab),
+            tuple(bool(x) for x in self.neg[i]),
+            bool(self.internal[i]),
+            tuple(bool(int(v) & self._tag) for v in self.val[i]),
+        )
+
+    @property
+    def action_set(self) -> np.ndarray:
+        """Indices of the classifiers that acted on the last cycle (empty after a fallback
+        action or :meth:`reset`); they receive the next :meth:`reward`."""
+        return self._last_as.copy()
 
     @property
     def strengths(self) -> np.ndarray:
@@ -1064,23 +1069,57 @@ def ruleset_from_dict(
 # robot controller
 # ----------------------------------------------------------------------------------------
 
-#: Bits of every robot sensor message (N E S W).
+#: Bits of a robot sensor message (N E S W) when a modality is named without a width.
 MODALITY_BITS = 4
+
+
+def _inputs(modalities: Any) -> tuple[tuple[str, int], ...]:
+    """Normalise ``["light", ("light_dist", 6)]`` to ``(("light", 4), ("light_dist", 6))``."""
+    if isinstance(modalities, str):
+        modalities = (modalities,)
+    try:
+        items = list(modalities)
+    except TypeError:
+        items = None
+    out = []
+    for item in items or ():
+        if isinstance(item, str) and item:
+            out.append((item, MODALITY_BITS))
+        elif (
+            isinstance(item, list | tuple)
+            and len(item) == 2
+            and isinstance(item[0], str)
+            and item[0]
+            and isinstance(item[1], int)
+            and not isinstance(item[1], bool)
+            and 1 <= item[1] <= MAX_BITS
+        ):
+            out.append((item[0], int(item[1])))
+        else:
+            items = None
+            break
+    if not items:
+        raise ValueError(
+            "modalities must be a non-empty list of names like ['light'] or [name, bits] pairs "
+            f"like [['light', 4], ['light_dist', 6]], got {modalities!r}"
+        )
+    return tuple(out)
 
 
 class LCSController(Controller):
     """One classifier system as a monolithic robot brain.
 
-    The messages of ``modalities`` (each 4 bits, N E S W) are concatenated into one detector
-    message, the first modality in the most significant bits: ``("light", "heat")`` with
-    light ``1100`` and heat ``0001`` gives ``11000001``. The LCS acts with 4-bit motor
-    messages (``d d d m``).
+    The messages of ``modalities`` are concatenated into one detector message, the first
+    modality in the most significant bits: ``("light", "heat")`` with light ``1100`` and heat
+    ``0001`` gives ``11000001``. A modality named alone has 4 bits (N E S W); a
+    ``(name, bits)`` pair gives another width. The LCS acts with 4-bit motor messages
+    (``d d d m``); rewards and :attr:`learning` are forwarded to it.
 
     Args:
-        modalities: Modality names to read, e.g. ``("light",)``.
-        rng: The LCS's randomness.
-        config: LCS parameters; default ``LCSConfig(condition_bits=4 * len(modalities),
-            action_bits=4)``. Its bit widths must agree with the modalities.
+        modalities: Modalities to read, e.g. ``("light",)``.
+        rng: The LCS's randomness (needed unless ``lcs`` is given).
+        config: LCS parameters; default ``LCSConfig(condition_bits=<total bits>,
+            action_bits=4)``, i.e. the defaults of :class:`LCSConfig`. Its widths must agree.
         lcs: Use this classifier system instead of building one (e.g. a loaded one).
         backend: Passed to :class:`ClassifierSystem`.
     """
@@ -1089,19 +1128,17 @@ class LCSController(Controller):
 
     def __init__(
         self,
-        modalities: Sequence[str] = ("light",),
+        modalities: Sequence[str | tuple[str, int]] = ("light",),
         rng: np.random.Generator | None = None,
         config: LCSConfig | None = None,
         *,
         lcs: ClassifierSystem | None = None,
         backend: str | None = None,
     ):
-        if isinstance(modalities, str):
-            modalities = (modalities,)
-        mods = tuple(modalities)
-        if not mods or not all(isinstance(m, str) and m for m in mods):
-            raise ValueError(f"modalities must be non-empty names like ('light',), got {mods!r}")
-        bits = MODALITY_BITS * len(mods)
+        inputs = _inputs(modalities)
+        bits = sum(b for _, b in inputs)
+        if bits > MAX_BITS:
+            raise ValueError(f"modalities {inputs} need {bits} bits; at most {MAX_BITS} fit")
         if lcs is None:
             if rng is None:
                 raise ValueError("LCSController needs rng=np.random.default_rng(seed)")
@@ -1111,13 +1148,36 @@ class LCSController(Controller):
         cfg = lcs.config
         if cfg.condition_bits != bits or cfg.action_bits != 4:
             raise ValueError(
-                f"modalities {list(mods)} give {bits}-bit messages and the motor message has 4 "
-                f"bits; the LCS has condition_bits={cfg.condition_bits}, "
+                f"modalities {[list(i) for i in inputs]} give {bits}-bit messages and the motor "
+                f"message has 4 bits; the LCS has condition_bits={cfg.condition_bits}, "
                 f"action_bits={cfg.action_bits}: use LCSConfig(condition_bits={bits}, "
                 "action_bits=4)"
             )
-        self.modalities = mods
+        self.inputs = inputs
+        self.modalities = tuple(n for n, _ in inputs)
         self.lcs = lcs
+
+    @classmethod
+    def for_inputs(
+        cls,
+        modalities: Sequence[str | tuple[str, int]],
+        rng: np.random.Generator,
+        config: LCSConfig | None = None,
+        **overrides: Any,
+    ) -> LCSController:
+        """Build one with the default config for these inputs, with field overrides.
+
+        Example: ``LCSController.for_inputs(["light"], rng, population_size=200)``.
+
+        Raises:
+            ValueError: For bad modalities or config values (TypeError for wrong types).
+        """
+        inputs = _inputs(modalities)
+        bits = sum(b for _, b in inputs)
+        base = asdict(config) if config is not None else {}
+        base.update({"condition_bits": bits, "action_bits": 4})
+        base.update(overrides)
+        return cls(inputs, rng, LCSConfig(**base))
 
     @property
     def learning(self) -> bool:  # type: ignore[override]
@@ -1134,7 +1194,7 @@ class LCSController(Controller):
 
     def act(self, messages: Mapping[str, int]) -> int:
         msg = 0
-        for name in self.modalities:
+        for name, bits in self.inputs:
             try:
                 v = messages[name]
             except KeyError:
@@ -1142,22 +1202,28 @@ class LCSController(Controller):
                     f"LCSController reads modality {name!r}, but the messages have only "
                     f"{sorted(messages)}"
                 ) from None
-            if not 0 <= int(v) <= 15:
-                raise ValueError(f"modality {name!r}: a message has 4 bits (0..15), got {v}")
-            msg = (msg << MODALITY_BITS) | int(v)
+            v = int(v)
+            if not 0 <= v < (1 << bits):
+                raise ValueError(f"modality {name!r}: expected a {bits}-bit message, got {v}")
+            msg = (msg << bits) | v
         return self.lcs.step([msg])
 
     def reward(self, payoff: float | Mapping[str, float]) -> None:
+        """Forward the payoff; a mapping must hold the module name ``"lcs"``."""
         if isinstance(payoff, Mapping):
             if "lcs" not in payoff:
-                raise ValueError(f"a per-module payoff for LCSController needs key 'lcs', got "
-                                 f"{sorted(payoff)}")  # fmt: skip
+                raise ValueError(
+                    f"a per-module payoff for LCSController needs key 'lcs', got {sorted(payoff)}"
+                )
             payoff = payoff["lcs"]
         self.lcs.reward(payoff)
 
     def to_dict(self) -> dict[str, Any]:
-        """The full rule-set envelope: architecture ``"monolithic"``, one module ``"lcs"``."""
-        return ruleset_to_dict({"lcs": self.lcs}, "monolithic", modalities=list(self.modalities))
+        """The full rule-set envelope: architecture ``"monolithic"``, one module ``"lcs"``,
+        and ``"inputs": [[modality, bits], ...]``."""
+        return ruleset_to_dict(
+            {"lcs": self.lcs}, "monolithic", inputs=[[n, b] for n, b in self.inputs]
+        )
 
     @classmethod
     def from_dict(
@@ -1173,7 +1239,13 @@ class LCSController(Controller):
             raise ValueError(f"architecture: expected 'monolithic', got {rs.architecture!r}")
         if list(rs.modules) != ["lcs"]:
             raise ValueError(f"modules: expected one module 'lcs', got {list(rs.modules)}")
-        mods = rs.extra.get("modalities")
-        if not isinstance(mods, list) or not mods or not all(isinstance(m, str) for m in mods):
-            raise ValueError("modalities: must be a non-empty list of modality names")
-        return cls(tuple(mods), lcs=rs.modules["lcs"])
+        if "inputs" not in rs.extra:
+            raise ValueError("rule set: missing key 'inputs' ([[modality, bits], ...])")
+        try:
+            inputs = _inputs(rs.extra["inputs"])
+        except ValueError as exc:
+            raise ValueError(f"inputs: {exc}") from None
+        try:
+            return cls(inputs, lcs=rs.modules["lcs"])
+        except ValueError as exc:
+            raise ValueError(f"inputs: {exc}") from None
