@@ -180,9 +180,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cycles", type=int, default=None, help="episode length (default: preset's)")
     p.add_argument(
         "--controller",
-        default="oracle",
-        help="lcs, random, oracle (hand-written reference policy) or fixed:BITS "
-        "(e.g. fixed:0101 moves east); default oracle",
+        default="lcs",
+        help="lcs (the preset's learning classifier systems; default), random, oracle "
+        "(hand-written reference policy) or fixed:BITS (e.g. fixed:0101 moves east)",
     )
     p.add_argument("--out", default=None, help="output folder (default runs/PRESET-seedS)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")

@@ -1,24 +1,119 @@
 """Presets: the paper's experiments as named, fully resolved run configurations.
 
-A preset names a world (``robot.worlds``), its task, the controller's defaults and the
-episode length. ``RunConfig`` is the whole tree a run resolves, overridable key by key with
-``--set`` (``light.radius=0.8``, ``task.punishment=0.2``, ``lcs.population_size=300``).
+A preset names a world (``robot.worlds``), the architecture, the training policy, the LCS
+defaults and the episode length. ``RunConfig`` is the whole tree a run resolves, overridable
+key by key with ``--set`` (``light.radius=0.8``, ``task.punishment=0.2``,
+``lcs.population_size=300``, ``lcs.message_list_size=1``, ``arch.name=vectorial``,
+``training.freeze_at=1000``); ``animat config PRESET`` lists every key.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from animat.tasks import TaskConfig
+from controllers.architectures import ARCHITECTURES, ModuleSpec
+from controllers.lcs import LCSConfig
+from robot.config import ConfigError, check_choice, check_range
 from robot.worlds import WorldConfig, world_config
+
+REWARD_SCHEMES = ("blackbox", "modules")
+
+
+@dataclass(frozen=True)
+class ArchConfig:
+    """The controller's architecture.
+
+    Attributes:
+        name: ``monolithic``, ``vectorial``, ``hierarchical`` or ``switch``. The modules
+            follow from the world: one per stimulus (light, light_b, danger for heat, food,
+            predator); monolithic has one LCS reading all of them.
+        stay_below: vectorial/hierarchical: a summed (averaged) move shorter than this is
+            "stay".
+    """
+
+    name: str = "monolithic"
+    stay_below: float = 0.5
+
+    def __post_init__(self):
+        check_choice("arch", "name", self.name, ARCHITECTURES)
+        check_range("arch", "stay_below", self.stay_below, 0, 2)
+
+
+@dataclass(frozen=True)
+class TrainingConfig:
+    """How the controller is rewarded and when learning stops.
+
+    Attributes:
+        rewards: ``blackbox`` (one payoff, the performed move's, to every LCS that acted) or
+            ``modules`` (each module judged by its own behaviour on its own proposal; the
+            coordinator or switch by the performed move).
+        freeze_at: freeze all learning at this cycle (0: never). ``light-rectangle`` uses it
+            to compare frozen against continued learning after the path change.
+        phase1_cycles: two-phase policy (paper Fig. 22): first train each module this many
+            cycles in its own world with only its stimulus, rewarded for its own behaviour;
+            then freeze the modules while the switch learns in the full world (0: off).
+        phase2_cycles: two-phase: cycles of switch learning in the full world before
+            everything is frozen (0: until the end).
+    """
+
+    rewards: str = "blackbox"
+    freeze_at: int = 0
+    phase1_cycles: int = 0
+    phase2_cycles: int = 0
+
+    def __post_init__(self):
+        check_choice("training", "rewards", self.rewards, REWARD_SCHEMES)
+        for name in ("freeze_at", "phase1_cycles", "phase2_cycles"):
+            check_range("training", name, getattr(self, name), 0)
+            if not float(getattr(self, name)).is_integer():
+                raise ConfigError(f"training.{name} takes a whole number of cycles")
 
 
 @dataclass(frozen=True)
 class RunConfig(WorldConfig):
-    """A world plus the task's settings (see :class:`robot.worlds.WorldConfig`)."""
+    """A world plus the task, the architecture, its LCS settings and the training policy.
+
+    ``lcs`` sets every low-level module (their bit widths follow from their inputs);
+    ``coordinator`` sets the hierarchical coordinator or LCS-switch.
+    """
 
     task: TaskConfig = field(default_factory=TaskConfig)
+    arch: ArchConfig = field(default_factory=ArchConfig)
+    training: TrainingConfig = field(default_factory=TrainingConfig)
+    lcs: LCSConfig = field(default_factory=LCSConfig)
+    coordinator: LCSConfig = field(default_factory=lambda: LCSConfig(population_size=100))
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.arch.name == "switch" and len(module_specs(self, "vectorial")) < 2:
+            raise ConfigError("arch.name=switch needs a world with at least two stimuli")
+        if self.arch.name == "hierarchical" and len(module_specs(self, "vectorial")) < 2:
+            raise ConfigError("arch.name=hierarchical needs a world with at least two stimuli")
+        if self.training.phase1_cycles and self.arch.name == "monolithic":
+            raise ConfigError("training.phase1_cycles (two-phase) needs modules, not monolithic")
+
+
+def module_specs(world: WorldConfig, arch: str) -> list[ModuleSpec]:
+    """The modules of an architecture in a world: one per stimulus, or one monolithic LCS."""
+    two = world.light.enabled and world.light_b.enabled
+    mods: list[ModuleSpec] = []
+    if world.light.enabled:
+        inputs = (("light", 4), ("light_dist", 6)) if two else (("light", 4),)
+        mods.append(ModuleSpec("light_a" if two else "light", inputs, "light"))
+    if world.light_b.enabled:
+        mods.append(ModuleSpec("light_b", (("light_b", 4), ("light_b_dist", 6)), "light_b"))
+    if world.heat.enabled:
+        mods.append(ModuleSpec("danger", (("heat", 4),), "heat"))
+    if world.food.enabled:
+        mods.append(ModuleSpec("food", (("food", 4),), "food"))
+    if world.predator.enabled:
+        mods.append(ModuleSpec("predator", (("predator", 4),), "predator"))
+    if arch == "monolithic":
+        inputs = tuple(i for m in mods for i in m.inputs)
+        return [ModuleSpec("lcs", inputs, "")]
+    return mods
 
 
 @dataclass(frozen=True)
@@ -40,14 +135,23 @@ class Preset:
     config: Callable[[], RunConfig]
 
 
-def _from_world(world: str, **task) -> Callable[[], RunConfig]:
+def _preset_config(world: str, **sections) -> Callable[[], RunConfig]:
     def build() -> RunConfig:
         w = world_config(world)
         fields = {k: getattr(w, k) for k in WorldConfig.__dataclass_fields__}
-        return RunConfig(**fields, task=TaskConfig(**task))
+        for key, value in sections.items():
+            if key in fields and isinstance(value, dict):
+                fields[key] = replace(fields[key], **value)
+        extra = {k: v for k, v in sections.items() if k not in fields}
+        return RunConfig(**fields, **extra)
 
     return build
 
+
+# LCS settings per task, tuned on the developers' seeds (README, "Tuning").
+_LIGHT = LCSConfig()
+_MODULES = LCSConfig()
+_SWITCH = LCSConfig(population_size=60, p_wildcard=0.33)
 
 PRESETS: dict[str, Preset] = {
     p.name: p
@@ -55,37 +159,104 @@ PRESETS: dict[str, Preset] = {
         Preset(
             "light-circle",
             "light-circle",
-            "Rob1 follows a light on a circle (r 1.2 m, half the robot's speed); paper Fig. 11",
+            "Rob1 learns to follow a light on a circle (r 1.2 m, half its speed); Fig. 11",
             1000,
-            _from_world("light-circle"),
+            _preset_config("light-circle", lcs=_LIGHT),
         ),
         Preset(
             "light-fast",
             "light-fast",
-            "Rob1 follows a light on a circle at 1.5x the robot's speed; paper Fig. 12",
+            "Rob1 learns to follow a light circling at 1.5x its speed; Fig. 12",
             1000,
-            _from_world("light-fast"),
+            _preset_config("light-fast", lcs=_LIGHT),
         ),
         Preset(
             "light-random",
             "light-random",
-            "Rob1 follows a light on a random walk; paper Fig. 13",
+            "Rob1 learns to follow a light on a random walk; Fig. 13",
             1000,
-            _from_world("light-random"),
+            _preset_config("light-random", lcs=_LIGHT),
         ),
         Preset(
             "light-rectangle",
             "light-rectangle",
-            "Rob1 follows a light on a circle that changes to a rectangle at cycle 1000",
+            "a circle, then a rectangle from cycle 1000 (training.freeze_at=1000 freezes there)",
             2000,
-            _from_world("light-rectangle"),
+            _preset_config("light-rectangle", lcs=_LIGHT),
         ),
         Preset(
             "heat-light",
             "heat-light",
-            "Rob1 follows a light and avoids a heat source on the light's path; Figs. 14-16",
+            "hierarchical LCS-light, LCS-danger and coordinator: follow, avoid heat; Figs. 14-16",
             3000,
-            _from_world("heat-light"),
+            _preset_config(
+                "heat-light",
+                arch=ArchConfig(name="hierarchical", stay_below=0.3),
+                training=TrainingConfig(rewards="modules"),
+                lcs=_MODULES,
+                coordinator=_SWITCH,
+            ),
+        ),
+        Preset(
+            "two-lights-monolithic",
+            "two-lights",
+            "one LCS on both lights' 20-bit messages (60-bit rules); Fig. 18",
+            60000,
+            _preset_config("two-lights", lcs=_MODULES),
+        ),
+        Preset(
+            "two-lights-vectorial",
+            "two-lights",
+            "two light modules, their moves summed by a fixed procedure; Fig. 18",
+            60000,
+            _preset_config(
+                "two-lights",
+                arch=ArchConfig(name="vectorial"),
+                training=TrainingConfig(rewards="modules"),
+                lcs=_MODULES,
+            ),
+        ),
+        Preset(
+            "two-lights-hierarchical",
+            "two-lights",
+            "two light modules weighted by a coordinator LCS; Fig. 18",
+            60000,
+            _preset_config(
+                "two-lights",
+                arch=ArchConfig(name="hierarchical", stay_below=0.3),
+                training=TrainingConfig(rewards="modules"),
+                lcs=_MODULES,
+                coordinator=_SWITCH,
+            ),
+        ),
+        Preset(
+            "three-monolithic",
+            "three",
+            "Rob2: one LCS learns light, food and predator (12-bit messages); Fig. 20",
+            42000,
+            _preset_config("three", lcs=_MODULES),
+        ),
+        Preset(
+            "three-switch",
+            "three",
+            "Rob2: three modules and LCS-switch, black-box reward; Fig. 21",
+            42000,
+            _preset_config(
+                "three", arch=ArchConfig(name="switch"), lcs=_MODULES, coordinator=_SWITCH
+            ),
+        ),
+        Preset(
+            "three-switch-two-phase",
+            "three",
+            "Rob2: modules first, each in its own world, then LCS-switch; Fig. 22",
+            42000,
+            _preset_config(
+                "three",
+                arch=ArchConfig(name="switch"),
+                training=TrainingConfig(phase1_cycles=30000, phase2_cycles=0),
+                lcs=_MODULES,
+                coordinator=_SWITCH,
+            ),
         ),
     )
 }

@@ -14,14 +14,15 @@ import os
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from animat.presets import RunConfig, get_preset
+from animat.presets import RunConfig, get_preset, module_specs
 from animat.tasks import OracleController, Scene, Task, make_task
-from controllers import Controller, FixedController, RandomController
+from controllers import Controller, FixedController, RandomController, architectures
+from controllers.architectures import Architecture, Monolithic
 from robot.config import ConfigError, override, to_dict
 from robot.interface import RobotInterface
 from robot.sensors import message_text
@@ -29,11 +30,15 @@ from robot.sim import SimRobot
 
 
 def _make_lcs(cfg: RunConfig, rng: np.random.Generator) -> Controller:
-    try:
-        from controllers import LCSController  # noqa: PLC0415 - lands with the LCS issue
-    except ImportError:
-        raise ValueError("the lcs controller is not available in this build") from None
-    return LCSController.for_inputs(["light"], rng=rng)
+    """The preset's architecture of classifier systems, fresh."""
+    return architectures.build(
+        cfg.arch.name,
+        module_specs(cfg, cfg.arch.name),
+        cfg.lcs,
+        rng,
+        coordinator=cfg.coordinator,
+        params={"stay_below": cfg.arch.stay_below},
+    )
 
 
 #: Controller registry: spec name -> factory(cfg, rng, argument).
@@ -163,13 +168,37 @@ def run_episode(
     )
     task = make_task(cfg, cfg.task)
     t_start = time.perf_counter()
+    events: dict[int, Callable[[], None]] = {}
+    tr = cfg.training
+    if tr.freeze_at:
+        events[tr.freeze_at] = lambda: setattr(ctrl, "learning", False)
+    offset, phase1 = 0, None
+    if tr.phase1_cycles:
+        if not isinstance(ctrl, Architecture) or isinstance(ctrl, Monolithic):
+            raise ConfigError("two-phase training (training.phase1_cycles) needs the lcs modules")
+        offset = tr.phase1_cycles
+        if n <= offset:
+            raise ConfigError(
+                f"--cycles ({n}) must exceed training.phase1_cycles ({offset}): the cycles "
+                "after phase 1 are the switch's"
+            )
+        phase1 = _phase_one(p.name, cfg, ctrl, seed, out_dir, progress)
+        ctrl.set_learning([s.name for s in ctrl.specs], False)
+        if tr.phase2_cycles:
+            events[offset + tr.phase2_cycles + 1] = lambda: setattr(ctrl, "learning", False)
     with SimRobot(cfg, seed=seed) as robot:
         body = interface(robot) if interface is not None else robot
         try:
-            result = _loop(p.name, cfg, robot, ctrl, task, n, seed, out_dir, progress, hooks, body)
+            result = _loop(
+                p.name, cfg, robot, ctrl, task, n - offset, seed, out_dir, progress, hooks,
+                body, offset=offset, events=events,
+            )  # fmt: skip
         finally:
             if body is not robot:
                 body.close()
+    if phase1 is not None:
+        result.metrics["phase1"] = phase1
+        result.metrics["cycles"] = n
     result.metrics["timing"]["wall_s"] = round(time.perf_counter() - t_start, 4)
     if out_dir is not None:
         write_atomic(
@@ -177,6 +206,51 @@ def run_episode(
         )
         result.files["metrics"] = os.path.join(out_dir, "metrics.json")
     return result
+
+
+def single_stimulus_world(cfg: RunConfig, stimulus: str) -> RunConfig:
+    """The world of two-phase training's first phase for one module: only its stimulus.
+
+    The food world keeps the robot always hungry (``food.hunger_threshold=0``), so the food
+    module always has something to learn from.
+    """
+    off = {
+        "light": replace(cfg.light, enabled=stimulus == "light"),
+        "light_b": replace(cfg.light_b, enabled=False),
+        "heat": replace(cfg.heat, enabled=stimulus == "heat"),
+        "food": replace(cfg.food, enabled=stimulus == "food", hunger_threshold=0.0),
+        "predator": replace(cfg.predator, enabled=stimulus == "predator"),
+    }
+    training = replace(cfg.training, rewards="modules", phase1_cycles=0, phase2_cycles=0)
+    # The controller is the preset's; this world's own arch entry only has to be valid.
+    return replace(cfg, training=training, arch=replace(cfg.arch, name="vectorial"), **off)
+
+
+def _phase_one(name, cfg, ctrl, seed, out_dir, progress) -> dict[str, Any]:
+    """Two-phase training, phase 1: each module learns alone in its own world."""
+    fill = {m: 0 for s in ctrl.specs for m, _ in s.inputs}
+    out = {}
+    for spec in ctrl.specs:
+        world = single_stimulus_world(cfg, spec.behaviour)
+        with SimRobot(world, seed=seed) as robot:
+            res = _loop(
+                f"{name} phase 1: {spec.name}", world, robot, ctrl, make_task(world, world.task),
+                cfg.training.phase1_cycles, seed, out_dir, progress, (),
+                csv_name=f"phase1_{spec.name}.csv", fill=fill,
+            )  # fmt: skip
+        out[spec.name] = {
+            "performance": res.metrics["performance"],
+            "cycles": cfg.training.phase1_cycles,
+            "curve": curve(res.correct, 1000),
+        }
+    return out
+
+
+def curve(correct: np.ndarray, window: int) -> list[float]:
+    """Performance per consecutive block of ``window`` cycles (the last may be shorter)."""
+    return [
+        round(float(np.mean(correct[i : i + window])), 4) for i in range(0, len(correct), window)
+    ]
 
 
 def _loop(
@@ -191,11 +265,28 @@ def _loop(
     progress: bool | None,
     hooks: Sequence[Any],
     body: RobotInterface | None = None,
+    offset: int = 0,
+    csv_name: str = "episode.csv",
+    fill: dict[str, int] | None = None,
+    events: dict[int, Callable[[], None]] | None = None,
 ) -> EpisodeResult:
+    """The episode loop; ``offset`` numbers the cycles from ``offset + 1``, ``fill`` gives
+    messages for modalities this world lacks (single-stimulus worlds of two-phase training)
+    and ``events`` maps a cycle number to an action run before that cycle's decision
+    (freezing learning)."""
     body = robot if body is None else body
     sources = robot.sources
     obs = body.observe()
     msg_names = list(obs.messages)
+    events = dict(events or {})
+    module_rewards = (
+        cfg.training.rewards == "modules"
+        and isinstance(ctrl, Architecture)
+        and not isinstance(ctrl, Monolithic)
+    )
+    specs = {s.name: s for s in ctrl.specs} if isinstance(ctrl, Architecture) else {}
+    step_len = cfg.robot.speed * cfg.sim.control_period
+    good, bad = cfg.task.reward, -cfg.task.punishment
     widths = obs.widths
     header = csv_header(robot, msg_names)
     lines = [",".join(header)]
@@ -219,17 +310,33 @@ def _loop(
         before = {s: pos(s) for s in sources}
         r_before = rpos()
         for t in range(n):
-            motor = ctrl.act(obs.messages)
+            cycle = offset + t + 1
+            if cycle in events:
+                events[cycle]()
+            motor = ctrl.act(obs.messages if fill is None else {**fill, **obs.messages})
             obs = body.step(motor)
             after = {s: pos(s) for s in sources}
             r_after = rpos()
             scene = Scene(r_before, r_after, before, after, hungry)
             beh, ok, reward = task.judge(motor, scene)
-            ctrl.reward(reward)
+            if module_rewards:
+                pay = {}
+                for m in ctrl.acted:
+                    spec = specs.get(m)
+                    if spec is None:  # coordinator or switch: judged by the performed move
+                        pay[m] = reward
+                    else:
+                        right = task.judge_proposal(
+                            spec.behaviour, ctrl.proposals[m], scene, step_len
+                        )
+                        pay[m] = good if right else bad
+                ctrl.reward(pay)
+            else:
+                ctrl.reward(reward)
             correct[t] = ok
             governed[t] = beh
             parts = [
-                f"{t + 1},{r_after[0]:.4f},{r_after[1]:.4f},{motor:04b},{int(ok)},{reward:g},{beh}"
+                f"{cycle},{r_after[0]:.4f},{r_after[1]:.4f},{motor:04b},{int(ok)},{reward:g},{beh}"
             ]
             for s in sources:
                 sx, sy = after[s]
@@ -243,7 +350,7 @@ def _loop(
             parts.append(",".join(message_text(msgs[m], widths[m]) for m in msg_names))
             lines.append(",".join(parts))
             for h in hooks:
-                h.on_cycle(t + 1, robot, obs, motor, (ok, reward, beh))
+                h.on_cycle(cycle, robot, obs, motor, (ok, reward, beh))
             before, r_before = after, r_after
             hungry = robot.hungry
             done = t + 1
@@ -269,9 +376,9 @@ def _loop(
     result = EpisodeResult(metrics, correct, governed, distance, ruleset)
     if out_dir is not None:
         os.makedirs(out_dir, exist_ok=True)
-        path = os.path.join(out_dir, "episode.csv")
+        path = os.path.join(out_dir, csv_name)
         write_atomic(path, "\n".join(lines) + "\n")
-        result.files["episode"] = path
+        result.files[csv_name.removesuffix(".csv")] = path
         if ruleset is not None:
             path = os.path.join(out_dir, "ruleset.json")
             write_atomic(path, json.dumps(ruleset, indent=1) + "\n")

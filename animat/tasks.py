@@ -13,6 +13,12 @@ rule (ARCHITECTURE.md, "Correct moves and performance"):
   bring the robot closer: it stays, or moves in a direction at least 90 degrees from the
   bearing to the heat source.
 
+- **two lights** (``lights``): approach the midpoint between the two lights, the point
+  that minimises the mean squared distance to both (our reading of the paper's "minimise
+  the average distance to the two light sources"; the paper stresses that the robot needs
+  each light's distance, which only a distance-weighted target requires). Under per-module
+  rewards each light module is judged by the approach rule for its own light.
+
 A task lists its behaviours in priority order. A behaviour is *active* when its stimulus
 is present: light always (when the world has it); food when the robot is hungry; predator
 when it is within the predator sensors' range; heat when the robot is inside the danger
@@ -146,15 +152,76 @@ class Danger(Behaviour):
         return c is None or c <= 1e-9
 
 
-class Task:
-    """A prioritised list of behaviours that judges each cycle."""
+class Midpoint(Approach):
+    """Two lights: approach the midpoint between them (the point that minimises the mean
+    squared distance to both). The approach rule applies with the midpoint as the target,
+    so the robot must weigh the farther light more: it needs the distance codes."""
 
-    def __init__(self, behaviours: list[Behaviour], cfg: TaskConfig):
+    def __init__(self, name: str = "lights", a: str = "light", b: str = "light_b"):
+        self.name, self.a, self.b, self.when_hungry = name, a, b, False
+        self.source = "midpoint"
+
+    @staticmethod
+    def _mid(src, a, b):
+        (ax, ay), (bx, by) = src[a], src[b]
+        return (0.5 * (ax + bx), 0.5 * (ay + by))
+
+    def correct(self, motor: int, scene: Scene, cfg: TaskConfig) -> bool:
+        mid = {"midpoint": self._mid(scene.sources, self.a, self.b)}
+        mid_after = {"midpoint": self._mid(scene.sources_after, self.a, self.b)}
+        return super().correct(
+            motor, Scene(scene.robot, scene.robot_after, mid, mid_after, scene.hungry), cfg
+        )
+
+    def distance(self, scene: Scene) -> float:
+        mx, my = self._mid(scene.sources, self.a, self.b)
+        return math.hypot(mx - scene.robot[0], my - scene.robot[1])
+
+
+class Task:
+    """A prioritised list of behaviours that judges each cycle.
+
+    Args:
+        behaviours: the behaviours that can govern a cycle, highest priority first.
+        cfg: the task's settings.
+        judges: further behaviours by name that only judge modules' proposals (the two
+            lights' own approach rules under per-module rewards).
+    """
+
+    def __init__(
+        self,
+        behaviours: list[Behaviour],
+        cfg: TaskConfig,
+        judges: Mapping[str, Behaviour] | None = None,
+    ):
         if not behaviours:
             raise ValueError("a task needs at least one behaviour")
         self.behaviours = behaviours
         self.cfg = cfg
         self.names = tuple(b.name for b in behaviours)
+        self.judges = {b.name: b for b in behaviours}
+        self.judges.update(judges or {})
+
+    def judge_proposal(self, behaviour: str, motor: int, scene: Scene, step: float) -> bool:
+        """Whether a module's proposed move is correct by its own behaviour's rule.
+
+        The module proposed because its stimulus is present, so the rule applies whatever
+        the behaviour's activity test says (LCS-danger learns from the heat sensors' range
+        on, not only inside the danger radius). The robot's position after the proposal is
+        predicted as one step of ``step`` metres in the proposed direction (the proposal may
+        not be the move performed).
+        """
+        b = self.judges[behaviour]
+        ux, uy = DIRECTION_VECTORS[(motor >> 1) & 7] if motor & 1 else (0.0, 0.0)
+        rx, ry = scene.robot
+        predicted = Scene(
+            scene.robot,
+            (rx + step * ux, ry + step * uy),
+            scene.sources,
+            scene.sources_after,
+            scene.hungry,
+        )
+        return b.correct(motor, predicted, self.cfg)
 
     def governing(self, scene: Scene) -> Behaviour | None:
         for b in self.behaviours:
@@ -180,7 +247,7 @@ class Task:
 
 
 def make_task(world, cfg: TaskConfig) -> Task:
-    """The task of a world config, in priority order predator > heat > food > light."""
+    """The task of a world config, in priority order predator > heat > food > light(s)."""
     behaviours: list[Behaviour] = []
     if world.predator.enabled:
         behaviours.append(Escape("predator", "predator", world.predator.sense_range))
@@ -188,10 +255,12 @@ def make_task(world, cfg: TaskConfig) -> Task:
         behaviours.append(Danger("heat", "heat", world.heat.danger_radius))
     if world.food.enabled:
         behaviours.append(Approach("food", "food", when_hungry=True))
+    if world.light.enabled and world.light_b.enabled:
+        behaviours.append(Midpoint("lights", "light", "light_b"))
+        judges = {"light": Approach("light", "light"), "light_b": Approach("light_b", "light_b")}
+        return Task(behaviours, cfg, judges)
     if world.light.enabled:
         behaviours.append(Approach("light", "light"))
-    if world.light_b.enabled:
-        behaviours.append(Approach("light_b", "light_b"))
     return Task(behaviours, cfg)
 
 

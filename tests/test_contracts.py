@@ -66,12 +66,20 @@ def test_every_world_deterministic(world):
 
 
 @pytest.mark.parametrize("preset", list(PRESETS))
-@pytest.mark.parametrize("controller", ["random", "oracle"])
+@pytest.mark.parametrize("controller", ["random", "oracle", "lcs"])
 def test_every_preset_runs_and_repeats(tmp_path, preset, controller):
-    a = run_episode(preset, cycles=40, seed=2, controller=controller, out_dir=str(tmp_path / "a"))
-    b = run_episode(preset, cycles=40, seed=2, controller=controller, out_dir=str(tmp_path / "b"))
+    if controller != "lcs" and PRESETS[preset].config().training.phase1_cycles:
+        pytest.skip("two-phase training needs the lcs modules")
+    sets = ["training.phase1_cycles=30"] if "two-phase" in preset else []
+    kw = dict(cycles=60, seed=2, controller=controller, overrides=sets)
+    a = run_episode(preset, out_dir=str(tmp_path / "a"), **kw)
+    b = run_episode(preset, out_dir=str(tmp_path / "b"), **kw)
     assert (tmp_path / "a/episode.csv").read_bytes() == (tmp_path / "b/episode.csv").read_bytes()
     ma, mb = dict(a.metrics), dict(b.metrics)
     ma.pop("timing"), mb.pop("timing")
     assert ma == mb
     assert 0.0 <= a.metrics["performance"] <= 1.0
+    if controller == "lcs":
+        assert (tmp_path / "a/ruleset.json").read_bytes() == (
+            tmp_path / "b/ruleset.json"
+        ).read_bytes()
