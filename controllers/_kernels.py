@@ -399,12 +399,12 @@ def get_backend(name: str) -> tuple:
         return match_numpy, auction_numpy
     if name != "numba":
         raise ValueError(f"backend must be 'numba' or 'numpy' (or None for auto), got {name!r}")
+    if not numba_available():  # checked every time: ANIMAT_NO_NUMBA may be set later
+        raise ValueError(
+            "backend 'numba' asked for, but numba is not importable or ANIMAT_NO_NUMBA is "
+            "set; install numba (pip install numba) or use backend='numpy'"
+        )
     if name not in _COMPILED:
-        if not numba_available():
-            raise ValueError(
-                "backend 'numba' asked for, but numba is not importable or ANIMAT_NO_NUMBA is "
-                "set; install numba (pip install numba) or use backend='numpy'"
-            )
         import numba
 
         _COMPILED[name] = (

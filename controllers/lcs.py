@@ -235,11 +235,7 @@ class LCSConfig:
         need(self.effector_choice in EFFECTOR_CHOICES, "effector_choice",
              f"use one of {EFFECTOR_CHOICES}")  # fmt: skip
         need(self.crowding_factor >= 0, "crowding_factor", "use 0 (replace weakest) or more")
-        need(
-            1 <= self.crowding_subpop <= self.population_size,
-            "crowding_subpop",
-            "use 1..population_size",
-        )
+        need(self.crowding_subpop >= 1, "crowding_subpop", "use at least 1 draw per trial")
 
     @property
     def internal_enabled(self) -> bool:
