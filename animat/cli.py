@@ -130,6 +130,21 @@ def cmd_sense(args) -> int:
     return 0
 
 
+def cmd_reproduce(args) -> int:
+    from animat.reproduce import reproduce
+
+    only = [k for part in args.only for k in part.split(",") if k] or None
+    res = reproduce(args.seeds, args.out, args.jobs, args.scale, only)
+    ok = sum(1 for c in res["claims"] if c["reproduces"])
+    print(
+        f"{ok}/{len(res['claims'])} claims reproduce; wrote {args.out}/report.md, "
+        f"{args.out}/results.json and figures ({res['meta']['wall_s']:.0f} s)"
+    )
+    for c in res["claims"]:
+        print(f"  {'yes' if c['reproduces'] else 'NO '}  {c['id']}: {c['ours']}")
+    return 0
+
+
 def cmd_bench(args) -> int:
     if args.what == "sim":
         from animat.bench import bench_sim, print_sim
@@ -198,6 +213,27 @@ def build_parser() -> argparse.ArgumentParser:
         help="place the robot or a source first, e.g. --place robot=0,0 --place light=1,0",
     )
     p.set_defaults(func=cmd_sense)
+
+    p = sub.add_parser(
+        "reproduce", help="run every experiment of the paper over several seeds; write a report"
+    )
+    p.add_argument("--seeds", type=int, default=5, help="seeds per experiment (default 5)")
+    p.add_argument("--out", default="reproduce", help="output folder (default reproduce/)")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores)")
+    p.add_argument(
+        "--scale",
+        type=float,
+        default=1.0,
+        help="shorten every experiment to this fraction of its cycles (quick looks, CI)",
+    )
+    p.add_argument(
+        "--only",
+        action="append",
+        default=[],
+        metavar="KEYS",
+        help="run only these experiments (comma-separated keys, e.g. light-circle,heat-light)",
+    )
+    p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("bench", help="benchmarks: sim (cycle overhead) or lcs")
     p.add_argument("what", choices=["sim", "lcs"], help="what to benchmark")

@@ -129,7 +129,7 @@ def run_episode(
     cycles: int | None = None,
     seed: int = 0,
     overrides: Sequence[str] = (),
-    controller: str | Controller = "oracle",
+    controller: str | Controller = "lcs",
     out_dir: str | None = None,
     progress: bool | None = None,
     config: RunConfig | None = None,
@@ -286,7 +286,7 @@ def _loop(
     )
     specs = {s.name: s for s in ctrl.specs} if isinstance(ctrl, Architecture) else {}
     step_len = cfg.robot.speed * cfg.sim.control_period
-    good, bad = cfg.task.reward, -cfg.task.punishment
+    module_log: dict[str, list[tuple[int, bool]]] = {m: [] for m in specs}
     widths = obs.widths
     header = csv_header(robot, msg_names)
     lines = [",".join(header)]
@@ -326,10 +326,10 @@ def _loop(
                     if spec is None:  # coordinator or switch: judged by the performed move
                         pay[m] = reward
                     else:
-                        right = task.judge_proposal(
-                            spec.behaviour, ctrl.proposals[m], scene, step_len
-                        )
-                        pay[m] = good if right else bad
+                        prop = ctrl.proposals[m]
+                        right = task.judge_proposal(spec.behaviour, prop, scene, step_len)
+                        pay[m] = task.judges[spec.behaviour].payoff(right, prop, cfg.task)
+                        module_log[m].append((t, right))
                 ctrl.reward(pay)
             else:
                 ctrl.reward(reward)
@@ -366,6 +366,17 @@ def _loop(
             h.close()
     elapsed = time.perf_counter() - t0
     metrics = _metrics(name, cfg, robot, ctrl, task, n, seed, correct, governed, distance, danger)
+    if module_rewards:
+        start = metrics["eval_window"][0] - 1  # (loop-local index)
+        metrics["modules"] = {
+            m: (round(float(np.mean([ok for t, ok in log if t >= start])), 6)
+                if any(t >= start for t, _ in log) else None)
+            for m, log in module_log.items()
+        }  # fmt: skip
+    metrics["eval_window"] = [
+        offset + metrics["eval_window"][0],
+        offset + metrics["eval_window"][1],
+    ]
     metrics["timing"] = {
         "loop_s": round(elapsed, 4),
         "cycles_per_s": round(n / elapsed, 1) if elapsed > 0 else None,

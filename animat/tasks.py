@@ -13,11 +13,12 @@ rule (ARCHITECTURE.md, "Correct moves and performance"):
   bring the robot closer: it stays, or moves in a direction at least 90 degrees from the
   bearing to the heat source.
 
-- **two lights** (``lights``): approach the midpoint between the two lights, the point
-  that minimises the mean squared distance to both (our reading of the paper's "minimise
-  the average distance to the two light sources"; the paper stresses that the robot needs
-  each light's distance, which only a distance-weighted target requires). Under per-module
-  rewards each light module is judged by the approach rule for its own light.
+- **two lights** (``lights``): minimise the mean distance to the two lights (the paper's
+  wording): correct when moving within 45 degrees of the steepest descent ``u_a + u_b``
+  (the sum of the unit vectors towards the lights); when the lights lie more than 135
+  degrees apart the robot is near the segment between them and staying is correct too.
+  Under per-module rewards each light module is judged by the approach rule for its own
+  light.
 
 A task lists its behaviours in priority order. A behaviour is *active* when its stimulus
 is present: light always (when the world has it); food when the robot is hungry; predator
@@ -49,18 +50,21 @@ class TaskConfig:
         reward: payoff for a correct move.
         punishment: subtracted for a wrong move (the payoff is ``-punishment``).
         eval_fraction: the evaluation window is the last fraction of the cycles.
+        heat_stay_reward: payoff for staying inside the danger radius (judged correct).
     """
 
     capture_radius: float = 0.1
     reward: float = 1.0
     punishment: float = 0.5
     eval_fraction: float = 0.2
+    heat_stay_reward: float = 0.0
 
     def __post_init__(self):
         check_range("task", "capture_radius", self.capture_radius, 0, 5, lo_open=True)
         check_range("task", "reward", self.reward, 0)
         check_range("task", "punishment", self.punishment, 0)
         check_range("task", "eval_fraction", self.eval_fraction, 0, 1, lo_open=True)
+        check_range("task", "heat_stay_reward", self.heat_stay_reward)
 
 
 @dataclass(frozen=True)
@@ -98,6 +102,10 @@ class Behaviour:
 
     def correct(self, motor: int, scene: Scene, cfg: TaskConfig) -> bool:
         raise NotImplementedError
+
+    def payoff(self, ok: bool, motor: int, cfg: TaskConfig) -> float:
+        """The reward for a judged move: ``+reward`` if correct, ``-punishment`` if not."""
+        return cfg.reward if ok else -cfg.punishment
 
     def distance(self, scene: Scene) -> float:
         sx, sy = scene.sources[self.source]
@@ -151,31 +159,61 @@ class Danger(Behaviour):
         c = _bearing_cos(motor, scene.robot, scene.sources[self.source])
         return c is None or c <= 1e-9
 
+    def payoff(self, ok: bool, motor: int, cfg: TaskConfig) -> float:
+        """Staying in the heat is judged not wrong (it brings the robot no closer) but pays
+        ``task.heat_stay_reward`` (default 0): the robot is paid for getting out of the
+        danger zone, not for standing in it. Without this, staying is an attractor that
+        pays every cycle and the robot learns to sit on the heat source."""
+        if ok and not motor & 1:
+            return cfg.heat_stay_reward
+        return cfg.reward if ok else -cfg.punishment
 
-class Midpoint(Approach):
-    """Two lights: approach the midpoint between them (the point that minimises the mean
-    squared distance to both). The approach rule applies with the midpoint as the target,
-    so the robot must weigh the farther light more: it needs the distance codes."""
+
+class TwoLights(Behaviour):
+    """Two lights: minimise the mean distance to both (the paper's wording).
+
+    The direction of steepest descent of the mean distance is ``g = u_a + u_b``, the sum of
+    the unit vectors towards the two lights. A move is correct when it is within 45 degrees
+    of ``g``. When the lights lie in nearly opposite directions (bearings more than 135
+    degrees apart, ``|g| < 2 cos(67.5 deg)``) the robot is on or near the segment between
+    them, where the mean distance is already minimal: there staying is correct as well.
+    Within the capture radius of a light, that light's bearing is taken at the end of the
+    cycle's move instead (it is undefined on top of the light).
+    """
+
+    BETWEEN = 2 * math.cos(math.radians(67.5))
 
     def __init__(self, name: str = "lights", a: str = "light", b: str = "light_b"):
-        self.name, self.a, self.b, self.when_hungry = name, a, b, False
-        self.source = "midpoint"
+        self.name, self.a, self.b = name, a, b
+        self.source = a
 
-    @staticmethod
-    def _mid(src, a, b):
-        (ax, ay), (bx, by) = src[a], src[b]
-        return (0.5 * (ax + bx), 0.5 * (ay + by))
+    def active(self, scene: Scene, cfg: TaskConfig) -> bool:
+        return True
 
     def correct(self, motor: int, scene: Scene, cfg: TaskConfig) -> bool:
-        mid = {"midpoint": self._mid(scene.sources, self.a, self.b)}
-        mid_after = {"midpoint": self._mid(scene.sources_after, self.a, self.b)}
-        return super().correct(
-            motor, Scene(scene.robot, scene.robot_after, mid, mid_after, scene.hungry), cfg
-        )
+        rx, ry = scene.robot
+        gx = gy = 0.0
+        for src in (self.a, self.b):
+            sx, sy = scene.sources[src]
+            d = math.hypot(sx - rx, sy - ry)
+            if d < 1e-9:
+                continue
+            gx += (sx - rx) / d
+            gy += (sy - ry) / d
+        g = math.hypot(gx, gy)
+        direction, move = decode_motor(motor)
+        if g < self.BETWEEN and not move:
+            return True
+        if not move or g < 1e-9:
+            return False
+        ux, uy = DIRECTION_VECTORS[direction]
+        return (ux * gx + uy * gy) / g >= COS45
 
     def distance(self, scene: Scene) -> float:
-        mx, my = self._mid(scene.sources, self.a, self.b)
-        return math.hypot(mx - scene.robot[0], my - scene.robot[1])
+        rx, ry = scene.robot
+        return 0.5 * sum(
+            math.hypot(scene.sources[s][0] - rx, scene.sources[s][1] - ry) for s in (self.a, self.b)
+        )
 
 
 class Task:
@@ -235,7 +273,7 @@ class Task:
         if b is None:
             return "", True, 0.0
         ok = b.correct(motor, scene, self.cfg)
-        return b.name, ok, (self.cfg.reward if ok else -self.cfg.punishment)
+        return b.name, ok, b.payoff(ok, motor, self.cfg)
 
     def judge_all(self, motor: int, scene: Scene) -> dict[str, bool]:
         """Every active behaviour's own judgement of a move (for per-module rewards)."""
@@ -256,7 +294,7 @@ def make_task(world, cfg: TaskConfig) -> Task:
     if world.food.enabled:
         behaviours.append(Approach("food", "food", when_hungry=True))
     if world.light.enabled and world.light_b.enabled:
-        behaviours.append(Midpoint("lights", "light", "light_b"))
+        behaviours.append(TwoLights("lights", "light", "light_b"))
         judges = {"light": Approach("light", "light"), "light_b": Approach("light_b", "light_b")}
         return Task(behaviours, cfg, judges)
     if world.light.enabled:
@@ -272,12 +310,18 @@ def _vector(message: int) -> tuple[float, float]:
     )
 
 
+def _unit(v: tuple[float, float]) -> tuple[float, float]:
+    n = math.hypot(*v)
+    return (v[0] / n, v[1] / n) if n > 0 else (0.0, 0.0)
+
+
 class OracleController(Controller):
     """The hand-written reference policy: the best a learner that sees only messages can do.
 
     Priority as the task's: a perceived predator -> move directly away from it; a perceived
     heat source -> the direction nearest the light's that does not point towards the heat;
-    hungry and food perceived -> towards the food; else towards the light (stay on ``0000``).
+    hungry and food perceived -> towards the food; two lights -> along the sum of their unit
+    directions (stay when they cancel); else towards the light (stay on ``0000``).
     """
 
     name = "oracle"
@@ -290,6 +334,10 @@ class OracleController(Controller):
         food = messages.get("food", 0)
         if food:
             return nearest_direction(*_vector(food))
+        if "light_b" in messages:  # two lights: the sum of the two unit directions
+            ax, ay = _unit(_vector(messages.get("light", 0)))
+            bx, by = _unit(_vector(messages["light_b"]))
+            return nearest_direction(ax + bx, ay + by, 0.5)
         lx, ly = _vector(messages.get("light", 0))
         heat = messages.get("heat", 0)
         if heat and (lx or ly):
