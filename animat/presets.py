@@ -152,6 +152,10 @@ def _preset_config(world: str, **sections) -> Callable[[], RunConfig]:
 _LIGHT = LCSConfig()
 _MODULES = LCSConfig()
 _SWITCH = LCSConfig(population_size=60, p_wildcard=0.33)
+# Two lights: 10-bit messages whose 6 distance bits a light-approach rule must learn to
+# ignore; more "don't care" in new and covering rules gets there sooner (0.49 -> 0.56 on
+# seed 0 at 10,000 cycles, vectorial).
+_TWO = LCSConfig(p_wildcard=0.7, cover_wildcard=0.6)
 
 PRESETS: dict[str, Preset] = {
     p.name: p
@@ -202,7 +206,7 @@ PRESETS: dict[str, Preset] = {
             "two-lights",
             "one LCS on both lights' 20-bit messages (60-bit rules); Fig. 18",
             60000,
-            _preset_config("two-lights", lcs=_MODULES),
+            _preset_config("two-lights", lcs=_TWO),
         ),
         Preset(
             "two-lights-vectorial",
@@ -213,7 +217,7 @@ PRESETS: dict[str, Preset] = {
                 "two-lights",
                 arch=ArchConfig(name="vectorial"),
                 training=TrainingConfig(rewards="modules"),
-                lcs=_MODULES,
+                lcs=_TWO,
             ),
         ),
         Preset(
@@ -225,7 +229,7 @@ PRESETS: dict[str, Preset] = {
                 "two-lights",
                 arch=ArchConfig(name="hierarchical", stay_below=0.3),
                 training=TrainingConfig(rewards="modules"),
-                lcs=_MODULES,
+                lcs=_TWO,
                 coordinator=_SWITCH,
             ),
         ),

@@ -19,6 +19,7 @@ import math
 import os
 import sys
 import time
+import warnings
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
@@ -76,8 +77,13 @@ EXPERIMENTS: tuple[Experiment, ...] = (
 )
 
 
-def _blocks(x: np.ndarray, block: int) -> list[float]:
-    return [round(float(np.nanmean(x[i : i + block])), 5) for i in range(0, len(x), block)]
+def _blocks(x: np.ndarray, block: int) -> list[float | None]:
+    out = []
+    for i in range(0, len(x), block):
+        seg = x[i : i + block]
+        seg = seg[~np.isnan(seg)]
+        out.append(round(float(seg.mean()), 5) if seg.size else None)
+    return out
 
 
 def _behaviour_blocks(correct, governed, name, block) -> list[float | None]:
@@ -414,11 +420,13 @@ def _band(ax, runs: list[dict], key: str, label: str, offset_key: str | None = N
     block = runs[0]["block"]
     off = runs[0].get(offset_key, 0) if offset_key else 0
     x = off + block * (np.arange(n) + 1)
-    mean = np.nanmean(arr, axis=0)
-    if arr.shape[0] > 1:
-        t = _T975[arr.shape[0] - 2] if arr.shape[0] - 1 <= len(_T975) else 1.96
-        half = t * np.nanstd(arr, axis=0, ddof=1) / math.sqrt(arr.shape[0])
-        ax.fill_between(x, mean - half, mean + half, alpha=0.25, **kw)
+    with warnings.catch_warnings():  # blocks where a behaviour never governed are nan
+        warnings.simplefilter("ignore", RuntimeWarning)
+        mean = np.nanmean(arr, axis=0)
+        if arr.shape[0] > 1:
+            t = _T975[arr.shape[0] - 2] if arr.shape[0] - 1 <= len(_T975) else 1.96
+            half = t * np.nanstd(arr, axis=0, ddof=1) / math.sqrt(arr.shape[0])
+            ax.fill_between(x, mean - half, mean + half, alpha=0.25, **kw)
     ax.plot(x, mean, label=label, **kw)
 
 

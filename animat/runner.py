@@ -211,15 +211,20 @@ def run_episode(
 def single_stimulus_world(cfg: RunConfig, stimulus: str) -> RunConfig:
     """The world of two-phase training's first phase for one module: only its stimulus.
 
-    The food world keeps the robot always hungry (``food.hunger_threshold=0``), so the food
-    module always has something to learn from.
+    The food world keeps the robot always hungry (``food.hunger_threshold=0``) and in the
+    predator's world the predator always hunts (its chase radius spans the arena), so each
+    module has something to learn from most of the time.
     """
     off = {
         "light": replace(cfg.light, enabled=stimulus == "light"),
         "light_b": replace(cfg.light_b, enabled=False),
         "heat": replace(cfg.heat, enabled=stimulus == "heat"),
         "food": replace(cfg.food, enabled=stimulus == "food", hunger_threshold=0.0),
-        "predator": replace(cfg.predator, enabled=stimulus == "predator"),
+        "predator": replace(
+            cfg.predator,
+            enabled=stimulus == "predator",
+            chase_radius=max(cfg.predator.chase_radius, 3 * cfg.arena.half_size),
+        ),
     }
     training = replace(cfg.training, rewards="modules", phase1_cycles=0, phase2_cycles=0)
     # The controller is the preset's; this world's own arch entry only has to be valid.
