@@ -75,6 +75,16 @@ def cmd_run(args) -> int:
     from animat.runner import run_episode
 
     out = args.out or os.path.join("runs", f"{args.preset}-seed{args.seed}")
+    hooks = []
+    if args.record and args.no_record:
+        raise UserError("--record FILE.rrd and --no-record exclude each other; pick one")
+    if not args.no_record:
+        from animat.presets import get_preset
+        from animat.recording import Recorder
+
+        n = get_preset(args.preset).cycles if args.cycles is None else args.cycles
+        path = args.record or os.path.join(out, "episode.rrd")
+        hooks.append(Recorder(path, name=args.preset, cycles=n, controller=args.controller))
     result = run_episode(
         args.preset,
         cycles=args.cycles,
@@ -83,7 +93,10 @@ def cmd_run(args) -> int:
         controller=args.controller,
         out_dir=out,
         progress=None if not args.quiet else False,
+        hooks=hooks,
     )
+    if hooks:
+        result.files["recording"] = hooks[0].path
     m = result.metrics
     perf = m["performance"]
     parts = [f"{m['preset']} seed {m['seed']}: {m['cycles']} cycles, controller {m['controller']}"]
@@ -105,6 +118,29 @@ def cmd_run(args) -> int:
     parts.append(f"{m['timing']['cycles_per_s']:,.0f} cycles/s")
     print("; ".join(parts))
     print(f"wrote {', '.join(sorted(result.files.values()))}")
+    return 0
+
+
+def cmd_view(args) -> int:
+    from animat import viewer
+
+    if args.web:
+        return viewer.serve_web(
+            args.recording,
+            port=viewer.WEB_PORT if args.port is None else args.port,
+            grpc_port=viewer.GRPC_PORT if args.grpc_port is None else args.grpc_port,
+            bind=args.bind,
+        )
+    if args.port is not None or args.bind != viewer.LOOPBACK:
+        raise UserError("--port and --bind are for the web viewer: add --web")
+    return viewer.view_native(args.recording, port=args.grpc_port)
+
+
+def cmd_replay(args) -> int:
+    from animat.recording import replay
+
+    path, n = replay(args.run_dir, args.out)
+    print(f"replayed {n} cycles of {args.run_dir}; wrote {path}")
     return 0
 
 
@@ -201,7 +237,39 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", default=None, help="output folder (default runs/PRESET-seedS)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--record",
+        default=None,
+        metavar="FILE.rrd",
+        help="write the rerun recording here (default: OUT/episode.rrd)",
+    )
+    p.add_argument("--no-record", action="store_true", help="do not write a rerun recording")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("view", help="open a rerun recording (native viewer, or --web)")
+    p.add_argument("recording", metavar="FILE.rrd", help="a recording, e.g. runs/X/episode.rrd")
+    p.add_argument(
+        "--web", action="store_true", help="serve the web viewer instead (prints the address)"
+    )
+    p.add_argument("--port", type=int, default=None, help="web viewer HTTP port (default 9090)")
+    p.add_argument(
+        "--grpc-port", type=int, default=None, help="the viewer's gRPC port (default 9876)"
+    )
+    p.add_argument(
+        "--bind",
+        default="127.0.0.1",
+        metavar="ADDR",
+        help="address the web viewer and its gRPC server listen on (default 127.0.0.1: this "
+        "machine only; 0.0.0.0 exposes them on every interface)",
+    )
+    p.set_defaults(func=cmd_view)
+
+    p = sub.add_parser("replay", help="re-create a rerun recording from a finished run's files")
+    p.add_argument("run_dir", metavar="RUN_DIR", help="the folder `animat run` wrote")
+    p.add_argument(
+        "-o", "--out", default=None, metavar="FILE.rrd", help="default RUN_DIR/replay.rrd"
+    )
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("sense", help="print what the robot senses (raw readings and messages)")
     add_common(p)
