@@ -100,9 +100,10 @@ def bench_lcs(quick: bool = False, backends: tuple[str, ...] | None = None) -> d
     out: dict[str, Any] = {}
     repeats = 3 if quick else 5
     for backend in backends:
+        # quick: short runs (the numpy backend shorter still); full: the same length for both
         fast = backend == "numba"
-        mux_steps = (5_000 if quick else 20_000) if fast else (2_000 if quick else 5_000)
-        cyc = (5_000 if quick else 20_000) if fast else (1_000 if quick else 4_000)
+        mux_steps = (5_000 if fast else 2_000) if quick else 20_000
+        cyc = (5_000 if fast else 1_000) if quick else 20_000
         _mux_run(backend, 999, 500)  # warm-up: compile / load the kernels, fill caches
         _cycle_run(backend, 999, 500)
         mux = [_mux_run(backend, seed, mux_steps) for seed in range(repeats)]

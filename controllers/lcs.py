@@ -10,8 +10,11 @@ One cycle (:meth:`ClassifierSystem.step`):
 1. Every ``ga_period`` learning cycles the GA runs first (after the previous reward).
 2. The message list is the environment (detector) messages, always kept, followed by the
    internal messages posted on the previous cycle, up to ``message_list_size`` in all.
-3. Every classifier is matched against the list with bitmasks (all conditions satisfied:
-   a condition by some message, a negated one by none).
+3. Every classifier is matched against the list with bitmasks, the whole population at
+   once. List messages carry a source tag (detector or internal): a plain condition is
+   satisfied by some detector message, an ``@`` condition by some internal message, a
+   negated (``~``) one by none of its source; a classifier is matched when all its
+   conditions are satisfied.
 4. When learning, covering fires if no external classifier matches, or (ZCS-style) if the
    matching external classifiers' total strength is below ``cover_threshold`` times the
    mean strength; it replaces the weakest classifier by one that matches, then matching is
@@ -119,11 +122,16 @@ class LCSConfig:
             for tasks where an action sets the stage for a later reward, and call
             :meth:`ClassifierSystem.reset` at episode ends.
         internal_messages: Allow internal (classifier-to-classifier) messages where possible
-            (``action_bits == condition_bits`` and ``message_list_size > 1``).
+            (``action_bits == condition_bits`` and ``message_list_size > 1``). Internal
+            messages are tagged apart from detector messages, so a detector condition is
+            never satisfied by an internal message (without the tag, a list of 8 on a
+            4-bit task collapsed: all strengths at the floor, 7 % right).
         pass_through: Allow ``*`` in actions (bits copied from the matched message); only
             where ``action_bits == condition_bits``. Off: for the robot a motor bit copied
             from a light bit means nothing.
-        p_internal: Probability that a new random classifier is internal (when possible).
+        p_internal: When internal messages are possible: probability that a new random
+            classifier posts internal messages, and that each of its conditions after the
+            first reads internal messages (``@``). Mutation then also flips both flags.
         p_negation: Probability that a new random condition is negated; when > 0, mutation
             also flips negation flags. 0 (off): the robot's tasks don't need not-matches.
         p_wildcard: Probability of ``*`` per position of a new random classifier. 0.5: with
@@ -189,8 +197,16 @@ class LCSConfig:
 
         for name in ("condition_bits", "action_bits"):
             need(1 <= getattr(self, name) <= MAX_BITS, name, f"use 1..{MAX_BITS} bits")
-        need(self.population_size >= 1, "population_size", "use at least 1 classifier")
-        need(self.message_list_size >= 1, "message_list_size", "use 1 (stimulus-response) or more")
+        need(
+            1 <= self.population_size <= 1_000_000,
+            "population_size",
+            "use 1..1000000 classifiers (the paper used 300)",
+        )
+        need(
+            1 <= self.message_list_size <= 4096,
+            "message_list_size",
+            "use 1 (stimulus-response) .. 4096",
+        )
         need(1 <= self.n_conditions <= 8, "n_conditions", "use 1..8 conditions (paper: 2)")
         need(self.ga_period >= 1, "ga_period", "use a period of at least 1 cycle (default 50)")
         need(
@@ -234,8 +250,12 @@ class LCSConfig:
         need(self.payment in PAYMENTS, "payment", f"use one of {PAYMENTS}")
         need(self.effector_choice in EFFECTOR_CHOICES, "effector_choice",
              f"use one of {EFFECTOR_CHOICES}")  # fmt: skip
-        need(self.crowding_factor >= 0, "crowding_factor", "use 0 (replace weakest) or more")
-        need(self.crowding_subpop >= 1, "crowding_subpop", "use at least 1 draw per trial")
+        need(
+            0 <= self.crowding_factor <= 1000,
+            "crowding_factor",
+            "use 0 (replace the weakest) .. 1000 trials",
+        )
+        need(1 <= self.crowding_subpop <= 1000, "crowding_subpop", "use 1..1000 draws per trial")
 
     @property
     def internal_enabled(self) -> bool:
