@@ -77,9 +77,10 @@ EFFECTOR_CHOICES = ("max", "roulette")
 # ----------------------------------------------------------------------------------------
 
 
-@dataclass
+@dataclass(frozen=True)
 class LCSConfig:
-    """Parameters of one classifier system; validated on construction.
+    """Parameters of one classifier system; validated on construction, then immutable
+    (derive variants with ``dataclasses.replace``).
 
     The defaults work for the robot's light tasks and the multiplexer; the reasons are the
     prototype findings in ARCHITECTURE.md and the measurements in ``tests/test_lcs*.py``.
@@ -187,7 +188,7 @@ class LCSConfig:
         for f in fields(self):
             value = getattr(self, f.name)
             kind = f.type if isinstance(f.type, str) else f.type.__name__
-            setattr(self, f.name, _coerce(f.name, value, kind))
+            object.__setattr__(self, f.name, _coerce(f.name, value, kind))
         self._check()
 
     def _check(self) -> None:

@@ -86,7 +86,7 @@ def test_config_wrong_type_is_type_error(field, value):
 @pytest.mark.parametrize(
     "kwargs, words",
     [
-        ({"population_size": 0}, ["population_size", "at least 1"]),
+        ({"population_size": 0}, ["population_size", "1..1000000"]),
         ({"condition_bits": 63}, ["condition_bits", "1..62"]),
         ({"message_list_size": 0}, ["message_list_size"]),
         ({"n_conditions": 0}, ["n_conditions"]),
@@ -744,3 +744,14 @@ def test_lcs_controller_forwards_learning_reward_and_serialises():
     wide = LCSController([("light", 4), ("light_dist", 6)], rng=rng())
     assert wide.lcs.config.condition_bits == 10
     assert 0 <= wide.act({"light": 0b0110, "light_dist": 63}) < 16
+
+
+def test_config_is_immutable():
+    import dataclasses
+
+    cfg = LCSConfig()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.bid_noise = 0.5  # type: ignore[misc]
+    assert dataclasses.replace(cfg, bid_noise=0.5).bid_noise == 0.5
+    with pytest.raises(ValueError, match="bid_noise"):
+        dataclasses.replace(cfg, bid_noise=-1.0)
