@@ -98,9 +98,9 @@ class LCSConfig:
             classifiers (or a similar weak one under crowding); 0 disables the GA.
         initial_strength: Strength of the initial random classifiers.
         bid_coefficient: Fraction of strength bid (SCS's cbid). 0.1: with ZCS-style covering
-            that proposes an action no matcher advocates, the winner-only payment learned the
+            that proposes an action no matcher advocates, the winner-only payment learns the
             light world at 0.1 (the prototype, without that, needed 0.3 or the action set);
-            0.3 with the winner payment fell to 0.43 on the fast light here.
+            here 0.3 fell to 0.38 on the fast light and 0.62 on the multiplexer.
         bid_specificity: Weight of specificity in the bid factor ``(1 - w) + w * spec``;
             0 bids on strength alone (SCS's ebid2 = 0).
         bid_noise: Relative standard deviation of the auction noise. Small (0.05): the
@@ -112,9 +112,10 @@ class LCSConfig:
             0.005 cut the prototype's multiplexer accuracy to 0.58.
         payment: ``"winner"`` (only the effector winner pays and is paid, SCS; default) or
             ``"action_set"`` (all matched external classifiers advocating the chosen action
-            pay their bids and share the payoff, ZCS-like). Measured here (light world,
-            8 seeds, last 20 % of 5,000 cycles, light 1.5x robot speed): winner 0.987,
-            action set 0.961; with a punishment of -0.1 instead of -1: 0.990 against 0.927.
+            pay their bids and share the payoff, ZCS-like). Measured here: kinematic light
+            world (8 seeds, last 20 % of 5,000 cycles, light at 1.5x the robot's speed):
+            winner 0.986, action set 0.947; simulator ``light-random`` (10 seeds): 0.95
+            against 0.70.
         effector_choice: ``"max"`` (highest noisy bid acts; default) or ``"roulette"``
             (bid-proportional; 0.88 against 0.96 in the prototype).
         env_chain: Pay detector messages' shares to the previous cycle's action set (the
@@ -141,11 +142,13 @@ class LCSConfig:
         cover_threshold: Covering also fires when the matching external classifiers' total
             strength is below this fraction of the mean strength (ZCS's phi = 0.5); needed
             in the light world, where a rarely seen message is otherwise matched only by
-            wrong, weak classifiers and plain covering never fires.
+            wrong, weak classifiers and plain covering never fires (0: the slow kinematic
+            light fell from 1.00 to 0.81).
         p_crossover: Probability that a pair of parents is crossed (one point, whole rule).
         p_mutation: Per-position mutation probability (to one of the other two symbols).
         offspring_strength: Offspring strength as a fraction of the parents' mean strength.
-            0.5: new rules must earn their strength (found in the light world).
+            0.5: new rules must earn their strength; at 1.0 the light world fell to 0.45-0.49
+            and the multiplexer to 0.51.
         crowding_factor: 0 replaces the weakest; k > 0 uses De Jong crowding: for each
             offspring, the most similar of k weakest-of-``crowding_subpop`` draws is replaced.
         crowding_subpop: Draws per crowding trial.
