@@ -3,10 +3,13 @@
 Runs the same episode (preset, seed, controller, cycles) with and without a
 :class:`animat.recording.Recorder`, interleaved in one process, and reports medians of the
 whole ``run_episode`` call (world build, loop, final flush and file finish), the overhead,
-and the recording's size per cycle::
+in wall-clock and process CPU time (the CPU time includes rerun's encoder and writer
+threads), the overhead, the recording's size per cycle and, when the controller reports
+telemetry, how long its ``telemetry()`` calls took (the controller's cost, not the
+recorder's)::
 
-    python -m animat.bench_record                      # light-circle, 10,000 cycles
-    python -m animat.bench_record --cycles 2000 --repeats 3
+    python -m animat.bench_record                      # light-circle, oracle, 10,000 cycles
+    python -m animat.bench_record --controller lcs --cycles 1000 --repeats 1
 """
 
 from __future__ import annotations
@@ -23,12 +26,34 @@ from animat.recording import Recorder
 from animat.runner import run_episode
 
 
+class _TimedRecorder(Recorder):
+    """A Recorder that also times the controller's ``telemetry()`` calls."""
+
+    telemetry_s = 0.0
+
+    def on_start(self, robot, controller, task, cfg) -> None:
+        super().on_start(robot, controller, task, cfg)
+        inner = self._telemetry
+        if inner is None:
+            return
+
+        def timed():
+            t0 = time.perf_counter()
+            try:
+                return inner()
+            finally:
+                self.telemetry_s += time.perf_counter() - t0
+
+        self._telemetry = timed
+
+
 def bench_record(
     preset: str = "light-circle",
     cycles: int = 10_000,
     repeats: int = 3,
     controller: str = "oracle",
     seed: int = 0,
+    telemetry: bool = True,
 ) -> dict[str, Any]:
     """Time episodes with and without recording, interleaved; medians of ``repeats``.
 
@@ -38,16 +63,19 @@ def bench_record(
         repeats: pairs of runs (plain, recorded); medians are reported.
         controller: the controller spec.
         seed: the seed of every run (all runs are the same episode).
+        telemetry: record the controller's telemetry (when it has any).
 
     Returns:
         ``plain_s``, ``recorded_s`` (medians of whole episodes), ``plain_loop_s``,
-        ``recorded_loop_s`` (the loops alone), ``overhead`` (recorded / plain - 1),
-        ``us_per_cycle`` (the recording's added time per cycle), ``bytes``,
+        ``recorded_loop_s`` (the loops alone), ``plain_cpu_s``, ``recorded_cpu_s`` (process
+        CPU time), ``overhead`` (recorded / plain - 1, wall-clock), ``cpu_overhead``,
+        ``us_per_cycle`` (the recording's added wall time per cycle), ``telemetry_s`` (the
+        controller's ``telemetry()`` calls in the recorded run), ``bytes``,
         ``bytes_per_cycle`` and the settings.
     """
     if repeats < 1 or cycles < 1:
         raise ValueError("cycles and repeats must be >= 1")
-    plain, recorded, plain_loop, rec_loop = [], [], [], []
+    plain, recorded, plain_loop, rec_loop, plain_cpu, rec_cpu, tel = [], [], [], [], [], [], []
     size = 0
     with tempfile.TemporaryDirectory(prefix="animat-bench-record-") as tmp:
         path = os.path.join(tmp, "episode.rrd")
@@ -59,22 +87,28 @@ def bench_record(
             seed=seed,
             controller=controller,
             progress=False,
-            hooks=[Recorder(path, name=preset, cycles=50)],
+            hooks=[Recorder(path, name=preset, cycles=50, telemetry=telemetry)],
         )
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             r = run_episode(preset, cycles=cycles, seed=seed, controller=controller, progress=False)
             plain.append(time.perf_counter() - t0)
+            plain_cpu.append(time.process_time() - c0)
             plain_loop.append(r.metrics["timing"]["loop_s"])
-            rec = Recorder(path, name=preset, cycles=cycles, controller=controller)
-            t0 = time.perf_counter()
+            rec = _TimedRecorder(
+                path, name=preset, cycles=cycles, controller=controller, telemetry=telemetry
+            )
+            c0, t0 = time.process_time(), time.perf_counter()
             r = run_episode(
                 preset, cycles=cycles, seed=seed, controller=controller, progress=False, hooks=[rec]
             )
             recorded.append(time.perf_counter() - t0)
+            rec_cpu.append(time.process_time() - c0)
             rec_loop.append(r.metrics["timing"]["loop_s"])
+            tel.append(rec.telemetry_s)
             size = os.path.getsize(path)
     p, q = statistics.median(plain), statistics.median(recorded)
+    pc, qc = statistics.median(plain_cpu), statistics.median(rec_cpu)
     return {
         "preset": preset,
         "controller": controller,
@@ -84,8 +118,12 @@ def bench_record(
         "recorded_s": q,
         "plain_loop_s": statistics.median(plain_loop),
         "recorded_loop_s": statistics.median(rec_loop),
+        "plain_cpu_s": pc,
+        "recorded_cpu_s": qc,
         "overhead": q / p - 1.0,
+        "cpu_overhead": qc / pc - 1.0,
         "us_per_cycle": (q - p) / cycles * 1e6,
+        "telemetry_s": statistics.median(tel),
         "bytes": size,
         "bytes_per_cycle": size / cycles,
     }
@@ -112,6 +150,15 @@ def print_record(r: dict[str, Any]) -> None:
         f"({r['us_per_cycle']:.1f} us/cycle; {verdict} the <= 25 % target)"
     )
     print(
+        f"  CPU time                   {r['plain_cpu_s']:7.3f} s -> {r['recorded_cpu_s']:.3f} s "
+        f"({100 * r['cpu_overhead']:+.1f} %, rerun's writer threads included)"
+    )
+    if r["telemetry_s"] > 0:
+        print(
+            f"  of which telemetry()       {r['telemetry_s']:7.3f} s   "
+            f"({r['telemetry_s'] / n * 1e6:.1f} us/cycle, the controller's own cost)"
+        )
+    print(
         f"  recording size             {r['bytes'] / 1e6:7.2f} MB  "
         f"({r['bytes_per_cycle']:.0f} bytes/cycle)"
     )
@@ -125,8 +172,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--controller", default="oracle")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--no-telemetry", action="store_true", help="do not record the controller's telemetry"
+    )
     args = parser.parse_args(argv)
-    print_record(bench_record(args.preset, args.cycles, args.repeats, args.controller, args.seed))
+    r = bench_record(
+        args.preset,
+        args.cycles,
+        args.repeats,
+        args.controller,
+        args.seed,
+        telemetry=not args.no_telemetry,
+    )
+    print_record(r)
     return 0
 
 

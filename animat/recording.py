@@ -187,6 +187,8 @@ class Recorder:
         chunk: cycles buffered before the columns are sent.
         window: cycles in the running-performance window.
         rec_id: an explicit recording id (default: :func:`recording_id`).
+        telemetry: record the controller's ``telemetry()`` every cycle when it has one
+            (its cost is the controller's: it is called once a cycle).
 
     Raises:
         ValueError: when ``path`` does not end in ``.rrd`` or ``chunk`` is not positive.
@@ -201,6 +203,7 @@ class Recorder:
         chunk: int = CHUNK_CYCLES,
         window: int = PERFORMANCE_WINDOW,
         rec_id: str | None = None,
+        telemetry: bool = True,
     ):
         path = os.fspath(path)
         if not path.endswith(".rrd"):
@@ -214,6 +217,7 @@ class Recorder:
         self.chunk = chunk
         self.window = int(window)
         self.rec_id = rec_id
+        self.record_telemetry = bool(telemetry)
         self.rec: rr.RecordingStream | None = None
         self.rows = 0
         self._closed = False
@@ -232,7 +236,7 @@ class Recorder:
         from robot.config import to_dict
 
         ctrl_name = self.controller_spec or getattr(controller, "name", type(controller).__name__)
-        telemetry = getattr(controller, "telemetry", None)
+        telemetry = getattr(controller, "telemetry", None) if self.record_telemetry else None
         self.start(
             robot,
             cfg,
