@@ -31,14 +31,21 @@ class ArchConfig:
             predator); monolithic has one LCS reading all of them.
         stay_below: vectorial/hierarchical: a summed (averaged) move shorter than this is
             "stay".
+        excitation_levels: hierarchical: a module's excitation for the coordinator's 2-bit
+            codes 00, 01, 10, 11.
     """
 
     name: str = "monolithic"
     stay_below: float = 0.5
+    excitation_levels: tuple[float, float, float, float] = (0.25, 0.5, 0.75, 1.0)
 
     def __post_init__(self):
         check_choice("arch", "name", self.name, ARCHITECTURES)
         check_range("arch", "stay_below", self.stay_below, 0, 2)
+        if len(self.excitation_levels) != 4:
+            raise ConfigError("arch.excitation_levels takes 4 numbers in [0, 1]")
+        for v in self.excitation_levels:
+            check_range("arch", "excitation_levels", v, 0, 1)
 
 
 @dataclass(frozen=True)

@@ -37,7 +37,10 @@ def _make_lcs(cfg: RunConfig, rng: np.random.Generator) -> Controller:
         cfg.lcs,
         rng,
         coordinator=cfg.coordinator,
-        params={"stay_below": cfg.arch.stay_below},
+        params={
+            "stay_below": cfg.arch.stay_below,
+            "excitation_levels": list(cfg.arch.excitation_levels),
+        },
     )
 
 

@@ -83,7 +83,7 @@ class ModuleSpec:
 
 def acting_strength(lcs: ClassifierSystem) -> float:
     """Strength of the strongest classifier of the LCS's last action set (0 if none)."""
-    idx = lcs._last_as  # noqa: SLF001 - the action set of the last step
+    idx = lcs.action_set
     if idx.size == 0:
         return 0.0
     return float(lcs.strength[idx].max())
@@ -202,20 +202,44 @@ class Architecture(Controller):
         }
         return ruleset_to_dict(self.lcs, self.architecture, layout=layout)
 
-    def telemetry(self) -> dict[str, dict[str, Any]]:
-        """Per LCS: matched count, last action set's strongest rule, top rules, GA runs,
-        excitation and control (for recordings)."""
+    def _rule_text(self, name: str, lcs: ClassifierSystem, i: int) -> str:
+        # Rules change only when the GA runs or covering fires: cache their text until then.
+        key = (lcs.n_ga, lcs.n_covered)
+        cache = self._texts.get(name)
+        if cache is None or cache[0] != key:
+            cache = self._texts[name] = (key, {})
+        text = cache[1].get(i)
+        if text is None:
+            text = cache[1][i] = str(lcs.rule(i))
+        return text
+
+    def telemetry(self, top: int = 3) -> dict[str, dict[str, Any]]:
+        """Per LCS, for recordings: whether it acted, how many classifiers matched, the
+        strongest rule of its action set (the winner) and its strength, the ``top``
+        strongest rules ``[(text, strength), ...]``, GA runs, and, where they apply, the
+        module's excitation and whether it controls the robot."""
+        if not hasattr(self, "_texts"):
+            self._texts: dict[str, tuple] = {}
         out = {}
         for name, lcs in self.lcs.items():
-            idx = lcs._last_as  # noqa: SLF001
-            winner = ""
-            if name in self.acted and idx.size:
+            acted = name in self.acted
+            idx = lcs.action_set
+            winner, wstrength = "", 0.0
+            if acted and idx.size:
                 best = int(idx[np.argmax(lcs.strength[idx])])
-                winner = str(lcs.rules[best]) if hasattr(lcs, "rules") else ""
+                winner, wstrength = self._rule_text(name, lcs, best), float(lcs.strength[best])
+            k = min(top, lcs.strength.size)
+            strongest = np.argpartition(lcs.strength, -k)[-k:]
+            strongest = strongest[np.argsort(-lcs.strength[strongest])]
             info: dict[str, Any] = {
-                "acted": name in self.acted,
+                "acted": acted,
+                "matched": lcs.n_matched if acted else 0,
                 "winner": winner,
-                "ga_events": int(getattr(lcs, "n_ga", 0)),
+                "winner_strength": wstrength,
+                "top_rules": [
+                    (self._rule_text(name, lcs, int(i)), float(lcs.strength[i])) for i in strongest
+                ],
+                "ga_events": int(lcs.n_ga),
             }
             if name in self.excitation:
                 info["excitation"] = self.excitation[name]

@@ -394,6 +394,8 @@ class ClassifierSystem:
         self.cycle = 0
         #: Diagnostics since construction (not saved): covering events and GA invocations.
         self.n_covered = 0
+        #: Classifiers that matched on the last cycle (after covering).
+        self.n_matched = 0
         self.n_ga = 0
         self._ga_clock = 0
         self._pend_msgs = np.zeros(0, np.int64)
@@ -521,6 +523,7 @@ class ClassifierSystem:
                     self.care, self.val, self.neg, self.internal, self.strength,
                     self._msgs, n_msgs, self._active, self._pmsg, self._stats,
                 )  # fmt: skip
+        self.n_matched = int(n)
         noise = self.rng.standard_normal(n) if self._noisy and n else self._noise0
         if self._roulette:
             self._fp[K.F_U] = self.rng.random()

@@ -25,7 +25,7 @@ def fixed(arch, name, action, strength=10.0):
 
     def step(msgs):
         calls.append(list(msgs))
-        lcs._last_as = np.array([0])
+        lcs._last_as = np.array([0])  # the action set the architecture reads
         lcs.strength[0] = strength
         return action
 
