@@ -55,6 +55,7 @@ class IsoTpLink:
         self._queue: deque[isotp.CanMessage] = deque()
         self.errors: list[Exception] = []
         self._send = send
+        self._most = 0
 
         def rxfn() -> isotp.CanMessage | None:
             return self._queue.popleft() if self._queue else None
@@ -91,6 +92,7 @@ class IsoTpLink:
     def process(self) -> None:
         """Run the ISO-TP state machines (consume fed segments, send what is due)."""
         self.stack.process()
+        self._most = max(self._most, len(getattr(self.stack, "rx_buffer", b"")))
 
     def send(self, payload: bytes) -> None:
         """Queue a payload for transmission (sent by :meth:`process`)."""
@@ -107,5 +109,5 @@ class IsoTpLink:
 
     @property
     def bytes_received(self) -> int:
-        """Bytes of the payload being received so far (0 when idle)."""
-        return len(getattr(self.stack, "rx_buffer", b""))
+        """The most bytes of a payload this link held at once (what arrived before a stall)."""
+        return max(self._most, len(getattr(self.stack, "rx_buffer", b"")))
