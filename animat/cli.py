@@ -309,6 +309,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--repeats", type=int, default=5, help="repeats; medians are reported")
     p.add_argument("--quick", action="store_true", help="short run (lcs)")
     p.set_defaults(func=cmd_bench)
+
+    from animat.export import add_export_parser
+    from animat.hil import add_hil_parser
+
+    add_export_parser(sub)
+    add_hil_parser(sub, add_common)
     return parser
 
 

@@ -1,0 +1,108 @@
+"""``animat export``: a rule set as versioned JSON, the compact binary, or a C header.
+
+The input is a rule set as ``animat run`` writes it (``ruleset.json``) or a binary from a
+previous export (recognised by its magic), so ``json -> bin -> json`` round-trips. Output
+is written to a temporary file and renamed, so an interrupted export never leaves a
+half-written file. The formats are :mod:`sim2real.packing`'s.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from typing import Any
+
+#: Export formats and the file suffix each is inferred from.
+FORMATS = {"json": ".json", "bin": ".bin", "c": ".h"}
+
+
+def write_bytes_atomic(path: str, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and a rename."""
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+    os.replace(tmp, path)
+
+
+def infer_format(out: str) -> str:
+    """The format named by an output file's suffix (``.json``, ``.bin``, ``.h``)."""
+    for fmt, suffix in FORMATS.items():
+        if out.lower().endswith(suffix):
+            return fmt
+    raise ValueError(
+        f"cannot tell the format from {out!r}: pass --format json|bin|c or name the file "
+        "*.json, *.bin or *.h"
+    )
+
+
+def export_ruleset(
+    source: str, fmt: str | None, out: str, prefix: str = "animat"
+) -> dict[str, Any]:
+    """Convert the rule set at ``source`` into ``fmt`` and write it to ``out``.
+
+    Args:
+        source: A JSON rule set or a rule-set binary.
+        fmt: ``json``, ``bin`` or ``c`` (None: from ``out``'s suffix).
+        out: The output file.
+        prefix: The C identifiers' prefix (format ``c``).
+
+    Returns:
+        ``{"format", "path", "bytes", "crc32", "architecture", "modules", "classifiers"}``.
+
+    Raises:
+        ValueError: For an unknown format, or a rule set that is invalid or does not fit.
+        FileNotFoundError: If ``source`` does not exist.
+    """
+    from sim2real.packing import load_ruleset, pack_ruleset, ruleset_to_c
+
+    fmt = infer_format(out) if fmt is None else fmt
+    if fmt not in FORMATS:
+        raise ValueError(f"unknown format {fmt!r}; use one of {', '.join(FORMATS)}")
+    rs = load_ruleset(source)
+    blob = pack_ruleset(rs)
+    if fmt == "json":
+        data = (json.dumps(rs, indent=1) + "\n").encode("utf-8")
+    elif fmt == "bin":
+        data = blob
+    else:
+        data = ruleset_to_c(blob, prefix=prefix).encode("ascii")
+    parent = os.path.dirname(os.path.abspath(out))
+    os.makedirs(parent, exist_ok=True)
+    write_bytes_atomic(out, data)
+    return {
+        "format": fmt,
+        "path": out,
+        "bytes": len(data),
+        "crc32": int.from_bytes(blob[12:16], "little"),
+        "architecture": rs["architecture"],
+        "modules": list(rs["modules"]),
+        "classifiers": sum(len(m["classifiers"]) for m in rs["modules"].values()),
+    }
+
+
+def add_export_parser(sub: Any) -> None:
+    """Register ``animat export`` on the CLI's subparsers."""
+    p = sub.add_parser(
+        "export", help="export a rule set as versioned JSON, compact binary or a C header"
+    )
+    p.add_argument("ruleset", metavar="RULESET", help="a ruleset.json (or a binary export)")
+    p.add_argument(
+        "--format",
+        choices=list(FORMATS),
+        default=None,
+        help="json, bin or c (default: from the -o suffix .json/.bin/.h)",
+    )
+    p.add_argument("-o", "--out", required=True, metavar="FILE", help="the file to write")
+    p.add_argument("--prefix", default="animat", help="C identifier prefix (format c)")
+    p.set_defaults(func=cmd_export)
+
+
+def cmd_export(args: Any) -> int:
+    """``animat export``: convert and print one line about what was written."""
+    info = export_ruleset(args.ruleset, args.format, args.out, prefix=args.prefix)
+    print(
+        f"wrote {info['path']} ({info['format']}, {info['bytes']} bytes): "
+        f"{info['architecture']}, {len(info['modules'])} module(s), {info['classifiers']} "
+        f"classifiers, CRC-32 0x{info['crc32']:08x}"
+    )
+    return 0

@@ -1,0 +1,338 @@
+"""``animat hil``: a whole episode through a virtual CAN bus (hardware in the loop).
+
+controller -> ``sim2real.CanRobot`` -> python-can ``virtual`` bus -> ``sim2real.RobotNode``
+-> ``SimRobot``. The runner's ``interface`` hook puts the CAN robot between the controller
+and the simulated robot; the task still judges from the SimRobot's ground truth, so the run
+writes the same ``metrics.json``/``episode.csv`` as ``animat run`` (plus a ``hil`` section
+and the bus statistics under ``timing.bus``) and a log of every frame (``bus.blf`` or
+``.asc``). In lockstep without latency or drops the episode is the one ``animat run`` gives
+for the same preset, seed and controller; lost frames are retransmitted and never change
+the trajectory in lockstep.
+
+With ``ruleset`` the rule set is deployed over ISO-TP first and runs *on the node*
+(``sim2real.OnboardController``: the node decides every move, learning frozen unless
+``learning``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import statistics
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from robot.config import ConfigError
+
+
+def _check(name: str, value: float, lo: float, hi: float) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{name} takes a number, got {value!r}")
+    if not lo <= value < hi:
+        raise ConfigError(f"{name} must lie in [{lo:g}, {hi:g}), got {value}")
+    return float(value)
+
+
+def run_hil(
+    preset: str,
+    *,
+    cycles: int | None = None,
+    seed: int = 0,
+    overrides: Sequence[str] = (),
+    controller: str | None = None,
+    ruleset: str | os.PathLike | None = None,
+    learning: bool = False,
+    mode: str = "lockstep",
+    latency_ms: float = 0.0,
+    drop: float = 0.0,
+    log: str | os.PathLike | None = None,
+    out_dir: str | None = None,
+    progress: bool | None = None,
+) -> Any:
+    """Run one episode of ``preset`` over a virtual CAN bus; returns the runner's result.
+
+    Args:
+        preset: A preset name.
+        cycles: Episode length (default: the preset's).
+        seed: Seeds the world, the controller, the onboard rule set and the drops.
+        overrides: ``key=value`` config overrides.
+        controller: A controller spec as for ``animat run`` (default: run's default); not
+            with ``ruleset``.
+        ruleset: Deploy this rule set (JSON or binary) and run it onboard.
+        learning: Let the onboard rule set learn from the rewards (default: frozen).
+        mode: The node's timing, ``lockstep`` (fast) or ``realtime`` (0.1 s a cycle).
+        latency_ms: Delay of every frame, each way, in milliseconds.
+        drop: Probability that a frame is lost, each way.
+        log: The bus log (``.blf`` or ``.asc``; default ``OUT/bus.blf`` when ``out_dir``).
+        out_dir: Where to write the files.
+        progress: Show the runner's progress bar.
+
+    Raises:
+        ConfigError/ValueError: For bad arguments; ``sim2real.DeployError`` when the node
+            rejects the rule set.
+    """
+    from animat.runner import run_episode, write_atomic
+    from sim2real import OnboardController, load_ruleset, virtual_rig
+    from sim2real.node import MODES
+
+    if mode not in MODES:
+        raise ConfigError(f"--mode takes one of {', '.join(MODES)}, got {mode!r}")
+    latency_ms = _check("--latency-ms", latency_ms, 0.0, 10_000.0)
+    drop = _check("--drop", drop, 0.0, 0.9)
+    if ruleset is not None and controller is not None:
+        raise ConfigError("--ruleset runs the deployed rule set onboard; leave out --controller")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= 0xFFFFFFFF:
+        raise ConfigError(f"--seed takes a whole number 0..4294967295, got {seed!r}")
+    if log is None and out_dir is not None:
+        log = os.path.join(out_dir, "bus.blf")
+    if log is not None:
+        os.makedirs(os.path.dirname(os.path.abspath(log)), exist_ok=True)
+    kwargs: dict[str, Any] = {}
+    onboard = None
+    modules: list[str] = []
+    if ruleset is not None:
+        rs = load_ruleset(ruleset)  # fails here, clearly, before any bus exists
+        modules = list(rs["modules"])
+        onboard = OnboardController(learning=learning, seed=seed, modules=modules)
+        kwargs["controller"] = onboard
+    elif controller is not None:
+        kwargs["controller"] = controller
+    rigs: list[Any] = []
+
+    def interface(sim):
+        rig = virtual_rig(
+            sim,
+            mode=mode,
+            latency_s=latency_ms / 1000.0,
+            drop=drop,
+            seed=seed,
+            log=log,
+            ruleset=ruleset,
+        )
+        rigs.append(rig)
+        if onboard is not None:
+            onboard.attach(rig.robot)
+        return rig.robot
+
+    result = run_episode(
+        preset,
+        cycles=cycles,
+        seed=seed,
+        overrides=overrides,
+        out_dir=out_dir,
+        progress=progress,
+        interface=interface,
+        **kwargs,
+    )
+    rig = rigs[0]
+    m = result.metrics
+    m["hil"] = {
+        "mode": mode,
+        "latency_ms": latency_ms,
+        "drop": drop,
+        "node_id": rig.node.node_id,
+        "onboard": onboard is not None,
+        "learning": bool(learning) if onboard is not None else None,
+        "ruleset": os.fspath(ruleset) if ruleset is not None else None,
+        "deployed_crc": f"0x{rig.deployed_crc:08x}" if rig.deployed_crc is not None else None,
+        "log": os.fspath(log) if log is not None else None,
+    }
+    bus = rig.bus_stats()
+    loop_s = m["timing"].get("loop_s") or 0.0
+    bus["frames_per_s_episode"] = round(bus["frames"] / loop_s, 1) if loop_s else None
+    m["timing"]["bus"] = bus
+    if out_dir is not None:
+        write_atomic(os.path.join(out_dir, "metrics.json"), json.dumps(m, indent=2) + "\n")
+        if log is not None:
+            result.files["bus_log"] = os.fspath(log)
+    return result
+
+
+def protocol_rates(n: int = 20000) -> dict[str, float]:
+    """Frames per second of the protocol alone: cantools encode and strict decode."""
+    from sim2real import Protocol
+
+    p = Protocol(1)
+    t = time.perf_counter()
+    for i in range(n):
+        msg = p.encode("MotorCmd", Motor=i & 15, Seq=i & 0xFF, Speed=0)
+    enc = n / (time.perf_counter() - t)
+    t = time.perf_counter()
+    for _ in range(n):
+        p.decode(msg)
+    dec = n / (time.perf_counter() - t)
+    return {"encode_per_s": enc, "decode_per_s": dec}
+
+
+def bench_hil(
+    preset: str = "light-circle",
+    cycles: int = 1000,
+    repeats: int = 3,
+    controller: str = "random",
+) -> dict[str, Any]:
+    """Interleaved ``animat run`` and ``animat hil`` (lockstep) episodes; medians.
+
+    Returns:
+        ``run_cycles_per_s``, ``hil_cycles_per_s``, ``hil_frames_per_s`` (all frames on the
+        bus over the episode loop), ``frames_per_cycle``, the slowdown, and the protocol's
+        encode/decode rates.
+    """
+    from animat.runner import run_episode
+
+    run_rates, hil_rates, frame_rates, per_cycle = [], [], [], []
+    for _ in range(repeats):
+        r = run_episode(preset, cycles=cycles, seed=0, controller=controller, progress=False)
+        run_rates.append(r.metrics["timing"]["cycles_per_s"])
+        h = run_hil(preset, cycles=cycles, seed=0, controller=controller, progress=False)
+        hil_rates.append(h.metrics["timing"]["cycles_per_s"])
+        bus = h.metrics["timing"]["bus"]
+        frame_rates.append(bus["frames_per_s_episode"])
+        per_cycle.append(bus["frames"] / cycles)
+    rates = protocol_rates()
+    run_m, hil_m = statistics.median(run_rates), statistics.median(hil_rates)
+    return {
+        "preset": preset,
+        "cycles": cycles,
+        "repeats": repeats,
+        "controller": controller,
+        "run_cycles_per_s": run_m,
+        "hil_cycles_per_s": hil_m,
+        "slowdown": run_m / hil_m,
+        "hil_frames_per_s": statistics.median(frame_rates),
+        "frames_per_cycle": statistics.median(per_cycle),
+        **rates,
+    }
+
+
+def print_bench(b: dict[str, Any], file=sys.stdout) -> None:
+    """The benchmark as a few lines."""
+    print(
+        f"animat hil bench: {b['preset']}, {b['cycles']} cycles x {b['repeats']} repeats "
+        f"(medians, controller {b['controller']}, lockstep, virtual bus)",
+        file=file,
+    )
+    print(f"  animat run            {b['run_cycles_per_s']:>9,.0f} cycles/s", file=file)
+    print(
+        f"  animat hil            {b['hil_cycles_per_s']:>9,.0f} cycles/s   "
+        f"({b['slowdown']:.1f}x slower)",
+        file=file,
+    )
+    print(
+        f"  bus during hil        {b['hil_frames_per_s']:>9,.0f} frames/s   "
+        f"({b['frames_per_cycle']:.2f} frames a cycle, logged)",
+        file=file,
+    )
+    print(
+        f"  protocol (cantools)   {b['encode_per_s']:>9,.0f} encodes/s, "
+        f"{b['decode_per_s']:,.0f} strict decodes/s",
+        file=file,
+    )
+
+
+# ----------------------------------------------------------------------------------------
+# command line
+# ----------------------------------------------------------------------------------------
+
+
+def add_hil_parser(sub: Any, add_common: Any) -> None:
+    """Register ``animat hil`` on the CLI's subparsers (``add_common``: PRESET, --set, --seed)."""
+    p = sub.add_parser(
+        "hil",
+        help="run an episode through a virtual CAN bus (controller -> CanRobot -> RobotNode -> "
+        "SimRobot), logging every frame",
+    )
+    add_common(p)
+    p.add_argument("--cycles", type=int, default=None, help="episode length (default: preset's)")
+    p.add_argument(
+        "--ruleset",
+        default=None,
+        metavar="FILE",
+        help="deploy this rule set (JSON or binary) over ISO-TP and run it on the node",
+    )
+    p.add_argument(
+        "--learning",
+        action="store_true",
+        help="with --ruleset: the onboard rule set learns from the rewards (default frozen)",
+    )
+    p.add_argument(
+        "--controller",
+        default=None,
+        help="host-side controller as for `animat run` (default: run's); not with --ruleset",
+    )
+    p.add_argument(
+        "--mode",
+        default="lockstep",
+        choices=["lockstep", "realtime"],
+        help="node timing: lockstep (one period per command, fast) or realtime (0.1 s a cycle)",
+    )
+    p.add_argument("--latency-ms", type=float, default=0.0, help="delay of every frame, each way")
+    p.add_argument(
+        "--drop", type=float, default=0.0, help="probability a frame is lost, each way (seeded)"
+    )
+    p.add_argument(
+        "--log", default=None, metavar="FILE", help="bus log, .blf or .asc (default OUT/bus.blf)"
+    )
+    p.add_argument("--out", default=None, help="output folder (default runs/PRESET-seedS-hil)")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--bench",
+        action="store_true",
+        help="instead of one episode: time `animat run` against `animat hil` (interleaved)",
+    )
+    p.add_argument("--repeats", type=int, default=3, help="--bench: repeats (medians)")
+    p.set_defaults(func=cmd_hil)
+
+
+def cmd_hil(args: Any) -> int:
+    """``animat hil``: one episode (or ``--bench``); prints a summary line and the files."""
+    if args.bench:
+        if args.repeats < 1:
+            raise ConfigError(f"--repeats takes a whole number >= 1, got {args.repeats}")
+        print_bench(
+            bench_hil(
+                args.preset,
+                cycles=args.cycles or 1000,
+                repeats=args.repeats,
+                controller=args.controller or "random",
+            )
+        )
+        return 0
+    out = args.out or os.path.join("runs", f"{args.preset}-seed{args.seed}-hil")
+    result = run_hil(
+        args.preset,
+        cycles=args.cycles,
+        seed=args.seed,
+        overrides=args.set,
+        controller=args.controller,
+        ruleset=args.ruleset,
+        learning=args.learning,
+        mode=args.mode,
+        latency_ms=args.latency_ms,
+        drop=args.drop,
+        log=args.log,
+        out_dir=out,
+        progress=None if not args.quiet else False,
+    )
+    m = result.metrics
+    perf = m["performance"]
+    bus = m["timing"]["bus"]
+    hil = m["hil"]
+    parts = [
+        f"{m['preset']} seed {m['seed']} over CAN ({hil['mode']}, latency {hil['latency_ms']:g} "
+        f"ms, drop {hil['drop']:g}): {m['cycles']} cycles, controller {m['controller']}"
+    ]
+    if hil["onboard"]:
+        parts.append(
+            f"rule set {hil['deployed_crc']} onboard, learning {'on' if hil['learning'] else 'off'}"
+        )
+    parts.append(f"performance {perf:.3f}" if perf is not None else "performance n/a")
+    parts.append(
+        f"{m['timing']['cycles_per_s']:,.0f} cycles/s, {bus['frames']} frames "
+        f"({bus['host_dropped'] + bus['node_dropped']} dropped, {bus['retries']} retransmitted)"
+    )
+    print("; ".join(parts))
+    print(f"wrote {', '.join(sorted(result.files.values()))}")
+    return 0
