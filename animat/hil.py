@@ -300,8 +300,18 @@ def cmd_hil(args: Any) -> int:
             )
         )
         return 0
+    from sim2real import DeployError
+
     out = args.out or os.path.join("runs", f"{args.preset}-seed{args.seed}-hil")
-    result = run_hil(
+    try:
+        result = _run_cli(args, out)
+    except DeployError as exc:
+        raise ValueError(str(exc)) from None  # the node's reason, as one line (exit 2)
+    return _summary(result)
+
+
+def _run_cli(args: Any, out: str) -> Any:
+    return run_hil(
         args.preset,
         cycles=args.cycles,
         seed=args.seed,
@@ -316,6 +326,9 @@ def cmd_hil(args: Any) -> int:
         out_dir=out,
         progress=None if not args.quiet else False,
     )
+
+
+def _summary(result: Any) -> int:
     m = result.metrics
     perf = m["performance"]
     bus = m["timing"]["bus"]

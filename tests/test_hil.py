@@ -1,0 +1,175 @@
+"""animat hil: episodes through a virtual CAN bus, equal to animat run, logged, onboard runs."""
+
+from __future__ import annotations
+
+import json
+
+import can
+import pytest
+
+from animat.cli import main
+from animat.hil import run_hil
+from animat.runner import run_episode
+from sim2real.protocol import Protocol
+from sim2real.testing import no_open_buses  # noqa: F401 - autouse fixture
+
+VOLATILE = {"timing", "hil"}
+
+
+def read(path):
+    return path.read_bytes()
+
+
+def stable(metrics):
+    return {k: v for k, v in metrics.items() if k not in VOLATILE}
+
+
+@pytest.mark.parametrize("controller", ["random", "oracle", "lcs"])
+def test_lockstep_hil_equals_run(tmp_path, controller):
+    a = run_episode("light-circle", cycles=250, seed=3, controller=controller,
+                    out_dir=str(tmp_path / "run"), progress=False)  # fmt: skip
+    b = run_hil("light-circle", cycles=250, seed=3, controller=controller,
+                out_dir=str(tmp_path / "hil"), progress=False)  # fmt: skip
+    assert read(tmp_path / "run" / "episode.csv") == read(tmp_path / "hil" / "episode.csv")
+    assert stable(a.metrics) == stable(b.metrics)
+    if controller == "lcs":
+        assert read(tmp_path / "run" / "ruleset.json") == read(tmp_path / "hil" / "ruleset.json")
+    bus = b.metrics["timing"]["bus"]
+    assert bus["node"]["steps"] == 250 and bus["frames"] >= 250 * 5
+    assert b.metrics["hil"]["mode"] == "lockstep"
+
+
+def test_cli_hil_equals_cli_run(tmp_path, capsys):
+    run_dir, hil_dir = tmp_path / "run", tmp_path / "hil"
+    assert main(["run", "light-circle", "--seed", "2", "--cycles", "200", "--out", str(run_dir),
+                 "-q", "--no-record"]) == 0  # fmt: skip
+    assert main(["hil", "light-circle", "--seed", "2", "--cycles", "200", "--out", str(hil_dir),
+                 "-q"]) == 0  # fmt: skip
+    out = capsys.readouterr().out
+    assert "over CAN (lockstep" in out and "bus.blf" in out
+    assert read(run_dir / "episode.csv") == read(hil_dir / "episode.csv")
+    m = json.loads((hil_dir / "metrics.json").read_text())
+    assert m["timing"]["bus"]["frames"] > 0 and m["hil"]["log"].endswith("bus.blf")
+
+
+def test_latency_and_drops_complete_and_keep_the_lockstep_trajectory(tmp_path):
+    ref = run_episode("light-circle", cycles=120, seed=1, controller="random",
+                      out_dir=str(tmp_path / "run"), progress=False)  # fmt: skip
+    res = run_hil("light-circle", cycles=120, seed=1, controller="random", latency_ms=2.0,
+                  drop=0.05, out_dir=str(tmp_path / "hil"), progress=False)  # fmt: skip
+    bus = res.metrics["timing"]["bus"]
+    assert res.metrics["cycles"] == 120 and res.metrics["performance"] is not None
+    assert bus["host_dropped"] + bus["node_dropped"] > 0 and bus["retries"] > 0
+    # lost frames are retransmitted; lockstep never steps twice for one command
+    assert bus["node"]["steps"] == 120
+    assert read(tmp_path / "run" / "episode.csv") == read(tmp_path / "hil" / "episode.csv")
+    assert res.metrics["performance"] == ref.metrics["performance"]
+
+
+def test_drops_are_seeded_per_id_whatever_else_is_sent():
+    """One generator per arbitration id: a frame's fate depends on the seed and how many
+    frames of its id went before, not on the other traffic (heartbeats, retries)."""
+    from sim2real import ImpairedBus
+    from sim2real.testing import unique_channel
+
+    def fates(seed, noise):
+        ch = unique_channel("drops")
+        with can.Bus(interface="virtual", channel=ch) as rx:
+            with ImpairedBus(can.Bus(interface="virtual", channel=ch), drop=0.3, seed=seed) as tx:
+                for i in range(200):
+                    tx.send(can.Message(arbitration_id=0x25, data=[i % 256], is_extended_id=False))
+                    for _ in range(noise * (i % 3)):
+                        tx.send(can.Message(arbitration_id=0x23, data=[0], is_extended_id=False))
+            got = []
+            while (m := rx.recv(0)) is not None:
+                if m.arbitration_id == 0x25:
+                    got.append(m.data[0])
+        return got
+
+    a, b, c = fates(7, 0), fates(7, 2), fates(8, 0)
+    assert a == b, "the same MotorCmd frames survive, whatever else is on the bus"
+    assert 100 < len(a) < 180 and a != c
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc"])
+def test_every_frame_is_logged(tmp_path, suffix):
+    log = tmp_path / f"bus{suffix}"
+    res = run_hil("light-circle", cycles=40, seed=0, controller="oracle", log=str(log),
+                  progress=False)  # fmt: skip
+    frames = list(can.LogReader(str(log)))
+    bus = res.metrics["timing"]["bus"]
+    assert len(frames) == bus["frames"]
+    p = Protocol(1)
+    ids = {f.arbitration_id for f in frames}
+    for name in ("Heartbeat", "HostHeartbeat", "MotorCmd", "SensorMsgs", "CycleStatus", "RawUs"):
+        assert p.frame_id(name) in ids
+    cmds = [f for f in frames if f.arbitration_id == p.frame_id("MotorCmd")]
+    assert len(cmds) == 40 + bus["retries"]
+
+
+def test_realtime_hil_completes(tmp_path):
+    res = run_hil("light-circle", cycles=12, seed=0, controller="oracle", mode="realtime",
+                  progress=False)  # fmt: skip
+    assert res.metrics["cycles"] == 12 and res.metrics["hil"]["mode"] == "realtime"
+    assert res.metrics["timing"]["loop_s"] >= 12 * 0.1 * 0.8  # the node's wall clock
+
+
+def test_onboard_trained_rule_set_performs(tmp_path, capsys):
+    """Train with `animat run light-circle` (1,000 cycles), deploy over CAN, run it onboard with
+    learning frozen: performance >= 0.8 on light-circle."""
+    try:
+        from controllers import LCSController  # noqa: F401
+    except ImportError:  # pragma: no cover - the LCS landed with issue 3
+        pytest.skip("controllers.LCSController is not importable yet (the LCS issue)")
+    run_dir, hil_dir = tmp_path / "train", tmp_path / "onboard"
+    assert main(["run", "light-circle", "--controller", "lcs", "--cycles", "1000",
+                 "--out", str(run_dir), "-q", "--no-record"]) == 0  # fmt: skip
+    ruleset = run_dir / "ruleset.json"
+    assert ruleset.exists()
+    assert main(["hil", "light-circle", "--ruleset", str(ruleset), "--seed", "1",
+                 "--out", str(hil_dir), "-q"]) == 0  # fmt: skip
+    m = json.loads((hil_dir / "metrics.json").read_text())
+    assert m["controller"] == "onboard" and m["hil"]["onboard"] and m["hil"]["learning"] is False
+    assert m["timing"]["bus"]["node"]["decisions"] == 1000, "every move decided on the node"
+    assert m["timing"]["bus"]["node"]["rewards"] == 0, "learning frozen: no rewards sent"
+    assert m["performance"] >= 0.8, m["performance"]
+    out = capsys.readouterr().out
+    assert "onboard, learning off" in out
+
+
+def test_onboard_learning_on_receives_the_rewards(tmp_path):
+    rs = tmp_path / "rs.json"
+    a = run_episode("light-circle", cycles=100, seed=0, controller="lcs", progress=False)
+    rs.write_text(json.dumps(a.ruleset))
+    res = run_hil("light-circle", cycles=50, seed=0, ruleset=str(rs), learning=True,
+                  progress=False)  # fmt: skip
+    node = res.metrics["timing"]["bus"]["node"]
+    assert node["decisions"] == 50 and node["rewards"] == 50
+
+
+@pytest.mark.parametrize(
+    "args,msg",
+    [
+        (["--ruleset", "r.json", "--controller", "random"], "leave out --controller"),
+        (["--drop", "1.5"], "--drop"),
+        (["--latency-ms", "-1"], "--latency-ms"),
+        (["--log", "bus.txt"], ".blf or .asc"),
+        (["--ruleset", "missing.json"], "No such file"),
+        (["--ruleset", "bad.bin"], "CRC-32 mismatch"),
+    ],
+)
+def test_cli_hil_mistakes_exit_2_with_one_line(tmp_path, monkeypatch, capsys, args, msg):
+    import numpy as np
+
+    from controllers import LCSController
+    from sim2real import pack_ruleset
+
+    monkeypatch.chdir(tmp_path)
+    rs = LCSController(("light",), rng=np.random.default_rng(0)).to_dict()
+    (tmp_path / "r.json").write_text(json.dumps(rs))
+    blob = bytearray(pack_ruleset(rs))
+    blob[200] ^= 0xFF
+    (tmp_path / "bad.bin").write_bytes(bytes(blob))
+    code = main(["hil", "light-circle", "--cycles", "5", "-q", *args])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and msg in err and len(err.splitlines()) == 1, err
