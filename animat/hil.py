@@ -21,6 +21,7 @@ import math
 import os
 import statistics
 import sys
+import tempfile
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -177,8 +178,8 @@ def bench_hil(
 
     Returns:
         ``run_cycles_per_s``, ``hil_cycles_per_s``, ``hil_frames_per_s`` (all frames on the
-        bus over the episode loop), ``frames_per_cycle``, the slowdown, and the protocol's
-        encode/decode rates.
+        bus over the episode loop, each logged to a BLF file), ``frames_per_cycle``, the
+        slowdown, and the protocol's encode/decode rates.
     """
     from animat.runner import run_episode
 
@@ -186,7 +187,11 @@ def bench_hil(
     for _ in range(repeats):
         r = run_episode(preset, cycles=cycles, seed=0, controller=controller, progress=False)
         run_rates.append(r.metrics["timing"]["cycles_per_s"])
-        h = run_hil(preset, cycles=cycles, seed=0, controller=controller, progress=False)
+        with tempfile.TemporaryDirectory() as tmp:  # log every frame, as `animat hil` does
+            log = os.path.join(tmp, "bus.blf")
+            h = run_hil(
+                preset, cycles=cycles, seed=0, controller=controller, log=log, progress=False
+            )
         hil_rates.append(h.metrics["timing"]["cycles_per_s"])
         bus = h.metrics["timing"]["bus"]
         frame_rates.append(bus["frames_per_s_episode"])

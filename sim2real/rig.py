@@ -47,6 +47,21 @@ class _Counter(can.Listener):
             self.last = msg.timestamp
 
 
+class _AsChannel1(can.Listener):
+    """Hands frames to a log writer as CAN channel 1 (BLF/ASC channels are numbers; a
+    virtual channel's name would be read as one when it ends in digits)."""
+
+    def __init__(self, writer: Any) -> None:
+        self.writer = writer
+
+    def on_message_received(self, msg: can.Message) -> None:
+        msg.channel = 1  # the notifier's copy, owned by this listener chain
+        self.writer.on_message_received(msg)
+
+    def stop(self) -> None:
+        self.writer.stop()
+
+
 @dataclass
 class Rig:
     """What :func:`virtual_rig` built. Close it with ``rig.robot.close()`` or ``rig.close()``."""
@@ -152,7 +167,7 @@ def virtual_rig(
         monitor = can.Bus(interface="virtual", channel=channel)
         made.append(monitor)
         logger = can.Logger(log_path) if log_path is not None else None
-        listeners: list[Any] = [counter] + ([logger] if logger is not None else [])
+        listeners: list[Any] = [counter] + ([_AsChannel1(logger)] if logger is not None else [])
         notifier = can.Notifier(monitor, listeners, timeout=0.05)
     except BaseException:
         for b in made:

@@ -173,3 +173,17 @@ def test_cli_hil_mistakes_exit_2_with_one_line(tmp_path, monkeypatch, capsys, ar
     code = main(["hil", "light-circle", "--cycles", "5", "-q", *args])
     err = capsys.readouterr().err.strip()
     assert code == 2 and msg in err and len(err.splitlines()) == 1, err
+
+
+def test_log_works_whatever_the_channel_name(tmp_path):
+    """BLF stores channel numbers: a virtual channel named '...-123456789' must not break it."""
+    import robot
+    from sim2real import virtual_rig
+
+    with robot.make("light-circle", seed=0) as sim:
+        rig = virtual_rig(sim, log=str(tmp_path / "b.blf"), channel="hil-123456789")
+        for _ in range(10):
+            rig.robot.step(5)
+        rig.close()
+    frames = list(can.LogReader(str(tmp_path / "b.blf")))
+    assert len(frames) == rig.counter.frames > 50 and {f.channel for f in frames} == {1}
