@@ -19,7 +19,7 @@ from hypothesis import strategies as st
 
 import robot
 from sim2real import CanRobot, ImpairedBus, RobotNode
-from sim2real.protocol import Protocol
+from sim2real.protocol import InvalidFrame, Protocol
 from sim2real.testing import (
     FrameLog,
     RecordingRobot,
@@ -233,13 +233,14 @@ def test_estop_in_lockstep_advances_with_motors_stopped(sim):
 _DB = cantools.database.load_file(str(DBC_FILE))
 _HOST_IDS = {m.frame_id: m for m in _DB.messages if m.senders == ["Host"]}
 _ISOTP = _DB.get_message_by_name("IsoTpToRobot").frame_id
+_HB = {m.frame_id: m for m in _DB.messages if m.name == "Heartbeat"}
 
 
-def _valid_by_dbc(msg: can.Message) -> bool:
+def _valid_by_dbc(msg: can.Message, ids=None) -> bool:
     """A command the node must act on, judged from the DBC alone."""
     if msg.is_extended_id or msg.is_remote_frame or msg.arbitration_id == _ISOTP:
         return False  # ISO-TP segments without a DeployBegin are garbage to the node
-    m = _HOST_IDS.get(msg.arbitration_id)
+    m = (_HOST_IDS if ids is None else ids).get(msg.arbitration_id)
     if m is None or len(msg.data) != m.length:
         return False
     values = m.decode(bytes(msg.data), decode_choices=False)
@@ -283,7 +284,9 @@ def test_garbage_leaves_the_node_running_with_regular_heartbeats(sim):
                                              HealthCheck.filter_too_much])  # fmt: skip
             @given(st.lists(_frames, min_size=1, max_size=8))
             def feed(frames):
-                frames = [f for f in frames if not _valid_by_dbc(f)]
+                # garbage only; and no well-formed heartbeat look-alikes, which would blur
+                # the measurement of the node's own heartbeat (they are ignored all the same)
+                frames = [f for f in frames if not _valid_by_dbc(f) and not _valid_by_dbc(f, _HB)]
                 if not frames:
                     return
                 before = node.stats["rx"]
@@ -302,7 +305,12 @@ def test_garbage_leaves_the_node_running_with_regular_heartbeats(sim):
                 time.sleep(1.0 - elapsed)  # enough heartbeats to judge their rhythm
             assert node.state == "ready" and node.running
             assert node.stats["steps"] >= 1 and node.stats["refused"] == 0
-            hbs = [(t, p.decode(m)[1]) for t, m in log.of(hb_id)]
+            hbs = []
+            for t, m in log.of(hb_id):
+                try:
+                    hbs.append((t, p.decode(m, sender="Robot")[1]))
+                except InvalidFrame:
+                    pass  # the peer's garbage on the heartbeat id
     assert sent[0] > 50
     # the robot never moved: every period applied "stay"
     assert sim.cycle > cycle0
