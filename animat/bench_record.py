@@ -50,7 +50,7 @@ class _TimedRecorder(Recorder):
 def bench_record(
     preset: str = "light-circle",
     cycles: int = 10_000,
-    repeats: int = 3,
+    repeats: int = 5,
     controller: str = "oracle",
     seed: int = 0,
     telemetry: bool = True,
@@ -69,7 +69,8 @@ def bench_record(
         ``plain_s``, ``recorded_s`` (medians of whole episodes), ``plain_loop_s``,
         ``recorded_loop_s`` (the loops alone), ``plain_cpu_s``, ``recorded_cpu_s`` (process
         CPU time), ``overhead`` (recorded / plain - 1, wall-clock), ``cpu_overhead``,
-        ``us_per_cycle`` (the recording's added wall time per cycle), ``telemetry_s`` (the
+        ``overhead_best`` (the same from the fastest run of each), ``us_per_cycle`` (the
+        recording's added wall time per cycle), ``telemetry_s`` (the
         controller's ``telemetry()`` calls in the recorded run), ``bytes``,
         ``bytes_per_cycle`` and the settings.
     """
@@ -121,6 +122,7 @@ def bench_record(
         "plain_cpu_s": pc,
         "recorded_cpu_s": qc,
         "overhead": q / p - 1.0,
+        "overhead_best": min(recorded) / min(plain) - 1.0,
         "cpu_overhead": qc / pc - 1.0,
         "us_per_cycle": (q - p) / cycles * 1e6,
         "telemetry_s": statistics.median(tel),
@@ -147,7 +149,8 @@ def print_record(r: dict[str, Any]) -> None:
     verdict = "meets" if r["overhead"] <= 0.25 else "exceeds"
     print(
         f"  overhead                   {100 * r['overhead']:+6.1f} %   "
-        f"({r['us_per_cycle']:.1f} us/cycle; {verdict} the <= 25 % target)"
+        f"({r['us_per_cycle']:.1f} us/cycle; {verdict} the <= 25 % target; best of "
+        f"{r['repeats']} each: {100 * r['overhead_best']:+.1f} %)"
     )
     print(
         f"  CPU time                   {r['plain_cpu_s']:7.3f} s -> {r['recorded_cpu_s']:.3f} s "
@@ -169,7 +172,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m animat.bench_record", description=__doc__)
     parser.add_argument("--preset", default="light-circle")
     parser.add_argument("--cycles", type=int, default=10_000)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--controller", default="oracle")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(

@@ -188,7 +188,8 @@ class Recorder:
         window: cycles in the running-performance window.
         rec_id: an explicit recording id (default: :func:`recording_id`).
         telemetry: record the controller's ``telemetry()`` every cycle when it has one
-            (its cost is the controller's: it is called once a cycle).
+            (its cost is the controller's: it is called once a cycle). It must return new
+            objects every call: they are kept until their chunk is sent.
 
     Raises:
         ValueError: when ``path`` does not end in ``.rrd`` or ``chunk`` is not positive.
@@ -266,8 +267,7 @@ class Recorder:
         for m in self.ray_names:
             row += raw[m]
         row += self._msg_get(obs.messages)
-        tel = self._telemetry
-        tel = {k: dict(v) for k, v in tel().items()} if tel is not None else None
+        tel = self._telemetry() if self._telemetry is not None else None
         if len(self._buf) >= self.chunk:
             self.flush()
         self._buf.append((cycle, judged[2], tel, row))
@@ -331,6 +331,7 @@ class Recorder:
         self._prev_xy = self._start_xy
         self._last_text: dict[str, str] = {}
         self._last_code: dict[str, int] = {}
+        self._last_ranking: dict[str, tuple] = {}
         self._bits = {m: _bits_table(self.widths.get(m, 4)) for m in self.message_names}
         self._perf_tail = np.zeros((0, 2), dtype=bool)  # (correct, governed) of recent cycles
         self._series_done: set[str] = set()
@@ -392,7 +393,7 @@ class Recorder:
         for r in rays:
             row += tuple(r)[:4]
         row += self._msg_get(messages)
-        tel = {k: dict(v) for k, v in telemetry.items()} if telemetry is not None else None
+        tel = dict(telemetry) if telemetry is not None else None
         if len(self._buf) >= self.chunk:
             self.flush()
         self._buf.append((cycle, judged[2], tel, row))
@@ -590,7 +591,7 @@ class Recorder:
         self._send_changes("task/behaviour", cyc, [b or "(none)" for b in beh], rr.TextLog)
 
         if tel:
-            self._send_telemetry(cyc, tel)
+            self._send_telemetry(cyc, idx, tel)
 
     def _performance(self, correct: np.ndarray, governed: np.ndarray) -> np.ndarray:
         """Running performance: correct / governed cycles over the last ``window`` cycles."""
@@ -647,58 +648,91 @@ class Recorder:
         ]
         self.rec.send_columns(path, idx, archetype.columns(text=[texts[i] for i in keep]))
 
-    def _send_telemetry(self, cyc: np.ndarray, tel: list[dict[str, dict[str, Any]]]) -> None:
-        modules: dict[str, None] = {}
-        for t in tel:
-            for k in t:
-                modules.setdefault(k, None)
+    def _send_telemetry(
+        self, cyc: np.ndarray, idx_all: list[rr.TimeColumn], tel: list[dict[str, dict[str, Any]]]
+    ) -> None:
+        """Per module and key: numbers as scalars, texts when they change, ``top_rules`` as a
+        text document of the ranked rules (when the ranking changes) plus one strength
+        series per rank."""
+        modules = dict.fromkeys(k for t in tel for k in t)
+        everywhere = np.arange(len(tel))
         for module in modules:
-            fields: dict[str, tuple[list[int], list[Any]]] = {}
-            for i, t in enumerate(tel):
-                info = t.get(module)
-                if info is None:
-                    continue
-                for key, value in info.items():
-                    rows, vals = fields.setdefault(key, ([], []))
-                    rows.append(i)
-                    vals.append(value)
+            rows = [i for i, t in enumerate(tel) if module in t]
+            infos = [tel[i][module] for i in rows]
+            keys = dict.fromkeys(k for info in infos[:1] for k in info)
+            if any(info.keys() != keys.keys() for info in infos):
+                keys = dict.fromkeys(k for info in infos for k in info)
+            sel_all = everywhere if len(rows) == len(tel) else np.asarray(rows)
             base = f"lcs/{module}"
-            for key, (rows, vals) in fields.items():
-                sel = np.asarray(rows)
+            for key in keys:
+                if all(key in info for info in infos):
+                    sel, vals = sel_all, [info[key] for info in infos]
+                    idx = idx_all if sel is everywhere else None
+                else:
+                    idx = None
+                    pick = [
+                        (r, info[key]) for r, info in zip(rows, infos, strict=True) if key in info
+                    ]
+                    sel = np.asarray([r for r, _ in pick])
+                    vals = [v for _, v in pick]
                 c = cyc[sel]
-                idx = [
-                    rr.TimeColumn("cycle", sequence=c),
-                    rr.TimeColumn("sim_time", duration=c * self.period),
-                ]
+                path = f"{base}/{key}"
+                first = vals[0]
+                idx = idx if idx is not None else self._index(c)
                 if key == "top_rules":
-                    self._send_top_rules(base, cyc, sel, idx, vals)
-                elif all(isinstance(v, str) for v in vals):
-                    self._send_changes(f"{base}/{key}", c, vals, rr.TextLog)
-                elif all(isinstance(v, (int, float, bool, np.number, np.bool_)) for v in vals):
-                    path = f"{base}/{key}"
-                    if key == "in_control" and path not in self._series_done:
+                    self._send_top_rules(base, c, idx, vals)
+                elif isinstance(first, str):
+                    self._send_changes(path, c, [str(v) for v in vals], rr.TextLog)
+                elif isinstance(first, (int, float, np.number, np.bool_)):
+                    try:
+                        arr = np.asarray(vals, dtype=np.float64)
+                    except (TypeError, ValueError):
+                        continue  # not numbers after all: nothing sensible to plot
+                    if isinstance(first, (bool, np.bool_)) and path not in self._series_done:
                         self._series_done.add(path)
                         self.rec.log(
                             path, rr.SeriesLines(interpolation_mode="StepAfter"), static=True
                         )
-                    arr = np.asarray(vals, dtype=np.float64)
                     self.rec.send_columns(path, idx, rr.Scalars.columns(scalars=arr))
 
-    def _send_top_rules(self, base, cyc, sel, idx, vals) -> None:
-        texts = []
+    def _send_top_rules(self, base: str, c: np.ndarray, idx: list, vals: list) -> None:
+        path = f"{base}/top_rules"
+        last = self._last_text.get(path)
+        keep: list[int] = []
+        texts: list[str] = []
         strengths: list[float] = []
         lengths = []
-        for v in vals:
-            pairs = [(str(r), float(s)) for r, s in (v or ())]
-            texts.append("\n".join(f"{s:8.3f}  {r}" for r, s in pairs) or "(no rules)")
-            strengths.extend(s for _, s in pairs)
+        ranking = self._last_ranking.get(path)
+        for i, v in enumerate(vals):
+            pairs = v or ()
+            rules = tuple(r for r, _ in pairs)
+            if rules != ranking:
+                ranking = rules
+                text = "\n".join([f"{k}. {r}" for k, r in enumerate(rules, 1)]) or "(no rules)"
+                if text != last:
+                    keep.append(i)
+                    texts.append(text)
+                    last = text
+            strengths += [s for _, s in pairs]
             lengths.append(len(pairs))
-        self._send_changes(f"{base}/top_rules", cyc[sel], texts, rr.TextDocument)
+        self._last_ranking[path] = ranking
+        self._last_text[path] = last
+        if keep:
+            self.rec.send_columns(
+                path, self._index(c[np.asarray(keep)]), rr.TextDocument.columns(text=texts)
+            )
         self.rec.send_columns(
             f"{base}/top_strengths",
             idx,
             rr.Scalars.columns(scalars=np.asarray(strengths, dtype=np.float64)).partition(lengths),
         )
+
+    def _index(self, c: np.ndarray) -> list[rr.TimeColumn]:
+        """The ``cycle`` and ``sim_time`` columns of the cycles ``c``."""
+        return [
+            rr.TimeColumn("cycle", sequence=c),
+            rr.TimeColumn("sim_time", duration=c * self.period),
+        ]
 
 
 @contextlib.contextmanager

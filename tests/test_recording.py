@@ -338,7 +338,9 @@ class FakeLCS(Controller):
             "light": {
                 "matched": t % 7,
                 "winner": "1***;* -> 0101" if t % 3 else "01**;* -> 0011",
-                "top_rules": [("1***;* -> 0101", 10.0 + t), ("01**;* -> 0011", 5.0)],
+                "top_rules": sorted(
+                    [("1***;* -> 0101", 10.0 + t), ("01**;* -> 0011", 40.5)], key=lambda p: -p[1]
+                ),
                 "ga_events": t // 10,
                 "excitation": 0.5 + 0.01 * t,
                 "in_control": t % 2 == 0,
@@ -358,10 +360,11 @@ def test_lcs_telemetry_is_recorded(tmp_path):
     assert np.allclose(scalars(rrd[f"{light}/excitation"]), 0.5 + 0.01 * t)
     assert np.array_equal(scalars(rrd[f"{light}/in_control"]), (t % 2 == 0).astype(float))
     top = rrd[f"{light}/top_strengths"]["Scalars:scalars"]
-    assert top[0] == [11.0, 5.0] and top[-1] == [70.0, 5.0]
-    doc = rrd[f"{light}/top_rules"]
-    assert len(doc["cycle"]) == 60  # the strengths change every cycle
-    assert "1***;* -> 0101" in doc["TextDocument:text"][0][0]
+    assert top[0] == [40.5, 11.0] and top[-1] == [70.0, 40.5]
+    doc = rrd[f"{light}/top_rules"]  # the ranking, logged when it changes (cycle 31)
+    assert list(doc["cycle"]) == [1, 31]
+    assert doc["TextDocument:text"][0][0] == "1. 01**;* -> 0011\n2. 1***;* -> 0101"
+    assert doc["TextDocument:text"][1][0].startswith("1. 1***;* -> 0101")
     winners = rrd[f"{light}/winner"]
     # Logged when the winner changes: cycles 1 (0101), 3 (0011), 4 (0101), 6, 7, ...
     assert list(winners["cycle"][:4]) == [1, 3, 4, 6]
