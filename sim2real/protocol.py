@@ -9,7 +9,8 @@ decoded with cantools. Like ODrive's CANSimple, an 11-bit arbitration id is
 is valid only when its id is one of this node's, it is a classic data frame with a standard
 id, its length is the DBC's and every signal lies within the DBC's range; anything else
 raises :class:`InvalidFrame` naming what is wrong (the node counts and ignores those).
-:func:`protocol_table` renders the DBC as the README's table.
+:func:`protocol_table` renders the DBC as the README's table
+(``python -c "import sim2real; print(sim2real.protocol_table())"``).
 """
 
 from __future__ import annotations
@@ -72,7 +73,6 @@ REASON_TEXT: dict[str, str] = {
     "transfer_timeout": "the transfer did not complete in time",
     "transfer_mismatch": "the bytes received differ from those announced (size or CRC)",
     "too_large": "the announced transfer is larger than the node accepts",
-    "no_transfer": "rule-set bytes arrived without a DeployBegin",
     "transport_error": "ISO-TP transport error",
 }
 
@@ -275,6 +275,10 @@ def is_valid_for(proto: Protocol, msg: can.Message, sender: str | None = None) -
     return True
 
 
+def _num(v: float) -> str:
+    return str(int(v)) if float(v).is_integer() else f"{v:.10g}"
+
+
 def _signal_text(sig: Any) -> str:
     bits = f"{sig.length} bit" + ("s" if sig.length != 1 else "")
     extra = []
@@ -291,7 +295,7 @@ def _signal_text(sig: Any) -> str:
         and sig.length > 1
         and sig.length < 64
     ):
-        extra.append(f"{sig.minimum:g}..{sig.maximum:g}")
+        extra.append(f"{_num(sig.minimum)}..{_num(sig.maximum)}")
     inner = f"{bits}" + (", " + ", ".join(extra) if extra else "")
     return f"`{sig.name}` ({inner})"
 
@@ -323,7 +327,3 @@ def protocol_table() -> str:
 def signals_of(name: str) -> Mapping[str, Any]:
     """The DBC's signals of a message by name (for peers and tests)."""
     return {s.name: s for s in load_dbc().get_message_by_name(name).signals}
-
-
-if __name__ == "__main__":  # pragma: no cover - README helper
-    print(protocol_table())
