@@ -168,6 +168,31 @@ def protocol_rates(n: int = 20000) -> dict[str, float]:
     return {"encode_per_s": enc, "decode_per_s": dec}
 
 
+def deploy_rate(population: int = 300, repeats: int = 5) -> dict[str, float]:
+    """Median time to deploy a ``population``-classifier LCS rule set over ISO-TP (lockstep)."""
+    import numpy as np
+
+    import robot
+    from controllers import LCSConfig, LCSController
+    from sim2real import deploy, pack_ruleset, virtual_rig
+
+    cfg = LCSConfig(condition_bits=4, action_bits=4, population_size=population)
+    rs = LCSController(("light",), rng=np.random.default_rng(0), config=cfg).to_dict()
+    blob = pack_ruleset(rs)
+    times = []
+    with robot.make("light-circle", seed=0) as sim:
+        rig = virtual_rig(sim)
+        try:
+            for _ in range(repeats):
+                t = time.perf_counter()
+                deploy(blob, rig.host_bus)
+                times.append(time.perf_counter() - t)
+        finally:
+            rig.close()
+    t = statistics.median(times)
+    return {"deploy_bytes": len(blob), "deploy_s": t}
+
+
 def bench_hil(
     preset: str = "light-circle",
     cycles: int = 1000,
@@ -197,6 +222,7 @@ def bench_hil(
         frame_rates.append(bus["frames_per_s_episode"])
         per_cycle.append(bus["frames"] / cycles)
     rates = protocol_rates()
+    rates.update(deploy_rate())
     run_m, hil_m = statistics.median(run_rates), statistics.median(hil_rates)
     return {
         "preset": preset,
@@ -228,6 +254,11 @@ def print_bench(b: dict[str, Any], file=sys.stdout) -> None:
     print(
         f"  bus during hil        {b['hil_frames_per_s']:>9,.0f} frames/s   "
         f"({b['frames_per_cycle']:.2f} frames a cycle, logged)",
+        file=file,
+    )
+    print(
+        f"  deploy over ISO-TP    {b['deploy_s'] * 1000:>9,.1f} ms for {b['deploy_bytes']:,} bytes "
+        f"({b['deploy_bytes'] / b['deploy_s'] / 1000:,.0f} kB/s, node checks included)",
         file=file,
     )
     print(

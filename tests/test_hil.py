@@ -187,3 +187,14 @@ def test_log_works_whatever_the_channel_name(tmp_path):
         rig.close()
     frames = list(can.LogReader(str(tmp_path / "b.blf")))
     assert len(frames) == rig.counter.frames > 50 and {f.channel for f in frames} == {1}
+
+
+def test_bench_reports_run_and_hil_rates(capsys):
+    from animat.hil import bench_hil, print_bench
+
+    b = bench_hil("light-circle", cycles=30, repeats=1)
+    assert b["run_cycles_per_s"] > 0 and b["hil_cycles_per_s"] > 0 and b["hil_frames_per_s"] > 0
+    assert 5 <= b["frames_per_cycle"] < 8 and b["deploy_bytes"] > 3000
+    print_bench(b)
+    out = capsys.readouterr().out
+    assert "cycles/s" in out and "frames/s" in out and "ISO-TP" in out
