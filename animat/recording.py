@@ -29,18 +29,22 @@ LCS module)::
     task/behaviour              the governing behaviour (text, logged when it changes)
     task/distance/<s>           distance from the robot to each source (m)
     lcs/<k>/...                 per LCS module, when the controller has ``telemetry()``:
-                                matched, ga_events, excitation, in_control (scalars),
-                                winner (text when it changes), top_rules (text document
-                                when it changes), top_strengths (one series per rank);
-                                any other number or text it reports under its own key
+                                matched, ga_events, excitation, in_control, acted ...
+                                (every number it reports, as scalars), winner (text, when
+                                it changes), top_rules (the ranked rules, a text document
+                                logged when the ranking changes), top_strengths (their
+                                strengths, one series per rank); any other text under its
+                                own key
 
-Cost: :meth:`Recorder.on_cycle` only appends a few tuples to lists (about 3 us a cycle);
-every ``chunk`` cycles, and at :meth:`Recorder.close`, the buffers become numpy columns
+Cost: :meth:`Recorder.on_cycle` only builds one list and appends it (about 3 us a cycle);
+every ``chunk`` cycles, and at :meth:`Recorder.close`, the buffer becomes numpy columns
 sent with ``RecordingStream.send_columns`` (ARCHITECTURE.md: one ``rr.log`` per value per
-step costs about 300 us a step). ``close`` (called by the runner in a ``finally``, also on
-Ctrl-C or an exception) sends the last partial chunk, flushes the stream, writes the rrd
-footer and renames the temporary file into place, so an interrupted run leaves a valid
-recording of every cycle it completed.
+step costs about 300 us a step); ``python -m animat.bench_record`` measures it.
+
+``close`` (called by the runner in a ``finally``, also on Ctrl-C or an exception) sends the
+last partial chunk, flushes the stream, writes the rrd footer and renames the temporary
+file into place, so an interrupted run leaves a valid recording of every cycle it
+completed. A Ctrl-C while a chunk is being sent is held back until it is sent.
 
 :func:`replay` re-creates a recording from a finished run's ``episode.csv`` and
 ``metrics.json`` (for runs made without recording).
@@ -100,8 +104,16 @@ _RAY_HIT = (235, 60, 50, 255)
 _ROBOT = (70, 130, 220, 255)
 
 
-def _bits_table(width: int) -> list[str]:
-    return [format(v, f"0{width}b") for v in range(1 << width)]
+class _Bits:
+    """``bits[value]`` -> the value's bit string of a fixed width (a table up to 12 bits)."""
+
+    def __init__(self, width: int):
+        self.fmt = f"0{width}b"
+        self.table = [format(v, self.fmt) for v in range(1 << width)] if width <= 12 else None
+
+    def __getitem__(self, value: int) -> str:
+        table = self.table
+        return table[value] if table is not None else format(int(value), self.fmt)
 
 
 def recording_id(preset: str, seed: int, controller: str, cycles: int | None, config: Any) -> str:
@@ -332,7 +344,7 @@ class Recorder:
         self._last_text: dict[str, str] = {}
         self._last_code: dict[str, int] = {}
         self._last_ranking: dict[str, tuple] = {}
-        self._bits = {m: _bits_table(self.widths.get(m, 4)) for m in self.message_names}
+        self._bits = {m: _Bits(self.widths.get(m, 4)) for m in self.message_names}
         self._perf_tail = np.zeros((0, 2), dtype=bool)  # (correct, governed) of recent cycles
         self._series_done: set[str] = set()
 
@@ -613,7 +625,7 @@ class Recorder:
         return perf.astype(np.float64)
 
     def _send_code_changes(
-        self, path: str, cyc: np.ndarray, codes: np.ndarray, texts: Sequence[str]
+        self, path: str, cyc: np.ndarray, codes: np.ndarray, texts: Sequence[str] | _Bits
     ) -> None:
         """Send ``texts[code]`` where the integer code differs from the previous cycle's."""
         change = np.empty(len(codes), dtype=bool)

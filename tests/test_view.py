@@ -219,3 +219,21 @@ def test_web_address():
     assert viewer.web_address("127.0.0.1", 9090, 9876) == (
         "http://127.0.0.1:9090/?url=rerun%2Bhttp%3A%2F%2F127.0.0.1%3A9876%2Fproxy"
     )
+
+
+def test_native_viewer_command(rrd, monkeypatch, capsys):
+    seen = []
+
+    def fake_run(cmd, ready):
+        seen.append(cmd)
+        assert ready(None)
+        return 0
+
+    monkeypatch.setattr(viewer, "_run", fake_run)
+    monkeypatch.setenv("DISPLAY", ":99")
+    assert main(["view", str(rrd)]) == 0
+    (cmd,) = seen
+    assert cmd[0] == viewer.viewer_binary() and cmd[1] == str(rrd)
+    assert cmd[cmd.index("--bind") + 1] == "127.0.0.1"  # its gRPC server: loopback only
+    assert "--serve-web" not in cmd
+    assert "opening" in capsys.readouterr().out
