@@ -238,8 +238,9 @@ def bench_hil(
     }
 
 
-def print_bench(b: dict[str, Any], file=sys.stdout) -> None:
-    """The benchmark as a few lines."""
+def print_bench(b: dict[str, Any], file: Any = None) -> None:
+    """The benchmark as a few lines (on ``file``, default stdout)."""
+    file = sys.stdout if file is None else file
     print(
         f"animat hil bench: {b['preset']}, {b['cycles']} cycles x {b['repeats']} repeats "
         f"(medians, controller {b['controller']}, lockstep, virtual bus)",
