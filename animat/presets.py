@@ -163,6 +163,9 @@ _SWITCH = LCSConfig(population_size=60, p_wildcard=0.33)
 # ignore; more "don't care" in new and covering rules gets there sooner (0.49 -> 0.56 on
 # seed 0 at 10,000 cycles, vectorial).
 _TWO = LCSConfig(p_wildcard=0.7, cover_wildcard=0.6)
+# Heat and light: a larger coordinator (danger rate over 10 seeds at 6,000 cycles: mean
+# 0.017, at most 0.046, against 0.019 and 0.048 with the 60-rule switch settings).
+_COORD = LCSConfig(population_size=200, p_wildcard=0.33)
 
 PRESETS: dict[str, Preset] = {
     p.name: p
@@ -199,13 +202,13 @@ PRESETS: dict[str, Preset] = {
             "heat-light",
             "heat-light",
             "hierarchical LCS-light, LCS-danger and coordinator: follow, avoid heat; Figs. 14-16",
-            3000,
+            6000,
             _preset_config(
                 "heat-light",
                 arch=ArchConfig(name="hierarchical", stay_below=0.3),
                 training=TrainingConfig(rewards="modules"),
                 lcs=_MODULES,
-                coordinator=_SWITCH,
+                coordinator=_COORD,
             ),
         ),
         Preset(

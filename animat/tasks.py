@@ -51,6 +51,8 @@ class TaskConfig:
         punishment: subtracted for a wrong move (the payoff is ``-punishment``).
         eval_fraction: the evaluation window is the last fraction of the cycles.
         heat_stay_reward: payoff for staying inside the danger radius (judged correct).
+        heat_pain: within the heat sensors' range, a move towards the heat source costs
+            this times the cosine of its angle to the source's bearing (payoff only).
     """
 
     capture_radius: float = 0.1
@@ -58,6 +60,7 @@ class TaskConfig:
     punishment: float = 0.5
     eval_fraction: float = 0.2
     heat_stay_reward: float = 0.0
+    heat_pain: float = 1.0
 
     def __post_init__(self):
         check_range("task", "capture_radius", self.capture_radius, 0, 5, lo_open=True)
@@ -65,6 +68,7 @@ class TaskConfig:
         check_range("task", "punishment", self.punishment, 0)
         check_range("task", "eval_fraction", self.eval_fraction, 0, 1, lo_open=True)
         check_range("task", "heat_stay_reward", self.heat_stay_reward)
+        check_range("task", "heat_pain", self.heat_pain, 0)
 
 
 @dataclass(frozen=True)
@@ -147,10 +151,29 @@ class Escape(Behaviour):
 
 
 class Danger(Behaviour):
-    """Heat: inside the danger radius, do not move closer to the source."""
+    """Heat: inside the danger radius, do not move closer to the source.
 
-    def __init__(self, name: str = "heat", source: str = "heat", radius: float = 0.35):
-        self.name, self.source, self.radius = name, source, radius
+    ``perceived`` is the heat sensors' range: within it, :meth:`pain` is the payoff the
+    trainer subtracts for moving towards the source (``task.heat_pain`` times the cosine
+    of the angle between the move and the source's bearing; the paper's feedback models
+    are tied to physical quantities such as temperature). Pain changes payoffs only, never
+    the judgement of a move.
+    """
+
+    def __init__(
+        self,
+        name: str = "heat",
+        source: str = "heat",
+        radius: float = 0.35,
+        perceived: float = 0.7,
+    ):
+        self.name, self.source, self.radius, self.perceived = name, source, radius, perceived
+
+    def pain(self, motor: int, scene: Scene, cfg: TaskConfig) -> float:
+        if cfg.heat_pain <= 0 or self.distance(scene) >= self.perceived:
+            return 0.0
+        c = _bearing_cos(motor, scene.robot, scene.sources[self.source])
+        return cfg.heat_pain * c if c is not None and c > 0 else 0.0
 
     def active(self, scene: Scene, cfg: TaskConfig) -> bool:
         return self.distance(scene) < self.radius
@@ -239,6 +262,7 @@ class Task:
         self.names = tuple(b.name for b in behaviours)
         self.judges = {b.name: b for b in behaviours}
         self.judges.update(judges or {})
+        self.painful = [b for b in behaviours if isinstance(b, Danger)]
 
     def judge_proposal(self, behaviour: str, motor: int, scene: Scene, step: float) -> bool:
         """Whether a module's proposed move is correct by its own behaviour's rule.
@@ -273,7 +297,10 @@ class Task:
         if b is None:
             return "", True, 0.0
         ok = b.correct(motor, scene, self.cfg)
-        return b.name, ok, b.payoff(ok, motor, self.cfg)
+        payoff = b.payoff(ok, motor, self.cfg)
+        for d in self.painful:
+            payoff -= d.pain(motor, scene, self.cfg)
+        return b.name, ok, payoff
 
     def judge_all(self, motor: int, scene: Scene) -> dict[str, bool]:
         """Every active behaviour's own judgement of a move (for per-module rewards)."""
@@ -290,7 +317,7 @@ def make_task(world, cfg: TaskConfig) -> Task:
     if world.predator.enabled:
         behaviours.append(Escape("predator", "predator", world.predator.sense_range))
     if world.heat.enabled:
-        behaviours.append(Danger("heat", "heat", world.heat.danger_radius))
+        behaviours.append(Danger("heat", "heat", world.heat.danger_radius, world.heat.threshold))
     if world.food.enabled:
         behaviours.append(Approach("food", "food", when_hungry=True))
     if world.light.enabled and world.light_b.enabled:

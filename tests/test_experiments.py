@@ -102,12 +102,13 @@ def test_reproduce_pipeline_small(tmp_path):
     keys = ["light-circle", "light-random", "three-switch", "three-switch-two-phase"]
     res = reproduce(seeds=2, out_dir=str(tmp_path), jobs=1, scale=0.03, only=keys, log=None)
     report = (tmp_path / "report.md").read_text()
-    assert "| circle-vs-random |" in report and "| two-phase |" in report
+    assert "| circle-vs-random |" in report and "| two-phase-level |" in report
     data = json.loads((tmp_path / "results.json").read_text())
     assert set(data["runs"]) == set(keys) and len(data["runs"]["light-circle"]) == 2
     for fig in ("fig11.png", "fig13.png", "fig21.png", "fig22.png"):
         assert (tmp_path / fig).read_bytes()[:4] == b"\x89PNG"
-    assert {c["id"] for c in res["claims"]} >= {"light-circle", "circle-vs-random", "two-phase"}
+    ids = {c["id"] for c in res["claims"]}
+    assert ids >= {"light-circle", "circle-vs-random", "two-phase-level", "two-phase-speed"}
     with pytest.raises(ValueError, match="unknown experiment"):
         reproduce(seeds=1, out_dir=str(tmp_path), only=["nope"], log=None)
 

@@ -85,3 +85,16 @@ def test_oracle_policies():
 def test_task_config_validation():
     with pytest.raises(ValueError, match="task.capture_radius must be > 0"):
         TaskConfig(capture_radius=0)
+
+
+def test_heat_pain_changes_payoff_not_judgement():
+    task = make_task(world_config("heat-light"), CFG)
+    src = {"light": (0.0, 1.0), "heat": (0.0, 0.5)}  # heat perceived (0.5 < 0.7), not in danger
+    name, ok, pay = task.judge(N, scene((0, 0), src))
+    assert (name, ok) == ("light", True) and pay == pytest.approx(1.0 - 1.0)  # straight at it
+    name, ok, pay = task.judge(NE, scene((0, 0), src))
+    assert ok and pay == pytest.approx(1.0 - 0.70710678)
+    far = {"light": (0.0, 2.0), "heat": (0.0, 1.5)}  # beyond the heat sensors' range
+    assert task.judge(N, scene((0, 0), far))[2] == 1.0
+    calm = make_task(world_config("heat-light"), TaskConfig(heat_pain=0))
+    assert calm.judge(N, scene((0, 0), src))[2] == 1.0
