@@ -76,6 +76,12 @@ EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment("three-monolithic", "three-monolithic", block=1000),
     Experiment("three-switch", "three-switch", block=1000),
     Experiment("three-switch-two-phase", "three-switch-two-phase", block=1000),
+    Experiment(
+        "three-switch-two-phase-short",
+        "three-switch-two-phase",
+        ("training.phase1_cycles=3000",),
+        block=1000,
+    ),
 )
 
 
@@ -108,16 +114,17 @@ def run_one(exp: Experiment, seed: int, scale: float) -> dict[str, Any]:
     if scale != 1.0:
         cycles = max(50, int(round(cycles * scale)))
         block = max(5, int(round(block * scale)))
-        if cfg.training.phase1_cycles:
-            sets.append(f"training.phase1_cycles={int(round(cfg.training.phase1_cycles * scale))}")
-        if cfg.light.switch_cycle:
-            sets.append(f"light.switch_cycle={int(round(cfg.light.switch_cycle * scale))}")
-        sets = [
-            f"training.freeze_at={int(round(int(s.split('=')[1]) * scale))}"
-            if s.startswith("training.freeze_at=")
-            else s
-            for s in sets
-        ]
+        scaled = {
+            "training.freeze_at": cfg.training.freeze_at,
+            "training.phase1_cycles": cfg.training.phase1_cycles,
+            "light.switch_cycle": cfg.light.switch_cycle,
+        }
+        given = {x.split("=")[0]: int(x.split("=")[1]) for x in sets if x.split("=")[0] in scaled}
+        sets = [x for x in sets if x.split("=")[0] not in scaled]
+        for key, default in scaled.items():
+            value = given.get(key, default)
+            if value:
+                sets.append(f"{key}={max(1, int(round(value * scale)))}")
     t0 = time.perf_counter()
     res = run_episode(
         exp.preset,
@@ -390,6 +397,18 @@ def claims(runs: Runs) -> list[dict[str, Any]]:
                 ", ".join(f"{n} {_fmt(*ci95(v))}" for n, v in b.items()) + f" ({_frac(order)})",
                 means["predator"] >= means["light"] >= means["food"],
             )
+
+    def short_note(level: float) -> str:
+        rs = runs.by_exp.get("three-switch-two-phase-short")
+        if not rs:
+            return ""
+        reach = [_reach(r["perf_curve"], level, r["block"], r.get("offset", 0)) for r in rs]
+        final = [r["perf_last_20pct"] for r in rs]
+        return (
+            f"; with a phase 1 of {rs[0].get('offset', 0)} cycles it ends at "
+            f"{_fmt(*ci95(final))} and reaches {level:.3f} at cycle {_fmt(*ci95(reach), 0)}"
+        )
+
     if {"three-switch", "three-switch-two-phase"} <= set(runs.by_exp):
         bb = runs.values("three-switch", "perf_last_20pct")
         tp = runs.values("three-switch-two-phase", "perf_last_20pct")
@@ -418,7 +437,7 @@ def claims(runs: Runs) -> list[dict[str, Any]]:
             bool(np.nanmean(reach_tp) < np.nanmean(reach_bb)),
             f"of which phase 1 (the paper's 30,000-cycle schedule, scaled) is {offset:.0f}; "
             f"counting the full-world cycles only, two-phase needs "
-            f"{_fmt(*ci95([x - offset for x in reach_tp]), 0)}",
+            f"{_fmt(*ci95([x - offset for x in reach_tp]), 0)}" + short_note(level),
         )
     if {"three-monolithic", "three-switch"} <= set(runs.by_exp):
         a = runs.values("three-monolithic", "perf_last_20pct")
