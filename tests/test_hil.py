@@ -198,3 +198,22 @@ def test_bench_reports_run_and_hil_rates(capsys):
     print_bench(b)
     out = capsys.readouterr().out
     assert "cycles/s" in out and "frames/s" in out and "ISO-TP" in out
+
+
+@pytest.mark.parametrize("preset", ["three-switch", "two-lights-hierarchical"])
+def test_hil_carries_every_modality(tmp_path, preset):
+    """Rob2 (food, predator, hunger) and the two-lights 6-bit distance codes over CAN."""
+    run_episode(preset, cycles=80, seed=1, out_dir=str(tmp_path / "run"), progress=False)
+    run_hil(preset, cycles=80, seed=1, out_dir=str(tmp_path / "hil"), progress=False)
+    assert read(tmp_path / "run" / "episode.csv") == read(tmp_path / "hil" / "episode.csv")
+
+
+def test_an_architecture_rule_set_runs_onboard(tmp_path):
+    """A hierarchical rule set (envelope with a layout) is rebuilt by the node and decides."""
+    a = run_episode("heat-light", cycles=150, seed=0, progress=False)
+    rs = tmp_path / "rs.json"
+    rs.write_text(json.dumps(a.ruleset))
+    assert a.ruleset["architecture"] == "hierarchical"
+    res = run_hil("heat-light", cycles=60, seed=0, ruleset=str(rs), progress=False)
+    assert res.metrics["controller"] == "onboard"
+    assert res.metrics["timing"]["bus"]["node"]["decisions"] == 60
