@@ -271,6 +271,8 @@ class RobotNode:
         t = self._thread
         if t is not None and t.is_alive() and t is not threading.current_thread():
             t.join(timeout)
+        if t is not None and not t.is_alive():
+            self._speed.apply(0)  # give the robot back at its own speed
 
     def __enter__(self) -> RobotNode:
         return self.start()
