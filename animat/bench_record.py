@@ -1,15 +1,16 @@
 """Benchmark: what recording an episode to rerun costs (time and bytes), side by side.
 
 Runs the same episode (preset, seed, controller, cycles) with and without a
-:class:`animat.recording.Recorder`, interleaved in one process, and reports medians of the
-whole ``run_episode`` call (world build, loop, final flush and file finish), the overhead,
-in wall-clock and process CPU time (the CPU time includes rerun's encoder and writer
-threads), the overhead, the recording's size per cycle and, when the controller reports
-telemetry, how long its ``telemetry()`` calls took (the controller's cost, not the
-recorder's)::
+:class:`animat.recording.Recorder`, in interleaved pairs in one process, and reports the
+whole ``run_episode`` call (world build, loop, final flush and file finish): medians of the
+times, the overhead as the median over the pairs of recorded / plain (robust against the
+load of a shared machine drifting), in wall-clock and in process CPU time (which includes
+rerun's encoder and writer threads), the recording's size per cycle and, when the
+controller reports telemetry, how long its ``telemetry()`` calls took (the controller's
+cost, not the recorder's)::
 
     python -m animat.bench_record                      # light-circle, oracle, 10,000 cycles
-    python -m animat.bench_record --controller lcs --cycles 1000 --repeats 1
+    python -m animat.bench_record --controller lcs     # the LCS, with its telemetry
 """
 
 from __future__ import annotations
@@ -50,7 +51,7 @@ class _TimedRecorder(Recorder):
 def bench_record(
     preset: str = "light-circle",
     cycles: int = 10_000,
-    repeats: int = 5,
+    repeats: int = 7,
     controller: str = "oracle",
     seed: int = 0,
     telemetry: bool = True,
@@ -68,9 +69,10 @@ def bench_record(
     Returns:
         ``plain_s``, ``recorded_s`` (medians of whole episodes), ``plain_loop_s``,
         ``recorded_loop_s`` (the loops alone), ``plain_cpu_s``, ``recorded_cpu_s`` (process
-        CPU time), ``overhead`` (recorded / plain - 1, wall-clock), ``cpu_overhead``,
-        ``overhead_best`` (the same from the fastest run of each), ``us_per_cycle`` (the
-        recording's added wall time per cycle), ``telemetry_s`` (the
+        CPU time), ``overhead`` (the median over the pairs of recorded / plain - 1,
+        wall-clock), ``cpu_overhead`` (the same in CPU time),
+        ``overhead_best`` (the same from the fastest run of each), ``us_per_cycle`` (that
+        overhead in microseconds per cycle), ``telemetry_s`` (the
         controller's ``telemetry()`` calls in the recorded run), ``bytes``,
         ``bytes_per_cycle`` and the settings.
     """
@@ -110,6 +112,7 @@ def bench_record(
             size = os.path.getsize(path)
     p, q = statistics.median(plain), statistics.median(recorded)
     pc, qc = statistics.median(plain_cpu), statistics.median(rec_cpu)
+    over = statistics.median(b / a for a, b in zip(plain, recorded, strict=True)) - 1.0
     return {
         "preset": preset,
         "controller": controller,
@@ -121,10 +124,11 @@ def bench_record(
         "recorded_loop_s": statistics.median(rec_loop),
         "plain_cpu_s": pc,
         "recorded_cpu_s": qc,
-        "overhead": q / p - 1.0,
+        "overhead": over,
         "overhead_best": min(recorded) / min(plain) - 1.0,
-        "cpu_overhead": qc / pc - 1.0,
-        "us_per_cycle": (q - p) / cycles * 1e6,
+        "cpu_overhead": statistics.median(b / a for a, b in zip(plain_cpu, rec_cpu, strict=True))
+        - 1.0,
+        "us_per_cycle": over * p / cycles * 1e6,
         "telemetry_s": statistics.median(tel),
         "bytes": size,
         "bytes_per_cycle": size / cycles,
@@ -136,7 +140,7 @@ def print_record(r: dict[str, Any]) -> None:
     n = r["cycles"]
     print(
         f"animat bench record: {r['preset']}, controller {r['controller']}, {n:,} cycles "
-        f"x {r['repeats']} repeats (medians, interleaved)"
+        f"x {r['repeats']} pairs (interleaved; medians)"
     )
     print(
         f"  episode without recording  {r['plain_s']:7.3f} s   "
@@ -148,13 +152,13 @@ def print_record(r: dict[str, Any]) -> None:
     )
     verdict = "meets" if r["overhead"] <= 0.25 else "exceeds"
     print(
-        f"  overhead                   {100 * r['overhead']:+6.1f} %   "
+        f"  overhead (median of pairs) {100 * r['overhead']:+6.1f} %   "
         f"({r['us_per_cycle']:.1f} us/cycle; {verdict} the <= 25 % target; best of "
         f"{r['repeats']} each: {100 * r['overhead_best']:+.1f} %)"
     )
     print(
         f"  CPU time                   {r['plain_cpu_s']:7.3f} s -> {r['recorded_cpu_s']:.3f} s "
-        f"({100 * r['cpu_overhead']:+.1f} %, rerun's writer threads included)"
+        f"({100 * r['cpu_overhead']:+.1f} % median of pairs; rerun's writer threads included)"
     )
     if r["telemetry_s"] > 0:
         print(
@@ -172,7 +176,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m animat.bench_record", description=__doc__)
     parser.add_argument("--preset", default="light-circle")
     parser.add_argument("--cycles", type=int, default=10_000)
-    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--repeats", type=int, default=7)
     parser.add_argument("--controller", default="oracle")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
