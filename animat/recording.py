@@ -277,8 +277,11 @@ class Recorder:
             row += self._pos(s)
         raw = obs.raw
         for m in self.ray_names:
-            row += raw[m]
-        row += self._msg_get(obs.messages)
+            row += raw.get(m) or self._no_hit[m]  # a body may not have reported them yet
+        try:
+            row += self._msg_get(obs.messages)
+        except KeyError:
+            row += tuple(obs.messages.get(m, 0) for m in self.message_names)
         tel = self._telemetry() if self._telemetry is not None else None
         if len(self._buf) >= self.chunk:
             self.flush()
@@ -451,6 +454,7 @@ class Recorder:
                 [model.site(prefix + site.format(s)).pos[:2] for s in SIDES], dtype=float
             )
         self.ray_range = {"us": float(cfg.sensors.us_range), "ir": float(cfg.sensors.ir_range)}
+        self._no_hit = {m: (r,) * 4 for m, r in self.ray_range.items()}
         self.source_style: dict[str, tuple[tuple[int, ...], float]] = {}
         for s in self.sources:
             try:

@@ -18,6 +18,7 @@ from animat.recording import Recorder, recording_id, replay
 from animat.runner import run_episode
 from animat.viewer import viewer_binary
 from controllers import Controller, FixedController
+from robot.interface import Observation, RobotInterface
 
 CYCLES = 240
 
@@ -457,3 +458,39 @@ def test_recorder_rejects_bad_arguments(tmp_path):
     rec.close()  # never started: nothing to write
     rec.close()
     assert not (tmp_path / "x.rrd").exists()
+
+
+class BareBody(RobotInterface):
+    """A body (like a CAN robot before its first sensor frames) whose observations carry
+    no raw readings for the first cycles."""
+
+    def __init__(self, sim):
+        self.sim = sim
+
+    def reset(self, seed=None):
+        return self._strip(self.sim.reset(seed))
+
+    def observe(self):
+        return self._strip(self.sim.observe())
+
+    def step(self, motor):
+        return self._strip(self.sim.step(motor))
+
+    def _strip(self, obs):
+        raw = {} if obs.cycle < 5 else obs.raw
+        return Observation(obs.cycle, obs.messages, obs.widths, raw, obs.internal)
+
+    def _close(self):
+        pass
+
+
+def test_a_body_without_raw_readings_is_recorded(tmp_path):
+    rec = Recorder(tmp_path / "body.rrd", name="light-circle")
+    run_episode(
+        "light-circle", cycles=12, controller="oracle", progress=False, hooks=[rec],
+        interface=BareBody,
+    )  # fmt: skip
+    rrd = read_rrd(tmp_path / "body.rrd")
+    hits = rrd["/world/rays/us/hits"]["Points2D:positions"]
+    assert [len(h) for h in hits[:4]] == [0, 0, 0, 0]  # no readings yet: drawn as no echo
+    assert len(hits[-1]) == 4
