@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import importlib.util
 import os
+import re
 import signal
 import socket
 import subprocess
@@ -62,10 +63,11 @@ def check_version(binary: str) -> str:
     """
     import rerun
 
-    out = subprocess.run(
+    res = subprocess.run(
         [binary, "--version"], capture_output=True, text=True, timeout=30, check=False
-    ).stdout.split()
-    version = out[1] if len(out) > 1 else "unknown"
+    )
+    found = re.search(r"rerun-cli (\S+)", res.stdout + res.stderr)
+    version = found.group(1) if found else "unknown"
     if version != rerun.__version__:
         raise ViewerError(
             f"the rerun viewer {binary} is version {version} but the SDK is "
