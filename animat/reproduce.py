@@ -288,15 +288,19 @@ def claims(runs: Runs) -> list[dict[str, Any]]:
             f"{_fmt(*ci95(ratio))} ({_frac(okd)})",
             all(ok) and all(okd),
         )
-    if "light-fast" in runs.by_exp:
+    if {"light-fast", "light-fast-oracle"} <= set(runs.by_exp):
         d = runs.values("light-fast", "dist_last_20pct")
-        dc = runs.values("light-circle", "dist_last_20pct") if "light-circle" in runs.by_exp else []
-        ok = [x < 0.6 for x in d]
+        do = runs.values("light-fast-oracle", "dist_last_20pct")
+        half = [r["dist_curve"][len(r["dist_curve"]) // 2 - 1] for r in runs.by_exp["light-fast"]]
+        ok = [x <= 1.25 * y for x, y in zip(d, do, strict=True)]
         add(
             "light-fast",
             "Fig. 12: a light faster than the robot is still followed, by shortcuts",
-            "bounded mean distance (< 0.6 m, half the circle's radius) over the last 20 %",
-            f"mean distance {_fmt(*ci95(d))} m ({_frac(ok)}); light-circle {_fmt(*ci95(dc))} m",
+            "bounded mean distance over the last 20 %: within 1.25x that of the oracle "
+            "(the best message-driven policy, which cannot catch the light either)",
+            f"mean distance {_fmt(*ci95(d))} m ({_frac(ok)}); oracle {_fmt(*ci95(do))} m; "
+            f"at mid-run {_fmt(*ci95(half))} m"
+            + (" (it does not grow)" if np.mean(d) <= np.mean(half) else " (it grows)"),
             all(ok),
         )
     if {"light-circle", "light-random"} <= set(runs.by_exp):

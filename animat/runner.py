@@ -312,7 +312,7 @@ def _loop(
         if hasattr(h, "on_start"):
             h.on_start(robot, ctrl, task, cfg)
     t0 = time.perf_counter()
-    interrupted = False
+    interrupted: BaseException | None = None
     done = 0
     try:
         before = {s: pos(s) for s in sources}
@@ -363,8 +363,8 @@ def _loop(
             hungry = robot.hungry
             done = t + 1
             bar.update(done)
-    except KeyboardInterrupt:
-        interrupted = True
+    except BaseException as exc:  # Ctrl-C or an error: keep what was done, then re-raise
+        interrupted = exc
         n = done  # cycles completed
         correct, governed, distance, danger = correct[:n], governed[:n], distance[:n], danger[:n]
         lines = lines[: n + 1]
@@ -389,8 +389,8 @@ def _loop(
         "loop_s": round(elapsed, 4),
         "cycles_per_s": round(n / elapsed, 1) if elapsed > 0 else None,
     }
-    if interrupted:
-        metrics["interrupted"] = True
+    if interrupted is not None:
+        metrics["interrupted"] = type(interrupted).__name__
     ruleset = ctrl.to_dict()
     result = EpisodeResult(metrics, correct, governed, distance, ruleset)
     if out_dir is not None:
@@ -402,12 +402,12 @@ def _loop(
             path = os.path.join(out_dir, "ruleset.json")
             write_atomic(path, json.dumps(ruleset, indent=1) + "\n")
             result.files["ruleset"] = path
-    if interrupted:
+    if interrupted is not None:
         if out_dir is not None:
             write_atomic(
                 os.path.join(out_dir, "metrics.json"), json.dumps(metrics, indent=2) + "\n"
             )
-        raise KeyboardInterrupt
+        raise interrupted
     return result
 
 

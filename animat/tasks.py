@@ -60,7 +60,7 @@ class TaskConfig:
     punishment: float = 0.5
     eval_fraction: float = 0.2
     heat_stay_reward: float = 0.0
-    heat_pain: float = 1.0
+    heat_pain: float = 2.0
 
     def __post_init__(self):
         check_range("task", "capture_radius", self.capture_radius, 0, 5, lo_open=True)

@@ -216,10 +216,11 @@ class Architecture(Controller):
     def telemetry(self, top: int = 3) -> dict[str, dict[str, Any]]:
         """Per LCS, for recordings: whether it acted, how many classifiers matched, the
         strongest rule of its action set (the winner) and its strength, the ``top``
-        strongest rules ``[(text, strength), ...]``, GA runs, and, where they apply, the
-        module's excitation and whether it controls the robot."""
+        strongest rules ``[(text, strength), ...]`` (ranked anew every 10th call), GA runs,
+        and, where they apply, the module's excitation and whether it controls the robot."""
         if not hasattr(self, "_texts"):
             self._texts: dict[str, tuple] = {}
+            self._ranks: dict[str, tuple] = {}
         out = {}
         for name, lcs in self.lcs.items():
             acted = name in self.acted
@@ -228,16 +229,21 @@ class Architecture(Controller):
             if acted and idx.size:
                 best = int(idx[np.argmax(lcs.strength[idx])])
                 winner, wstrength = self._rule_text(name, lcs, best), float(lcs.strength[best])
-            k = min(top, lcs.strength.size)
-            strongest = np.argpartition(lcs.strength, -k)[-k:]
-            strongest = strongest[np.argsort(-lcs.strength[strongest])]
+            # The ranking is recomputed every 10th call (strengths are read fresh each time).
+            calls, strongest = self._ranks.get(name, (0, None))
+            if strongest is None or calls % 10 == 0:
+                k = min(top, lcs.strength.size)
+                strongest = np.argpartition(lcs.strength, -k)[-k:]
+                strongest = strongest[np.argsort(-lcs.strength[strongest])].tolist()
+            self._ranks[name] = (calls + 1, strongest)
+            strength = lcs.strength
             info: dict[str, Any] = {
                 "acted": acted,
                 "matched": lcs.n_matched if acted else 0,
                 "winner": winner,
                 "winner_strength": wstrength,
                 "top_rules": [
-                    (self._rule_text(name, lcs, int(i)), float(lcs.strength[i])) for i in strongest
+                    (self._rule_text(name, lcs, i), float(strength[i])) for i in strongest
                 ],
                 "ga_events": int(lcs.n_ga),
             }

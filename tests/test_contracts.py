@@ -83,3 +83,39 @@ def test_every_preset_runs_and_repeats(tmp_path, preset, controller):
         assert (tmp_path / "a/ruleset.json").read_bytes() == (
             tmp_path / "b/ruleset.json"
         ).read_bytes()
+
+
+class Boom:
+    """A controller that fails at a given cycle."""
+
+    name = "boom"
+
+    def __init__(self, at, exc):
+        self.at, self.exc, self.n = at, exc, 0
+
+    def act(self, messages):
+        self.n += 1
+        if self.n == self.at:
+            raise self.exc
+        return 0b0101
+
+    def reward(self, payoff):
+        pass
+
+    def to_dict(self):
+        return None
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt(), RuntimeError("sensor fell off")])
+def test_interrupted_run_keeps_consistent_files(tmp_path, exc):
+    import json
+
+    from controllers import Controller
+
+    Controller.register(Boom)
+    with pytest.raises(type(exc)):
+        run_episode("light-circle", cycles=100, controller=Boom(31, exc), out_dir=str(tmp_path))
+    rows = (tmp_path / "episode.csv").read_text().splitlines()
+    assert len(rows) == 31 and rows[-1].startswith("30,")
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["cycles"] == 30 and m["interrupted"] == type(exc).__name__

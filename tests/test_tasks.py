@@ -91,9 +91,10 @@ def test_heat_pain_changes_payoff_not_judgement():
     task = make_task(world_config("heat-light"), CFG)
     src = {"light": (0.0, 1.0), "heat": (0.0, 0.5)}  # heat perceived (0.5 < 0.7), not in danger
     name, ok, pay = task.judge(N, scene((0, 0), src))
-    assert (name, ok) == ("light", True) and pay == pytest.approx(1.0 - 1.0)  # straight at it
+    pain = CFG.heat_pain
+    assert (name, ok) == ("light", True) and pay == pytest.approx(1.0 - pain)  # straight at it
     name, ok, pay = task.judge(NE, scene((0, 0), src))
-    assert ok and pay == pytest.approx(1.0 - 0.70710678)
+    assert ok and pay == pytest.approx(1.0 - pain * 0.70710678)
     far = {"light": (0.0, 2.0), "heat": (0.0, 1.5)}  # beyond the heat sensors' range
     assert task.judge(N, scene((0, 0), far))[2] == 1.0
     calm = make_task(world_config("heat-light"), TaskConfig(heat_pain=0))
