@@ -277,7 +277,7 @@ def test_ctrl_c_leaves_a_valid_recording_consistent_with_the_csv(tmp_path, chunk
     assert len(rows) == 122
     assert np.array_equal(rrd["/world/robot"]["cycle"], np.arange(1, 123))
     assert np.array_equal(rrd["/task/reward"]["cycle"], np.arange(1, 123))
-    assert json.loads((tmp_path / "metrics.json").read_text())["interrupted"] is True
+    assert json.loads((tmp_path / "metrics.json").read_text())["interrupted"] == "KeyboardInterrupt"
     assert not [p for p in os.listdir(tmp_path) if ".tmp" in p]
 
 
