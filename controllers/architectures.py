@@ -224,11 +224,12 @@ class Architecture(Controller):
         out = {}
         for name, lcs in self.lcs.items():
             acted = name in self.acted
-            idx = lcs.action_set
+            idx = lcs._last_as  # noqa: SLF001 - read only (action_set would copy it)
+            strength = lcs.strength
             winner, wstrength = "", 0.0
             if acted and idx.size:
-                best = int(idx[np.argmax(lcs.strength[idx])])
-                winner, wstrength = self._rule_text(name, lcs, best), float(lcs.strength[best])
+                best = int(idx[0]) if idx.size == 1 else int(idx[np.argmax(strength[idx])])
+                winner, wstrength = self._rule_text(name, lcs, best), float(strength[best])
             # The ranking is recomputed every 10th call (strengths are read fresh each time).
             calls, strongest = self._ranks.get(name, (0, None))
             if strongest is None or calls % 10 == 0:
@@ -236,7 +237,6 @@ class Architecture(Controller):
                 strongest = np.argpartition(lcs.strength, -k)[-k:]
                 strongest = strongest[np.argsort(-lcs.strength[strongest])].tolist()
             self._ranks[name] = (calls + 1, strongest)
-            strength = lcs.strength
             info: dict[str, Any] = {
                 "acted": acted,
                 "matched": lcs.n_matched if acted else 0,
