@@ -302,14 +302,6 @@ class Task:
             payoff -= d.pain(motor, scene, self.cfg)
         return b.name, ok, payoff
 
-    def judge_all(self, motor: int, scene: Scene) -> dict[str, bool]:
-        """Every active behaviour's own judgement of a move (for per-module rewards)."""
-        return {
-            b.name: b.correct(motor, scene, self.cfg)
-            for b in self.behaviours
-            if b.active(scene, self.cfg)
-        }
-
 
 def make_task(world, cfg: TaskConfig) -> Task:
     """The task of a world config, in priority order predator > heat > food > light(s)."""

@@ -7,7 +7,6 @@ key (``light.radius=0.8``, see :func:`robot.config.override`).
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -417,8 +416,3 @@ def world_config(name: str) -> WorldConfig:
         return WORLDS[name]()
     except KeyError:
         raise ConfigError(f"unknown world {name!r}; known worlds: {', '.join(WORLDS)}") from None
-
-
-def replace(cfg: WorldConfig, **changes) -> WorldConfig:
-    """``dataclasses.replace`` re-exported for convenience."""
-    return dataclasses.replace(cfg, **changes)

@@ -170,3 +170,11 @@ def test_config_round_trip():
 
     cfg = override(robot.world_config("two-lights"), ["sensors.latency=2"])
     assert from_dict(WorldConfig, to_dict(cfg)) == cfg
+
+
+def test_motor_layer_and_controllers_share_the_directions():
+    # robot/ may not import controllers/ (layering): the two tables must agree instead.
+    from controllers import DIRECTION_VECTORS
+    from robot.sim import DIRECTIONS
+
+    assert DIRECTIONS == DIRECTION_VECTORS
