@@ -156,7 +156,13 @@ def _preset_config(world: str, **sections) -> Callable[[], RunConfig]:
 
 
 # LCS settings per task, tuned on the developers' seeds (README, "Tuning").
-_LIGHT = LCSConfig()
+# Light following: covering also when the matching classifiers' strength is below 0.8 of
+# the mean (not 0.5) and a punishment of 2 for a wrong move (below). Over 70 seeds of
+# light-circle, cycles 800-1000: 69 reach 0.85 (mean 0.99); with the LCS defaults and a
+# punishment of 0.5, 27 of 30 (one seed 0.415: a rule for one light message learned wrong
+# kept winning for hundreds of cycles).
+_LIGHT = LCSConfig(cover_threshold=0.8)
+_LIGHT_TASK = TaskConfig(punishment=2.0)
 _MODULES = LCSConfig()
 _SWITCH = LCSConfig(population_size=60, p_wildcard=0.33)
 # Two lights: 10-bit messages whose 6 distance bits a light-approach rule must learn to
@@ -175,28 +181,28 @@ PRESETS: dict[str, Preset] = {
             "light-circle",
             "Rob1 learns to follow a light on a circle (r 1.2 m, half its speed); Fig. 11",
             1000,
-            _preset_config("light-circle", lcs=_LIGHT),
+            _preset_config("light-circle", lcs=_LIGHT, task=_LIGHT_TASK),
         ),
         Preset(
             "light-fast",
             "light-fast",
             "Rob1 learns to follow a light circling at 1.5x its speed; Fig. 12",
             1000,
-            _preset_config("light-fast", lcs=_LIGHT),
+            _preset_config("light-fast", lcs=_LIGHT, task=_LIGHT_TASK),
         ),
         Preset(
             "light-random",
             "light-random",
             "Rob1 learns to follow a light on a random walk; Fig. 13",
             1000,
-            _preset_config("light-random", lcs=_LIGHT),
+            _preset_config("light-random", lcs=_LIGHT, task=_LIGHT_TASK),
         ),
         Preset(
             "light-rectangle",
             "light-rectangle",
             "a circle, then a rectangle from cycle 1000 (training.freeze_at=1000 freezes there)",
             2000,
-            _preset_config("light-rectangle", lcs=_LIGHT),
+            _preset_config("light-rectangle", lcs=_LIGHT, task=_LIGHT_TASK),
         ),
         Preset(
             "heat-light",

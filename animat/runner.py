@@ -335,8 +335,7 @@ def _loop(
                         pay[m] = reward
                     else:
                         prop = ctrl.proposals[m]
-                        right = task.judge_proposal(spec.behaviour, prop, scene, step_len)
-                        pay[m] = task.judges[spec.behaviour].payoff(right, prop, cfg.task)
+                        right, pay[m] = task.judge_proposal(spec.behaviour, prop, scene, step_len)
                         module_log[m].append((t, right))
                 ctrl.reward(pay)
             else:

@@ -53,6 +53,8 @@ class TaskConfig:
         heat_stay_reward: payoff for staying inside the danger radius (judged correct).
         heat_pain: within the heat sensors' range, a move towards the heat source costs
             this times the cosine of its angle to the source's bearing (payoff only).
+        capture_reward: approach tasks: payoff for a correct move inside the capture
+            radius that does not head for the target (staying, or moving sideways).
     """
 
     capture_radius: float = 0.1
@@ -61,6 +63,7 @@ class TaskConfig:
     eval_fraction: float = 0.2
     heat_stay_reward: float = 0.0
     heat_pain: float = 2.0
+    capture_reward: float = 0.0
 
     def __post_init__(self):
         check_range("task", "capture_radius", self.capture_radius, 0, 5, lo_open=True)
@@ -69,6 +72,7 @@ class TaskConfig:
         check_range("task", "eval_fraction", self.eval_fraction, 0, 1, lo_open=True)
         check_range("task", "heat_stay_reward", self.heat_stay_reward)
         check_range("task", "heat_pain", self.heat_pain, 0)
+        check_range("task", "capture_reward", self.capture_reward)
 
 
 @dataclass(frozen=True)
@@ -107,7 +111,7 @@ class Behaviour:
     def correct(self, motor: int, scene: Scene, cfg: TaskConfig) -> bool:
         raise NotImplementedError
 
-    def payoff(self, ok: bool, motor: int, cfg: TaskConfig) -> float:
+    def payoff(self, ok: bool, motor: int, scene: Scene, cfg: TaskConfig) -> float:
         """The reward for a judged move: ``+reward`` if correct, ``-punishment`` if not."""
         return cfg.reward if ok else -cfg.punishment
 
@@ -134,6 +138,24 @@ class Approach(Behaviour):
             return math.hypot(tx - ax, ty - ay) < cfg.capture_radius
         c = _bearing_cos(motor, scene.robot, target)
         return c is not None and c >= COS45
+
+    def payoff(self, ok: bool, motor: int, scene: Scene, cfg: TaskConfig) -> float:
+        """Inside the capture radius a move is judged correct when the robot stays inside,
+        whatever its direction; but only heading for the target (within 45 degrees of its
+        bearing) pays ``+reward`` there; other correct moves pay ``task.capture_reward``
+        (default 0). The robot sees the same light message just inside and just outside the
+        radius, so paying any move that happens to stay inside teaches it moves that are
+        wrong a few centimetres away (seen on 2 of 5 seeds: 0.55 and 0.23 on light-circle).
+        """
+        if not ok:
+            return -cfg.punishment
+        target = scene.sources[self.source]
+        rx, ry = scene.robot
+        if math.hypot(target[0] - rx, target[1] - ry) < cfg.capture_radius:
+            c = _bearing_cos(motor, scene.robot, target)
+            if c is None or c < COS45:
+                return cfg.capture_reward
+        return cfg.reward
 
 
 class Escape(Behaviour):
@@ -182,7 +204,7 @@ class Danger(Behaviour):
         c = _bearing_cos(motor, scene.robot, scene.sources[self.source])
         return c is None or c <= 1e-9
 
-    def payoff(self, ok: bool, motor: int, cfg: TaskConfig) -> float:
+    def payoff(self, ok: bool, motor: int, scene: Scene, cfg: TaskConfig) -> float:
         """Staying in the heat is judged not wrong (it brings the robot no closer) but pays
         ``task.heat_stay_reward`` (default 0): the robot is paid for getting out of the
         danger zone, not for standing in it. Without this, staying is an attractor that
@@ -264,8 +286,10 @@ class Task:
         self.judges.update(judges or {})
         self.painful = [b for b in behaviours if isinstance(b, Danger)]
 
-    def judge_proposal(self, behaviour: str, motor: int, scene: Scene, step: float) -> bool:
-        """Whether a module's proposed move is correct by its own behaviour's rule.
+    def judge_proposal(
+        self, behaviour: str, motor: int, scene: Scene, step: float
+    ) -> tuple[bool, float]:
+        """(correct, payoff) of a module's proposed move by its own behaviour's rule.
 
         The module proposed because its stimulus is present, so the rule applies whatever
         the behaviour's activity test says (LCS-danger learns from the heat sensors' range
@@ -283,7 +307,8 @@ class Task:
             scene.sources_after,
             scene.hungry,
         )
-        return b.correct(motor, predicted, self.cfg)
+        ok = b.correct(motor, predicted, self.cfg)
+        return ok, b.payoff(ok, motor, predicted, self.cfg)
 
     def governing(self, scene: Scene) -> Behaviour | None:
         for b in self.behaviours:
@@ -297,7 +322,7 @@ class Task:
         if b is None:
             return "", True, 0.0
         ok = b.correct(motor, scene, self.cfg)
-        payoff = b.payoff(ok, motor, self.cfg)
+        payoff = b.payoff(ok, motor, scene, self.cfg)
         for d in self.painful:
             payoff -= d.pain(motor, scene, self.cfg)
         return b.name, ok, payoff

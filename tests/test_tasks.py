@@ -31,6 +31,12 @@ def test_approach_rule():
     assert b.correct(STAY, caught, CFG)  # inside the capture radius: staying counts
     lost = scene((0, 0), {"light": (0.05, 0)}, (-0.02, 0), {"light": (0.09, 0)})
     assert not b.correct(W, lost, CFG)
+    # inside the capture radius only heading for the target pays
+    assert b.payoff(True, STAY, caught, CFG) == 0.0
+    assert b.payoff(True, E, caught, CFG) == 1.0
+    assert b.payoff(True, N, caught, TaskConfig(capture_reward=0.2)) == 0.2
+    assert b.payoff(False, W, lost, CFG) == -0.5
+    assert b.payoff(True, NE, sc, CFG) == 1.0
 
 
 def test_escape_rule():
@@ -47,9 +53,9 @@ def test_danger_rule_and_payoff():
     assert b.active(sc, CFG)
     assert b.correct(W, sc, CFG) and b.correct(N, sc, CFG) and b.correct(STAY, sc, CFG)
     assert not b.correct(E, sc, CFG) and not b.correct(NE, sc, CFG)
-    assert b.payoff(True, STAY, CFG) == 0.0  # staying in the heat is not paid
-    assert b.payoff(True, W, CFG) == 1.0 and b.payoff(False, E, CFG) == -0.5
-    assert Danger().payoff(True, STAY, TaskConfig(heat_stay_reward=0.3)) == 0.3
+    assert b.payoff(True, STAY, sc, CFG) == 0.0  # staying in the heat is not paid
+    assert b.payoff(True, W, sc, CFG) == 1.0 and b.payoff(False, E, sc, CFG) == -0.5
+    assert Danger().payoff(True, STAY, sc, TaskConfig(heat_stay_reward=0.3)) == 0.3
 
 
 def test_two_lights_rule():
