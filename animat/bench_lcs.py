@@ -36,17 +36,20 @@ def multiplexer6(x: int) -> int:
     return (x >> (3 - (x >> 4))) & 1
 
 
+#: The 6-multiplexer LCS of the benchmark and the acceptance tests (Wilson's test bed).
+MUX_CONFIG = LCSConfig(
+    condition_bits=6,
+    action_bits=1,
+    population_size=400,
+    message_list_size=1,
+    n_conditions=2,
+    ga_period=50,
+    ga_replace=10,
+)
+
+
 def _mux_run(backend: str, seed: int, steps: int) -> tuple[float, float]:
-    cfg = LCSConfig(
-        condition_bits=6,
-        action_bits=1,
-        population_size=400,
-        message_list_size=1,
-        n_conditions=2,
-        ga_period=50,
-        ga_replace=10,
-    )
-    lcs = ClassifierSystem(cfg, rng=np.random.default_rng(seed), backend=backend)
+    lcs = ClassifierSystem(MUX_CONFIG, rng=np.random.default_rng(seed), backend=backend)
     xs = np.random.default_rng(seed + 10_000).integers(64, size=steps).tolist()
     answers = [multiplexer6(x) for x in xs]
     right = 0
@@ -128,11 +131,9 @@ def learning_curve(seeds: int = 5, steps: int = 20_000, window: int = 1_000) -> 
     Returns:
         Array of shape ``(seeds, steps // window)``.
     """
-    cfg = LCSConfig(condition_bits=6, action_bits=1, population_size=400, message_list_size=1,
-                    n_conditions=2, ga_period=50, ga_replace=10)  # fmt: skip
     rows = []
     for seed in range(seeds):
-        lcs = ClassifierSystem(cfg, rng=np.random.default_rng(seed))
+        lcs = ClassifierSystem(MUX_CONFIG, rng=np.random.default_rng(seed))
         xs = np.random.default_rng(seed + 10_000).integers(64, size=steps).tolist()
         right = np.zeros(steps)
         for k, x in enumerate(xs):

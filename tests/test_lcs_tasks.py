@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from animat.bench_lcs import learning_curve, multiplexer6
+from animat.bench_lcs import MUX_CONFIG, learning_curve, multiplexer6
 from controllers import ClassifierSystem, LCSConfig, LCSController
 
 
@@ -20,16 +20,7 @@ def test_multiplexer_function():
 
 
 def mux_run(seed: int, steps: int = 20_000) -> np.ndarray:
-    cfg = LCSConfig(
-        condition_bits=6,
-        action_bits=1,
-        population_size=400,
-        message_list_size=1,
-        n_conditions=2,
-        ga_period=50,
-        ga_replace=10,
-    )
-    lcs = ClassifierSystem(cfg, rng=np.random.default_rng(seed))
+    lcs = ClassifierSystem(MUX_CONFIG, rng=np.random.default_rng(seed))
     xs = np.random.default_rng(seed + 10_000).integers(64, size=steps).tolist()
     right = np.zeros(steps, bool)
     for k, x in enumerate(xs):
