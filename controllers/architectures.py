@@ -127,7 +127,8 @@ class Architecture(Controller):
         self.specs = tuple(specs)
         if not self.specs:
             raise ValueError("an architecture needs at least one module")
-        self.lcs: dict[str, ClassifierSystem] = dict(lcs)
+        coord = self.coordinator_name
+        self.lcs: dict[str, ClassifierSystem] = {k: v for k, v in lcs.items() if k != coord}
         names = [s.name for s in self.specs]
         if len(set(names)) != len(names):
             raise ValueError(f"module names must be unique, got {names}")
@@ -138,11 +139,26 @@ class Architecture(Controller):
                     f"module {s.name!r} reads {s.bits} bits and acts with 4, but its LCS has "
                     f"condition_bits={cfg.condition_bits}, action_bits={cfg.action_bits}"
                 )
+        if coord is not None:
+            c = lcs[coord].config
+            cbits, abits = self.coordinator_bits(len(self.specs))
+            if c.condition_bits != cbits or c.action_bits != abits:
+                raise ValueError(
+                    f"the {coord} of {len(self.specs)} modules reads {cbits} bits and answers "
+                    f"{abits}; it has condition_bits={c.condition_bits}, "
+                    f"action_bits={c.action_bits}"
+                )
+            self.lcs[coord] = lcs[coord]
         self.params = dict(params or {})
         self.proposals: dict[str, int] = {}
         self.acted: list[str] = []
         self.in_control: str | None = None
         self.excitation: dict[str, float] = {}
+
+    @staticmethod
+    def coordinator_bits(n_modules: int) -> tuple[int, int]:
+        """(condition_bits, action_bits) of the coordinator of ``n_modules`` modules."""
+        raise NotImplementedError
 
     # -- learning switches -------------------------------------------------------------------
 
@@ -293,17 +309,12 @@ class Hierarchical(Architecture):
     architecture = "hierarchical"
     coordinator_name = "coordinator"
 
+    @staticmethod
+    def coordinator_bits(n_modules: int) -> tuple[int, int]:
+        return 4 * n_modules, 2 * n_modules  # the proposals in, a 2-bit excitation code each
+
     def __init__(self, specs, lcs, params=None):
-        super().__init__(specs, {k: v for k, v in lcs.items() if k != "coordinator"}, params)
-        coord = lcs["coordinator"]
-        n = len(self.specs)
-        if coord.config.condition_bits != 4 * n or coord.config.action_bits != 2 * n:
-            raise ValueError(
-                f"the coordinator of {n} modules reads {4 * n} bits and answers {2 * n}; it has "
-                f"condition_bits={coord.config.condition_bits}, "
-                f"action_bits={coord.config.action_bits}"
-            )
-        self.lcs["coordinator"] = coord
+        super().__init__(specs, lcs, params)
         self.levels = tuple(self.params.get("excitation_levels", EXCITATION_LEVELS))
 
     def act(self, messages: Mapping[str, int]) -> int:
@@ -342,16 +353,9 @@ class Switch(Architecture):
     architecture = "switch"
     coordinator_name = "switch"
 
-    def __init__(self, specs, lcs, params=None):
-        super().__init__(specs, {k: v for k, v in lcs.items() if k != "switch"}, params)
-        sw = lcs["switch"]
-        n = len(self.specs)
-        if sw.config.condition_bits != n or sw.config.action_bits != n:
-            raise ValueError(
-                f"the switch of {n} modules reads and answers {n} bits; it has "
-                f"condition_bits={sw.config.condition_bits}, action_bits={sw.config.action_bits}"
-            )
-        self.lcs["switch"] = sw
+    @staticmethod
+    def coordinator_bits(n_modules: int) -> tuple[int, int]:
+        return n_modules, n_modules  # activity bits in, the modules it lets act out
 
     def act(self, messages: Mapping[str, int]) -> int:
         self._propose(messages)
@@ -423,8 +427,7 @@ def build(
         for k, s in enumerate(specs)
     }
     if cls.coordinator_name is not None:
-        n = len(specs)
-        cbits, abits = (4 * n, 2 * n) if architecture == "hierarchical" else (n, n)
+        cbits, abits = cls.coordinator_bits(len(specs))
         c = replace(
             coordinator or base,
             condition_bits=cbits,
