@@ -3,13 +3,14 @@
 Measured side by side in one process, interleaved over several repeats (medians):
 
 - **cycle**: a whole cycle of a ``light-circle`` episode with the ``random`` controller
-  (scenario, physics, sensing, motor layer, task judgement, controller, episode row);
-- **physics**: the physics part of those same cycles (``SimRobot._physics``: the substeps
-  with sensors off and the final ``mj_forward`` that computes the sensors), timed inside
-  the episode so that it sees the same states and contacts;
+  (scenario, physics, sensing, motor layer, task judgement, controller, the episode's CSV
+  row and metrics);
+- **physics**: the physics part of those same cycles (``SimRobot.physics_s`` with
+  ``profile`` on: the substeps with sensors off and the final ``mj_forward`` that computes
+  the sensors), timed inside the episode so that it sees the same states and contacts;
 - **mj_step**: raw ``mujoco.mj_step`` calls of the same compiled model with sensors on, on
-  copies of the episode's state taken every 10th cycle (their time is excluded from the
-  cycle's).
+  copies of the episode's state taken every 10th cycle by a hook (its time is excluded
+  from the cycle's).
 
 ``overhead = (cycle - physics) / mj_step``, in raw ``mj_step`` calls; the target is <= 15.
 """
@@ -23,51 +24,60 @@ import time
 import mujoco
 import numpy as np
 
-from animat.runner import _loop, resolve_config
+from animat.episode import CycleRecord, EpisodeInfo, Hook
+from animat.episode_csv import EpisodeCsv
+from animat.metrics import EpisodeMetrics
+from animat.runner import episode_loop, resolve_config
 from animat.tasks import make_task
 from controllers import RandomController
 from robot.sim import SimRobot
 
 
+class _RawSteps(Hook):
+    """Every 10th cycle, time 10 raw ``mj_step`` calls on a copy of the robot's state."""
+
+    def __init__(self) -> None:
+        self.raw_s = 0.0
+        self.raw_n = 0
+        self.side_s = 0.0  # this hook's own time, excluded from the cycle's
+
+    def on_start(self, info: EpisodeInfo) -> None:
+        self.robot = info.robot
+        self.scratch = mujoco.MjData(info.robot.model)
+
+    def on_cycle(self, record: CycleRecord) -> None:
+        if (record.index + 1) % 10:
+            return
+        t1 = time.perf_counter()
+        m = self.robot.model
+        mujoco.mj_copyData(self.scratch, m, self.robot.data)
+        t2 = time.perf_counter()
+        for _ in range(10):
+            mujoco.mj_step(m, self.scratch)
+        t3 = time.perf_counter()
+        self.raw_s += t3 - t2
+        self.raw_n += 10
+        self.side_s += t3 - t1
+
+
 def bench_sim(preset: str = "light-circle", cycles: int = 3000, repeats: int = 5) -> dict:
     """Run the interleaved measurement; returns medians in microseconds and the ratio."""
     cfg = resolve_config(preset)
-    task = make_task(cfg, cfg.task)
+    task = make_task(cfg)
     cyc, phys, raw = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(repeats):
             with SimRobot(cfg, seed=rep) as robot:
-                m = robot.model
-                scratch = mujoco.MjData(m)
-                timed = {"physics": 0.0, "raw": 0.0, "raw_n": 0, "calls": 0}
-                inner = robot._physics
-
-                def physics(robot=robot, inner=inner, timed=timed, scratch=scratch, m=m):
-                    # Time the real physics of this cycle; every 10th cycle also time 10
-                    # raw mj_step calls on a copy of the same state (not part of the cycle).
-                    t0 = time.perf_counter()
-                    inner()
-                    t1 = time.perf_counter()
-                    timed["physics"] += t1 - t0
-                    timed["calls"] += 1
-                    if timed["calls"] % 10 == 0:
-                        mujoco.mj_copyData(scratch, m, robot.data)
-                        t2 = time.perf_counter()
-                        for _ in range(10):
-                            mujoco.mj_step(m, scratch)
-                        t3 = time.perf_counter()
-                        timed["raw"] += t3 - t2
-                        timed["raw_n"] += 10
-                        timed["side"] = timed.get("side", 0.0) + (t3 - t1)
-
-                robot._physics = physics
+                robot.profile = True
+                side = _RawSteps()
+                hooks = [EpisodeMetrics(cycles, ("light",)), EpisodeCsv(f"{tmp}/e.csv"), side]
                 ctrl = RandomController(np.random.default_rng(rep))
                 t0 = time.perf_counter()
-                _loop(preset, cfg, robot, ctrl, task, cycles, rep, tmp, False, ())
-                total = time.perf_counter() - t0 - timed.get("side", 0.0)
+                episode_loop(preset, cfg, robot, ctrl, task, cycles, rep, hooks)
+                total = time.perf_counter() - t0 - side.side_s
                 cyc.append(total / cycles)
-                phys.append(timed["physics"] / cycles)
-                raw.append(timed["raw"] / timed["raw_n"])
+                phys.append(robot.physics_s / cycles)
+                raw.append(side.raw_s / side.raw_n)
     c, p, s = (statistics.median(v) * 1e6 for v in (cyc, phys, raw))
     return {
         "preset": preset,

@@ -97,10 +97,15 @@ def cmd_run(args) -> int:
     )
     if hooks:
         result.files["recording"] = hooks[0].path
+    from animat.runner import performance_ratio
+
     m = result.metrics
     perf = m["performance"]
     parts = [f"{m['preset']} seed {m['seed']}: {m['cycles']} cycles, controller {m['controller']}"]
     parts.append(f"performance {perf:.3f}" if perf is not None else "performance n/a")
+    ratio = performance_ratio(m)
+    if ratio is not None:
+        parts.append(f"ceiling {m['ceiling']:.3f} (performance / ceiling {ratio:.3f})")
     beh = ", ".join(
         f"{k} {v:.3f}"
         for k, v in m["behaviours"].items()
@@ -177,7 +182,7 @@ def cmd_reproduce(args) -> int:
         f"{args.out}/results.json and figures ({res['meta']['wall_s']:.0f} s)"
     )
     for c in res["claims"]:
-        print(f"  {'yes' if c['reproduces'] else 'NO '}  {c['id']}: {c['ours']}")
+        print(f"  {c['verdict']:<12}  {c['id']}: {c['ours']}")
     return 0
 
 

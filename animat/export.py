@@ -3,7 +3,8 @@
 The input is a rule set as ``animat run`` writes it (``ruleset.json``) or a binary from a
 previous export (recognised by its magic), so ``json -> bin -> json`` round-trips. Output
 is written to a temporary file and renamed, so an interrupted export never leaves a
-half-written file. The formats are :mod:`sim2real.packing`'s.
+half-written file. The formats are :mod:`sim2real.packing`'s (binary) and
+:mod:`sim2real.cheader`'s (C header).
 """
 
 from __future__ import annotations
@@ -53,7 +54,8 @@ def export_ruleset(
         ValueError: For an unknown format, or a rule set that is invalid or does not fit.
         FileNotFoundError: If ``source`` does not exist.
     """
-    from sim2real.packing import load_ruleset, pack_ruleset, ruleset_to_c
+    from sim2real.cheader import ruleset_to_c
+    from sim2real.packing import header_crc, load_ruleset, pack_ruleset
 
     fmt = infer_format(out) if fmt is None else fmt
     if fmt not in FORMATS:
@@ -73,7 +75,7 @@ def export_ruleset(
         "format": fmt,
         "path": out,
         "bytes": len(data),
-        "crc32": int.from_bytes(blob[12:16], "little"),
+        "crc32": header_crc(blob),
         "architecture": rs["architecture"],
         "modules": list(rs["modules"]),
         "classifiers": sum(len(m["classifiers"]) for m in rs["modules"].values()),

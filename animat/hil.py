@@ -16,7 +16,6 @@ With ``ruleset`` the rule set is deployed over ISO-TP first and runs *on the nod
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import statistics
@@ -75,7 +74,8 @@ def run_hil(
         ConfigError/ValueError: For bad arguments; ``sim2real.DeployError`` when the node
             rejects the rule set.
     """
-    from animat.runner import run_episode, write_atomic
+    from animat.episode import Hook
+    from animat.runner import run_episode
     from sim2real import OnboardController, load_ruleset, virtual_rig
     from sim2real.node import MODES
 
@@ -118,6 +118,37 @@ def run_hil(
             onboard.attach(rig.robot)
         return rig.robot
 
+    class _HilMetrics(Hook):
+        """Adds the run's ``hil`` section and the bus statistics to ``metrics.json``."""
+
+        def on_start(self, info: Any) -> None:
+            self.t0 = time.perf_counter()
+
+        def close(self) -> None:
+            self.loop_s = time.perf_counter() - self.t0
+
+        def metrics(self) -> dict[str, Any]:
+            rig = rigs[0]
+            bus = rig.bus_stats()
+            loop_s = getattr(self, "loop_s", 0.0)
+            bus["frames_per_s_episode"] = round(bus["frames"] / loop_s, 1) if loop_s else None
+            return {
+                "hil": {
+                    "mode": mode,
+                    "latency_ms": latency_ms,
+                    "drop": drop,
+                    "node_id": rig.node.node_id,
+                    "onboard": onboard is not None,
+                    "learning": bool(learning) if onboard is not None else None,
+                    "ruleset": os.fspath(ruleset) if ruleset is not None else None,
+                    "deployed_crc": (
+                        f"0x{rig.deployed_crc:08x}" if rig.deployed_crc is not None else None
+                    ),
+                    "log": os.fspath(log) if log is not None else None,
+                },
+                "timing": {"bus": bus},
+            }
+
     result = run_episode(
         preset,
         cycles=cycles,
@@ -126,29 +157,11 @@ def run_hil(
         out_dir=out_dir,
         progress=progress,
         interface=interface,
+        hooks=[_HilMetrics()],
         **kwargs,
     )
-    rig = rigs[0]
-    m = result.metrics
-    m["hil"] = {
-        "mode": mode,
-        "latency_ms": latency_ms,
-        "drop": drop,
-        "node_id": rig.node.node_id,
-        "onboard": onboard is not None,
-        "learning": bool(learning) if onboard is not None else None,
-        "ruleset": os.fspath(ruleset) if ruleset is not None else None,
-        "deployed_crc": f"0x{rig.deployed_crc:08x}" if rig.deployed_crc is not None else None,
-        "log": os.fspath(log) if log is not None else None,
-    }
-    bus = rig.bus_stats()
-    loop_s = m["timing"].get("loop_s") or 0.0
-    bus["frames_per_s_episode"] = round(bus["frames"] / loop_s, 1) if loop_s else None
-    m["timing"]["bus"] = bus
-    if out_dir is not None:
-        write_atomic(os.path.join(out_dir, "metrics.json"), json.dumps(m, indent=2) + "\n")
-        if log is not None:
-            result.files["bus_log"] = os.fspath(log)
+    if out_dir is not None and log is not None:
+        result.files["bus_log"] = os.fspath(log)
     return result
 
 
@@ -173,11 +186,12 @@ def deploy_rate(population: int = 300, repeats: int = 5) -> dict[str, float]:
     import numpy as np
 
     import robot
-    from controllers import LCSConfig, LCSController
+    from controllers import LCSConfig, ModuleSpec, build
     from sim2real import deploy, pack_ruleset, virtual_rig
 
-    cfg = LCSConfig(condition_bits=4, action_bits=4, population_size=population)
-    rs = LCSController(("light",), rng=np.random.default_rng(0), config=cfg).to_dict()
+    cfg = LCSConfig(population_size=population)
+    light = ModuleSpec("lcs", (("light", 4),))
+    rs = build("monolithic", [light], cfg, np.random.default_rng(0)).to_dict()
     blob = pack_ruleset(rs)
     times = []
     with robot.make("light-circle", seed=0) as sim:

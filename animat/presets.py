@@ -9,16 +9,21 @@ key by key with ``--set`` (``light.radius=0.8``, ``task.punishment=0.2``,
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 from animat.tasks import TaskConfig
-from controllers.architectures import ARCHITECTURES, ModuleSpec
-from controllers.lcs import LCSConfig
-from robot.config import ConfigError, check_choice, check_range
+from controllers import ModuleSpec
+from controllers.architectures import ARCHITECTURES, EXCITATION_LEVELS
+from controllers.learner_config import CONFIG_CLASSES as KINDS
+from controllers.learner_config import LearnerConfig, learner_settings
+from robot.config import ConfigError, check_choice, check_range, override
 from robot.worlds import WorldConfig, world_config
 
 REWARD_SCHEMES = ("blackbox", "modules")
+#: The two-lights presets' reading of the task (``task.two_lights``; see the README).
+TWO_LIGHTS = "sum"
 
 
 @dataclass(frozen=True)
@@ -30,18 +35,19 @@ class ArchConfig:
             follow from the world: one per stimulus (light, light_b, danger for heat, food,
             predator); monolithic has one LCS reading all of them.
         stay_below: vectorial/hierarchical: a summed (averaged) move shorter than this is
-            "stay".
+            "stay" (none: the architecture's own, ``controllers.architectures.STAY_BELOW``).
         excitation_levels: hierarchical: a module's excitation for the coordinator's 2-bit
             codes 00, 01, 10, 11.
     """
 
     name: str = "monolithic"
-    stay_below: float = 0.5
-    excitation_levels: tuple[float, float, float, float] = (0.25, 0.5, 0.75, 1.0)
+    stay_below: float | None = None
+    excitation_levels: tuple[float, float, float, float] = EXCITATION_LEVELS
 
     def __post_init__(self):
         check_choice("arch", "name", self.name, ARCHITECTURES)
-        check_range("arch", "stay_below", self.stay_below, 0, 2)
+        if self.stay_below is not None:
+            check_range("arch", "stay_below", self.stay_below, 0, 2)
         if len(self.excitation_levels) != 4:
             raise ConfigError("arch.excitation_levels takes 4 numbers in [0, 1]")
         for v in self.excitation_levels:
@@ -80,30 +86,35 @@ class TrainingConfig:
 
 @dataclass(frozen=True)
 class RunConfig(WorldConfig):
-    """A world plus the task, the architecture, its LCS settings and the training policy.
+    """A world plus the task, the architecture, its learners and the training policy.
 
-    ``lcs`` sets every low-level module (their bit widths follow from their inputs);
-    ``coordinator`` sets the hierarchical coordinator or LCS-switch.
+    ``lcs`` sets every low-level module, or the monolithic learner (their bit widths follow
+    from their inputs); ``coordinator`` sets the hierarchical coordinator or the switch.
+    Each is a :class:`~controllers.learner_config.LearnerConfig`: ``kind`` (``strength``,
+    the paper's LCS, or ``accuracy``, XCS) and the fields of both kinds.
     """
 
     task: TaskConfig = field(default_factory=TaskConfig)
     arch: ArchConfig = field(default_factory=ArchConfig)
     training: TrainingConfig = field(default_factory=TrainingConfig)
-    lcs: LCSConfig = field(default_factory=LCSConfig)
-    coordinator: LCSConfig = field(default_factory=lambda: LCSConfig(population_size=100))
+    lcs: LearnerConfig = field(default_factory=LearnerConfig)
+    coordinator: LearnerConfig = field(
+        default_factory=lambda: learner_settings("strength", population_size=100)
+    )
 
     def __post_init__(self):
         super().__post_init__()
-        if self.arch.name == "switch" and len(module_specs(self, "vectorial")) < 2:
-            raise ConfigError("arch.name=switch needs a world with at least two stimuli")
-        if self.arch.name == "hierarchical" and len(module_specs(self, "vectorial")) < 2:
-            raise ConfigError("arch.name=hierarchical needs a world with at least two stimuli")
+        for arch in ("switch", "hierarchical"):
+            if self.arch.name == arch and len(stimulus_modules(self)) < 2:
+                raise ConfigError(f"arch.name={arch} needs a world with at least two stimuli")
         if self.training.phase1_cycles and self.arch.name == "monolithic":
             raise ConfigError("training.phase1_cycles (two-phase) needs modules, not monolithic")
 
 
-def module_specs(world: WorldConfig, arch: str) -> list[ModuleSpec]:
-    """The modules of an architecture in a world: one per stimulus, or one monolithic LCS."""
+def stimulus_modules(world: WorldConfig) -> list[ModuleSpec]:
+    """One module per stimulus of the world: light (``light_a`` and ``light_b`` with two
+    lights, each reading its direction and distance code), ``danger`` for heat, food and
+    predator, in that order."""
     two = world.light.enabled and world.light_b.enabled
     mods: list[ModuleSpec] = []
     if world.light.enabled:
@@ -117,10 +128,33 @@ def module_specs(world: WorldConfig, arch: str) -> list[ModuleSpec]:
         mods.append(ModuleSpec("food", (("food", 4),), "food"))
     if world.predator.enabled:
         mods.append(ModuleSpec("predator", (("predator", 4),), "predator"))
-    if arch == "monolithic":
-        inputs = tuple(i for m in mods for i in m.inputs)
-        return [ModuleSpec("lcs", inputs, "")]
     return mods
+
+
+def module_specs(world: WorldConfig, architecture: str) -> list[ModuleSpec]:
+    """The modules of an architecture in a world: the stimulus modules, or for
+    ``monolithic`` one learner ``lcs`` reading all their inputs concatenated."""
+    check_choice("arch", "name", architecture, ARCHITECTURES)
+    mods = stimulus_modules(world)
+    if architecture == "monolithic":
+        return [ModuleSpec("lcs", tuple(i for m in mods for i in m.inputs), "")]
+    return mods
+
+
+@dataclass(frozen=True)
+class Learners:
+    """A preset's settings of one learner section, per kind (the fields each sets)."""
+
+    strength: dict[str, Any] = field(default_factory=dict)
+    accuracy: dict[str, Any] = field(default_factory=dict)
+
+    def settings(self, kind: str) -> Any:
+        """The section's :class:`LearnerConfig` for ``kind``."""
+        if kind not in KINDS:
+            raise ConfigError(
+                f"lcs.kind and coordinator.kind take {', '.join(KINDS)}; got {kind!r}"
+            )
+        return learner_settings(kind, **getattr(self, kind))
 
 
 @dataclass(frozen=True)
@@ -132,154 +166,120 @@ class Preset:
         world: the world it runs in (``robot.worlds.WORLDS``).
         description: one line for ``animat experiments``.
         cycles: default episode length in control cycles.
-        config: builds the preset's default :class:`RunConfig`.
+        sections: the config sections it changes from the world's and the defaults (a dict
+            of fields per world section; :class:`Learners` for ``lcs`` and
+            ``coordinator``; a dataclass for ``task``, ``arch`` and ``training``).
     """
 
     name: str
     world: str
     description: str
     cycles: int
-    config: Callable[[], RunConfig]
+    sections: dict[str, Any] = field(default_factory=dict)
+
+    def config(self, lcs: str = "strength", coordinator: str = "strength") -> RunConfig:
+        """The preset's default :class:`RunConfig` for these learner kinds."""
+        w = world_config(self.world)
+        values: dict[str, Any] = {k: getattr(w, k) for k in WorldConfig.__dataclass_fields__}
+        kinds = {"lcs": lcs, "coordinator": coordinator}
+        for section in ("lcs", "coordinator"):
+            values[section] = self.sections.get(section, Learners()).settings(kinds[section])
+        for key, value in self.sections.items():
+            if key in kinds:
+                continue
+            values[key] = replace(values[key], **value) if isinstance(value, dict) else value
+        return RunConfig(**values)
 
 
-def _preset_config(world: str, **sections) -> Callable[[], RunConfig]:
-    def build() -> RunConfig:
-        w = world_config(world)
-        fields = {k: getattr(w, k) for k in WorldConfig.__dataclass_fields__}
-        for key, value in sections.items():
-            if key in fields and isinstance(value, dict):
-                fields[key] = replace(fields[key], **value)
-        extra = {k: v for k, v in sections.items() if k not in fields}
-        return RunConfig(**fields, **extra)
-
-    return build
+#: The config keys that choose a learner kind (read before a preset's defaults are built).
+KIND_KEYS = ("lcs.kind", "coordinator.kind")
 
 
-# LCS settings per task, tuned on the developers' seeds (README, "Tuning").
-# Light following: covering also when the matching classifiers' strength is below 0.8 of
-# the mean (not 0.5) and a punishment of 2 for a wrong move (below). Over 70 seeds of
-# light-circle, cycles 800-1000: 69 reach 0.85 (mean 0.99); with the LCS defaults and a
-# punishment of 0.5, 27 of 30 (one seed 0.415: a rule for one light message learned wrong
-# kept winning for hundreds of cycles).
-_LIGHT = LCSConfig(cover_threshold=0.8)
+def resolve(preset: Preset, overrides: Sequence[str] = ()) -> RunConfig:
+    """The preset's config for the learner kinds the overrides choose, with every override
+    applied: ``lcs.kind=accuracy`` gives the preset's accuracy settings, then the rest."""
+    kinds = {}
+    for item in overrides:
+        key, eq, value = item.partition("=")
+        if eq and key.strip() in KIND_KEYS:
+            kinds[key.strip().split(".")[0]] = value.strip()
+    return override(preset.config(**kinds), overrides)
+
+
+# Learner settings per task (the README's "Presets" section has the measurements behind them).
+# Strength LCS, light following: covering also when the matching classifiers' strength is
+# below 0.8 of the mean, and a punishment of 2 for a wrong move.
+_LIGHT = Learners(
+    strength=dict(cover_threshold=0.8),
+    accuracy=dict(population_size=800, p_explr=0.05, payoff_range=3.0, do_as_subsumption=False),
+)
 _LIGHT_TASK = TaskConfig(punishment=2.0)
-_MODULES = LCSConfig()
-_SWITCH = LCSConfig(population_size=60, p_wildcard=0.33)
-# Two lights: 10-bit messages whose 6 distance bits a light-approach rule must learn to
-# ignore; more "don't care" in new and covering rules gets there sooner (0.49 -> 0.56 on
-# seed 0 at 10,000 cycles, vectorial).
-_TWO = LCSConfig(p_wildcard=0.7, cover_wildcard=0.6)
-# Heat and light: a larger coordinator (danger rate over 10 seeds at 6,000 cycles: mean
-# 0.017, at most 0.046, against 0.019 and 0.048 with the 60-rule switch settings).
-_COORD = LCSConfig(population_size=200, p_wildcard=0.33)
+_MODULES = Learners(
+    accuracy=dict(population_size=800, p_explr=0.05, payoff_range=1.5, do_as_subsumption=False),
+)
+# Two lights: 10-bit messages; more "don't care" in new and covering rules.
+_TWO = Learners(
+    strength=dict(p_wildcard=0.7, cover_wildcard=0.6),
+    accuracy=dict(population_size=1500, p_explr=0.05, payoff_range=1.5, do_as_subsumption=False),
+)
+# Small coordinators: the switch (3 bits in and out) and the two-lights coordinator.
+_SMALL_COORD = Learners(
+    strength=dict(population_size=60, p_wildcard=0.33),
+    accuracy=dict(population_size=400, p_explr=0.05, payoff_range=1.5, do_as_subsumption=False),
+)
+# Heat and light: a larger coordinator.
+_COORD = Learners(
+    strength=dict(population_size=200, p_wildcard=0.33),
+    accuracy=dict(population_size=400, p_explr=0.05, payoff_range=3.5, do_as_subsumption=False),
+)
 
 PRESETS: dict[str, Preset] = {
     p.name: p
     for p in (
-        Preset(
-            "light-circle",
-            "light-circle",
-            "Rob1 learns to follow a light on a circle (r 1.2 m, half its speed); Fig. 11",
-            1000,
-            _preset_config("light-circle", lcs=_LIGHT, task=_LIGHT_TASK),
-        ),
-        Preset(
-            "light-fast",
-            "light-fast",
-            "Rob1 learns to follow a light circling at 1.5x its speed; Fig. 12",
-            1000,
-            _preset_config("light-fast", lcs=_LIGHT, task=_LIGHT_TASK),
-        ),
-        Preset(
-            "light-random",
-            "light-random",
-            "Rob1 learns to follow a light on a random walk; Fig. 13",
-            1000,
-            _preset_config("light-random", lcs=_LIGHT, task=_LIGHT_TASK),
-        ),
-        Preset(
-            "light-rectangle",
-            "light-rectangle",
-            "a circle, then a rectangle from cycle 1000 (training.freeze_at=1000 freezes there)",
-            2000,
-            _preset_config("light-rectangle", lcs=_LIGHT, task=_LIGHT_TASK),
-        ),
-        Preset(
-            "heat-light",
-            "heat-light",
-            "hierarchical LCS-light, LCS-danger and coordinator: follow, avoid heat; Figs. 14-16",
-            6000,
-            _preset_config(
-                "heat-light",
-                arch=ArchConfig(name="hierarchical", stay_below=0.3),
-                training=TrainingConfig(rewards="modules"),
-                lcs=_MODULES,
-                coordinator=_COORD,
-            ),
-        ),
-        Preset(
-            "two-lights-monolithic",
-            "two-lights",
-            "one LCS on both lights' 20-bit messages (60-bit rules); Fig. 18",
-            60000,
-            _preset_config("two-lights", lcs=_TWO),
-        ),
-        Preset(
-            "two-lights-vectorial",
-            "two-lights",
-            "two light modules, their moves summed by a fixed procedure; Fig. 18",
-            60000,
-            _preset_config(
-                "two-lights",
-                arch=ArchConfig(name="vectorial"),
-                training=TrainingConfig(rewards="modules"),
-                lcs=_TWO,
-            ),
-        ),
-        Preset(
-            "two-lights-hierarchical",
-            "two-lights",
-            "two light modules weighted by a coordinator LCS; Fig. 18",
-            60000,
-            _preset_config(
-                "two-lights",
-                arch=ArchConfig(name="hierarchical", stay_below=0.3),
-                training=TrainingConfig(rewards="modules"),
-                lcs=_TWO,
-                coordinator=_SWITCH,
-            ),
-        ),
-        Preset(
-            "three-monolithic",
-            "three",
-            "Rob2: one LCS learns light, food and predator (12-bit messages); Fig. 20",
-            42000,
-            _preset_config("three", lcs=_MODULES),
-        ),
-        Preset(
-            "three-switch",
-            "three",
-            "Rob2: three modules and LCS-switch, black-box reward; Fig. 21",
-            42000,
-            _preset_config(
-                "three", arch=ArchConfig(name="switch"), lcs=_MODULES, coordinator=_SWITCH
-            ),
-        ),
-        Preset(
-            "three-switch-two-phase",
-            "three",
-            "Rob2: modules first, each in its own world, then LCS-switch; Fig. 22",
-            42000,
-            _preset_config(
-                "three",
-                arch=ArchConfig(name="switch"),
-                training=TrainingConfig(phase1_cycles=30000, phase2_cycles=0),
-                lcs=_MODULES,
-                coordinator=_SWITCH,
-            ),
-        ),
+        Preset("light-circle", "light-circle",
+               "Rob1 learns to follow a light on a circle (r 1.2 m, half its speed); Fig. 11",
+               1000, dict(lcs=_LIGHT, task=_LIGHT_TASK)),
+        Preset("light-fast", "light-fast",
+               "Rob1 learns to follow a light circling at 1.5x its speed; Fig. 12",
+               1000, dict(lcs=_LIGHT, task=_LIGHT_TASK)),
+        Preset("light-random", "light-random",
+               "Rob1 learns to follow a light on a random walk; Fig. 13",
+               1000, dict(lcs=_LIGHT, task=_LIGHT_TASK)),
+        Preset("light-rectangle", "light-rectangle",
+               "a circle, then a rectangle from cycle 1000 (training.freeze_at=1000 freezes there)",
+               2000, dict(lcs=_LIGHT, task=_LIGHT_TASK)),
+        Preset("heat-light", "heat-light",
+               "LCS-light, LCS-danger and a coordinator: follow, avoid heat; Figs. 14-16",
+               6000, dict(arch=ArchConfig(name="hierarchical"),
+                          training=TrainingConfig(rewards="modules"),
+                          lcs=_MODULES, coordinator=_COORD)),
+        Preset("two-lights-monolithic", "two-lights",
+               "one LCS on both lights' 20-bit messages (60-bit rules); Fig. 18",
+               60000, dict(lcs=_TWO, task=TaskConfig(two_lights=TWO_LIGHTS))),
+        Preset("two-lights-vectorial", "two-lights",
+               "two light modules, their moves summed by a fixed procedure; Fig. 18",
+               60000, dict(arch=ArchConfig(name="vectorial"),
+                           training=TrainingConfig(rewards="modules"), lcs=_TWO,
+                           task=TaskConfig(two_lights=TWO_LIGHTS))),
+        Preset("two-lights-hierarchical", "two-lights",
+               "two light modules weighted by a coordinator LCS; Fig. 18",
+               60000, dict(arch=ArchConfig(name="hierarchical"),
+                           training=TrainingConfig(rewards="modules"), lcs=_TWO,
+                           coordinator=_SMALL_COORD, task=TaskConfig(two_lights=TWO_LIGHTS))),
+        Preset("three-monolithic", "three",
+               "Rob2: one LCS learns light, food and predator (12-bit messages); Fig. 20",
+               42000, dict(lcs=_MODULES)),
+        Preset("three-switch", "three",
+               "Rob2: three modules and LCS-switch, black-box reward; Fig. 21",
+               42000, dict(arch=ArchConfig(name="switch"), lcs=_MODULES,
+                           coordinator=_SMALL_COORD)),
+        Preset("three-switch-two-phase", "three",
+               "Rob2: modules first, each in its own world, then LCS-switch; Fig. 22",
+               42000, dict(arch=ArchConfig(name="switch"),
+                           training=TrainingConfig(phase1_cycles=30000, phase2_cycles=0),
+                           lcs=_MODULES, coordinator=_SMALL_COORD)),
     )
-}
+}  # fmt: skip
 
 
 def get_preset(name: str) -> Preset:

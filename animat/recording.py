@@ -25,20 +25,22 @@ LCS module)::
     motor/bits                  ... and as text ("0101 E move")
     task/reward, task/correct   the judgement of every cycle (correct: 1 or 0)
     task/performance            running performance: correct moves among the governed
-                                cycles of the last ``window`` cycles (ARCHITECTURE.md)
+                                cycles of the last ``window`` cycles
     task/behaviour              the governing behaviour (text, logged when it changes)
     task/distance/<s>           distance from the robot to each source (m)
-    lcs/<k>/...                 per LCS module, when the controller has ``telemetry()``:
+    lcs/<k>/...                 per learner, when the controller reports telemetry:
                                 matched, ga_events, excitation, in_control, acted ...
                                 (every number it reports, as scalars), winner (text, when
-                                it changes), top_rules (the ranked rules, a text document
-                                logged when the ranking changes), top_strengths (their
-                                strengths, one series per rank); any other text under its
-                                own key
+                                it changes), top_rules (the best rules among those that
+                                have acted, a text document logged when the ranking
+                                changes), top_values (their strengths or predictions, one
+                                series per rank); any other text under its own key
+    lcs/<k>/rules               a snapshot of the learner's rules that have acted, every
+                                ``snapshot_every`` cycles (a markdown table)
 
 Cost: :meth:`Recorder.on_cycle` only builds one list and appends it (about 3 us a cycle);
 every ``chunk`` cycles, and at :meth:`Recorder.close`, the buffer becomes numpy columns
-sent with ``RecordingStream.send_columns`` (ARCHITECTURE.md: one ``rr.log`` per value per
+sent with ``RecordingStream.send_columns`` (measured here: one ``rr.log`` per value per
 step costs about 300 us a step); ``python -m animat.bench_record`` measures it.
 
 ``close`` (called by the runner in a ``finally``, also on Ctrl-C or an exception) sends the
@@ -54,7 +56,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import math
 import os
 import signal
 import threading
@@ -71,7 +72,8 @@ import rerun.blueprint as rrb
 from rerun.components import LineStrip2DBatch
 from rerun.encodings import Vec2DBatch
 
-from robot.interface import Observation
+from animat.episode import CycleRecord, EpisodeInfo, Hook
+from contract import DIRECTION_VECTORS, N_MOTOR, SIDES, motor_direction, motor_moves, motor_text
 
 #: Rerun application id of every animat recording.
 APP_ID = "animat"
@@ -82,21 +84,19 @@ PERFORMANCE_WINDOW = 100
 #: Namespace of the deterministic recording ids (uuid5).
 ID_NAMESPACE = uuid.UUID("6f1c2a4e-8d3b-5e7f-9a10-2b3c4d5e6f70")
 
-SIDES = ("n", "e", "s", "w")
 #: Outward unit normals of the faces N, E, S, W (the robot never turns).
 NORMALS = np.array([(0.0, 1.0), (1.0, 0.0), (0.0, -1.0), (-1.0, 0.0)])
-#: Unit vectors of the 8 motor directions, clockwise from N (ARCHITECTURE.md).
-_S = math.sqrt(0.5)
-MOTOR_VECTORS = np.array(
-    [(0, 1), (_S, _S), (1, 0), (_S, -_S), (0, -1), (-_S, -_S), (-1, 0), (-_S, _S)], dtype=float
-)
-DIRECTION_NAMES = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
-MOTOR_TEXT = tuple(
-    f"{m:04b} {DIRECTION_NAMES[m >> 1]} {'move' if m & 1 else 'stay'}" for m in range(16)
-)
+#: Unit vectors of the 8 motor directions, clockwise from N (the ``contract``).
+MOTOR_VECTORS = np.array(DIRECTION_VECTORS, dtype=float)
+MOTOR_TEXT = tuple(motor_text(m) for m in range(N_MOTOR))
+#: Cycles between two snapshots of the learners' rules.
+SNAPSHOT_CYCLES = 1000
+#: Most rules in a snapshot (the best among those that have acted).
+SNAPSHOT_RULES = 100
 
 TRAIL = "world/robot/trail"
-_STRIP_TYPE = LineStrip2DBatch._ARROW_DATATYPE
+#: The Arrow type of a line strip (read from a public batch, not rerun's private constant).
+_STRIP_TYPE = LineStrip2DBatch([[(0.0, 0.0), (1.0, 1.0)]]).as_arrow_array().type
 RAY_MODALITIES = ("us", "ir")
 _GREY = (150, 150, 150, 255)
 _RAY_OFF = (120, 120, 120, 110)
@@ -184,8 +184,8 @@ def default_blueprint(half_size: float, period: float, lcs: bool) -> rrb.Bluepri
     )
 
 
-class Recorder:
-    """A runner hook that records an episode to one ``.rrd`` file.
+class Recorder(Hook):
+    """An episode hook that records the episode to one ``.rrd`` file.
 
     Pass it in ``run_episode(..., hooks=[Recorder(path, ...)])``. The file is written to a
     temporary name and renamed into place by :meth:`close`.
@@ -199,9 +199,11 @@ class Recorder:
         chunk: cycles buffered before the columns are sent.
         window: cycles in the running-performance window.
         rec_id: an explicit recording id (default: :func:`recording_id`).
-        telemetry: record the controller's ``telemetry()`` every cycle when it has one
-            (its cost is the controller's: it is called once a cycle). It must return new
-            objects every call: they are kept until their chunk is sent.
+        telemetry: record the controller's ``telemetry()`` every cycle when it reports
+            any (its cost is the controller's: it is called once a cycle). It must return
+            new objects every call: they are kept until their chunk is sent.
+        snapshot_every: log a snapshot of the learners' rules every this many cycles
+            (0: never).
 
     Raises:
         ValueError: when ``path`` does not end in ``.rrd`` or ``chunk`` is not positive.
@@ -217,12 +219,14 @@ class Recorder:
         window: int = PERFORMANCE_WINDOW,
         rec_id: str | None = None,
         telemetry: bool = True,
+        snapshot_every: int = SNAPSHOT_CYCLES,
     ):
         path = os.fspath(path)
         if not path.endswith(".rrd"):
             raise ValueError(f"a recording is a .rrd file, got {path!r} (e.g. --record run.rrd)")
-        if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
-            raise ValueError(f"chunk must be a whole number >= 1, got {chunk!r}")
+        for what, v in (("chunk", chunk), ("snapshot_every", snapshot_every + 1)):
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{what} must be a whole number >= 1, got {v!r}")
         self.path = path
         self.name = name
         self.cycles = cycles
@@ -231,50 +235,41 @@ class Recorder:
         self.window = int(window)
         self.rec_id = rec_id
         self.record_telemetry = bool(telemetry)
+        self.snapshot_every = int(snapshot_every)
         self.rec: rr.RecordingStream | None = None
         self.rows = 0
         self._closed = False
+        self._controller: Any = None
 
-    # -- the hook protocol -------------------------------------------------------------------
+    # -- the hook interface ------------------------------------------------------------------
 
-    def on_start(self, robot: Any, controller: Any, task: Any, cfg: Any) -> None:
-        """Open the recording and log the static scene (arena, sizes, colours, layout).
-
-        Args:
-            robot: the :class:`robot.SimRobot` (ground truth).
-            controller: the controller; its ``telemetry()`` is recorded when it has one.
-            task: the task (unused: the judgement comes with every cycle).
-            cfg: the resolved run config.
-        """
+    def on_start(self, info: EpisodeInfo) -> None:
+        """Open the recording and log the static scene (arena, sizes, colours, layout)."""
         from robot.config import to_dict
 
-        ctrl_name = self.controller_spec or getattr(controller, "name", type(controller).__name__)
-        telemetry = getattr(controller, "telemetry", None) if self.record_telemetry else None
+        ctrl = info.controller
+        telemetry = ctrl.telemetry if self.record_telemetry and ctrl.reports_telemetry else None
+        self._controller = ctrl if ctrl.reports_telemetry else None
         self.start(
-            robot,
-            cfg,
-            seed=int(getattr(robot, "seed", 0)),
-            controller=ctrl_name,
-            config=to_dict(cfg),
-            telemetry=telemetry if callable(telemetry) else None,
+            info.robot,
+            info.cfg,
+            seed=info.seed,
+            controller=self.controller_spec or ctrl.name,
+            config=to_dict(info.cfg),
+            telemetry=telemetry,
         )
 
-    def on_cycle(
-        self,
-        cycle: int,
-        robot: Any,
-        obs: Observation,
-        motor: int,
-        judged: tuple[bool, float, str],
-    ) -> None:
+    def on_cycle(self, record: CycleRecord) -> None:
         """Buffer one cycle; when ``chunk`` cycles are buffered, first send them as columns.
 
         The cycle enters the buffer in one ``list.append`` at the very end, so a Ctrl-C
         anywhere in here leaves either all of the cycle or none of it.
         """
-        row = [*robot.robot_position(), motor, judged[0], judged[1]]
+        j, scene, obs = record.judgement, record.scene, record.obs
+        row = [*scene.robot_after, record.decision.motor, j.correct, j.reward]
+        after = scene.sources_after
         for s in self.sources:
-            row += self._pos(s)
+            row += after[s]
         raw = obs.raw
         for m in self.ray_names:
             row += raw.get(m) or self._no_hit[m]  # a body may not have reported them yet
@@ -283,9 +278,19 @@ class Recorder:
         except KeyError:
             row += tuple(obs.messages.get(m, 0) for m in self.message_names)
         tel = self._telemetry() if self._telemetry is not None else None
+        if (
+            self.snapshot_every
+            and self._controller is not None
+            and record.cycle % self.snapshot_every == 0
+        ):
+            snap = (record.cycle, self._controller.rule_tables())
+        else:
+            snap = None
         if len(self._buf) >= self.chunk:
             self.flush()
-        self._buf.append((cycle, judged[2], tel, row))
+        if snap is not None:
+            self._snapshots.append(snap)
+        self._buf.append((record.cycle, j.behaviour, tel, row))
 
     def close(self) -> None:
         """Send what is buffered, flush the stream, finish the file. Safe to call twice."""
@@ -335,7 +340,6 @@ class Recorder:
         self.widths = dict(widths if widths is not None else obs.widths)
         self.sources = tuple(robot.sources)
         self.period = float(robot.control_period)
-        self._pos = robot.get_position
         self.ray_names = [m for m in RAY_MODALITIES if m in obs.raw]
         self._msg_get = _getter(self.message_names)
         self._telemetry = telemetry
@@ -438,6 +442,7 @@ class Recorder:
         # correct, reward, then (x, y) per source, 4 ranges per ray modality and one value
         # per message.
         self._buf: list[tuple[int, str, dict | None, list]] = []
+        self._snapshots: list[tuple[int, dict[str, list[dict[str, Any]]]]] = []
 
     def _geometry(self, robot: Any, cfg: Any) -> None:
         model, prefix = robot.model, robot.prefix
@@ -545,8 +550,8 @@ class Recorder:
         prev = np.vstack([np.asarray(self._prev_xy, dtype=float)[None], xy[:-1]])
         self._prev_xy = tuple(xy[-1])
         send(TRAIL, idx, rr.LineStrips2D.columns(strips=_segments(np.stack([prev, xy], axis=1))))
-        moving = (motor & 1).astype(bool)
-        vec = MOTOR_VECTORS[motor >> 1] * (0.6 * self.chassis[0] + 0.1)
+        moving = motor_moves(motor).astype(bool)
+        vec = MOTOR_VECTORS[motor_direction(motor)] * (0.6 * self.chassis[0] + 0.1)
         lengths = moving.astype(np.int64)
         send(
             "world/robot/motor",
@@ -608,6 +613,25 @@ class Recorder:
 
         if tel:
             self._send_telemetry(cyc, idx, tel)
+        if self._snapshots:
+            self._send_snapshots()
+
+    def _send_snapshots(self) -> None:
+        """The buffered rule snapshots, one markdown table per learner and snapshot."""
+        snaps, self._snapshots = self._snapshots, []
+        by_path: dict[str, tuple[list[int], list[str]]] = {}
+        for cycle, tables in snaps:
+            for name, rows in tables.items():
+                cycles, texts = by_path.setdefault(f"lcs/{name}/rules", ([], []))
+                cycles.append(cycle)
+                texts.append(rule_snapshot(name, cycle, rows))
+        for path, (cycles, texts) in by_path.items():
+            c = np.asarray(cycles, dtype=np.int64)
+            self.rec.send_columns(
+                path,
+                self._index(c),
+                rr.TextDocument.columns(text=texts, media_type="text/markdown"),
+            )
 
     def _performance(self, correct: np.ndarray, governed: np.ndarray) -> np.ndarray:
         """Running performance: correct / governed cycles over the last ``window`` cycles."""
@@ -738,7 +762,7 @@ class Recorder:
                 path, self._index(c[np.asarray(keep)]), rr.TextDocument.columns(text=texts)
             )
         self.rec.send_columns(
-            f"{base}/top_strengths",
+            f"{base}/top_values",
             idx,
             rr.Scalars.columns(scalars=np.asarray(strengths, dtype=np.float64)).partition(lengths),
         )
@@ -749,6 +773,25 @@ class Recorder:
             rr.TimeColumn("cycle", sequence=c),
             rr.TimeColumn("sim_time", duration=c * self.period),
         ]
+
+
+def rule_snapshot(name: str, cycle: int, rows: Sequence[Mapping[str, Any]]) -> str:
+    """A markdown table of a learner's rules that have acted, best first (at most
+    :data:`SNAPSHOT_RULES` rows); the columns are the rule table's own."""
+    acted = [r for r in rows if r.get("experience", 1)]
+    key = "strength" if acted and "strength" in acted[0] else "prediction"
+    acted.sort(key=lambda r: -float(r.get(key, 0.0)))
+    shown = acted[:SNAPSHOT_RULES]
+    head = f"**{name}**, cycle {cycle}: {len(acted)} of {len(rows)} rules have acted"
+    if not shown:
+        return head + "."
+    cols = list(shown[0])
+    lines = [head, "", "| " + " | ".join(cols) + " |", "|" + " --- |" * len(cols)]
+    for r in shown:
+        cells = [f"{v:.4g}" if isinstance(v, float) else f"`{v}`" if k == "rule" else str(v)
+                 for k, v in r.items()]  # fmt: skip
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 @contextlib.contextmanager
@@ -818,9 +861,9 @@ def replay(run_dir: str | os.PathLike, out: str | os.PathLike | None = None) -> 
         FileNotFoundError: when ``run_dir`` or one of its files is missing.
         ValueError: when a file is malformed.
     """
-    import csv
     import dataclasses
 
+    from animat.episode_csv import read_episode
     from robot.config import from_dict
     from robot.sim import SimRobot
     from robot.worlds import WorldConfig
@@ -843,8 +886,8 @@ def replay(run_dir: str | os.PathLike, out: str | os.PathLike | None = None) -> 
         controller = str(metrics.get("controller", "unknown"))
     except (json.JSONDecodeError, KeyError, TypeError, AttributeError, ValueError) as exc:
         raise ValueError(f"{paths['metrics.json']} is not a run's metrics file ({exc})") from None
-    with open(paths["episode.csv"], newline="", encoding="utf-8") as fh:
-        rows = list(csv.DictReader(fh))
+    episode = read_episode(paths["episode.csv"])
+    rows = episode.rows
     if not rows:
         raise ValueError(f"{paths['episode.csv']} has no cycles to replay")
     out = os.fspath(out) if out is not None else os.path.join(run_dir, "replay.rrd")
@@ -855,30 +898,25 @@ def replay(run_dir: str | os.PathLike, out: str | os.PathLike | None = None) -> 
     )
     rec = Recorder(out, name=preset, cycles=len(rows), controller=controller, rec_id=rid)
     with SimRobot(world, seed=seed) as robot:
-        msg_cols = [c for c in rows[0] if c.startswith("msg_")]
-        names = [c[4:] for c in msg_cols]
-        widths = {m: len(rows[0][f"msg_{m}"]) for m in names}
-        rec.start(robot, world, seed, controller, config, message_names=names, widths=widths)
+        if tuple(robot.sources) != episode.sources:
+            raise ValueError(
+                f"{paths['episode.csv']} has sources {list(episode.sources)} but the world of "
+                f"{paths['metrics.json']} has {list(robot.sources)}"
+            )
+        names = list(episode.message_names)
+        rec.start(robot, world, seed, controller, config, message_names=names,
+                  widths=episode.widths)  # fmt: skip
         lim = world.arena.half_size - 0.1
         try:
-            for i, row in enumerate(rows, start=2):
-                try:
-                    x, y = float(row["robot_x"]), float(row["robot_y"])
-                    src = [(float(row[f"{s}_x"]), float(row[f"{s}_y"])) for s in robot.sources]
-                    msgs = {m: int(row[f"msg_{m}"], 2) for m in names}
-                    motor = int(row["motor"], 2)
-                    judged = (row["correct"] == "1", float(row["reward"]), row["behaviour"])
-                    cycle = int(row["cycle"])
-                except (KeyError, TypeError, ValueError) as exc:
-                    raise ValueError(
-                        f"{paths['episode.csv']} line {i} is malformed ({exc!r}); it must have "
-                        "the columns animat run writes"
-                    ) from None
+            for row in rows:
+                x, y = row.robot
+                src = [row.sources[s] for s in robot.sources]
                 for s, (sx, sy) in zip(robot.sources, src, strict=True):
                     robot.set_position(s, sx, sy)
                 obs = robot.set_position("robot", min(max(x, -lim), lim), min(max(y, -lim), lim))
                 rays = [obs.raw[m] for m in rec.ray_names]
-                rec.add(cycle, (x, y), src, rays, msgs, motor, judged)
+                judged = (row.correct, row.reward, row.behaviour)
+                rec.add(row.cycle, (x, y), src, rays, row.messages, row.motor, judged)
         except BaseException:
             rec.close()
             with contextlib.suppress(OSError):

@@ -2,25 +2,30 @@
 
 Runs each experiment with N seeds in parallel worker processes, then writes to ``--out``:
 
-- ``report.md``: claim by claim, the paper's statement, our numbers (mean and 95 %
-  confidence interval over seeds, and the fraction of seeds that reach the target), and
-  whether it reproduces;
+- ``report.md``: claim by claim, the paper's statement, our numbers (means with 95 %
+  intervals over seeds) and the verdict; then every experiment's performance, ceiling and
+  their ratio;
 - ``results.json``: every number, per run and aggregated;
 - ``fig11.png`` ... ``fig22.png``: the paper's figures redrawn from our runs (mean and a
-  95 % band over seeds).
+  95 % bootstrap band over seeds, which stays within the quantity's bounds).
+
+Verdicts (:data:`CLAIMS`, one row each): a claim that one result is *higher* than another
+reproduces only when the 95 % confidence interval (Student's t) of the paired difference
+over seeds lies above 0; one that says there is *no difference* only when the 90 % interval
+lies inside ``+-EQUIVALENCE`` (two one-sided tests). A tie is not a reproduction, and
+neither is an interval too wide to tell (the verdict then says "inconclusive").
 
 Everything except the timings is a deterministic function of the seeds and ``--scale``.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import sys
 import time
 import warnings
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from multiprocessing import get_context
@@ -28,24 +33,100 @@ from typing import Any
 
 import numpy as np
 
+from animat.files import write_atomic, write_json
+from animat.metrics import eval_start
 from animat.presets import get_preset
-from animat.runner import write_atomic
 
-# Student's t quantiles (0.975) for 1..30 degrees of freedom; 1.96 beyond.
+# Student's t quantiles for 1..30 degrees of freedom (1.96 / 1.645 beyond).
 _T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
          2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
          2.060, 2.056, 2.052, 2.048, 2.045, 2.042)  # fmt: skip
+_T95 = (6.314, 2.920, 2.353, 2.132, 2.015, 1.943, 1.895, 1.860, 1.833, 1.812, 1.796, 1.782,
+        1.771, 1.761, 1.753, 1.746, 1.740, 1.734, 1.729, 1.725, 1.721, 1.717, 1.714, 1.711,
+        1.708, 1.706, 1.703, 1.701, 1.699, 1.697)  # fmt: skip
+#: Half-width of the "no difference" band of equivalence claims (performance units).
+EQUIVALENCE = 0.05
+#: Bootstrap resamples of the figures' bands and the intervals of bounded quantities.
+BOOTSTRAP = 4000
 
 
-def ci95(values: Sequence[float]) -> tuple[float, float]:
+def _clean(values: Sequence[float | None]) -> np.ndarray:
+    return np.asarray([x for x in values if x is not None and not math.isnan(x)], float)
+
+
+def _t(df: int, table: Sequence[float], beyond: float) -> float:
+    return table[df - 1] if 1 <= df <= len(table) else beyond
+
+
+def ci95(values: Sequence[float | None]) -> tuple[float, float]:
     """Mean and half-width of the 95 % confidence interval (Student's t) of ``values``."""
-    v = np.asarray([x for x in values if x is not None and not math.isnan(x)], float)
+    v = _clean(values)
     if v.size == 0:
         return math.nan, math.nan
     if v.size == 1:
         return float(v[0]), math.nan
-    t = _T975[v.size - 2] if v.size - 1 <= len(_T975) else 1.96
-    return float(v.mean()), float(t * v.std(ddof=1) / math.sqrt(v.size))
+    return float(v.mean()), float(_t(v.size - 1, _T975, 1.96) * v.std(ddof=1) / math.sqrt(v.size))
+
+
+def bootstrap(values: Sequence[float | None], level: float = 0.95) -> tuple[float, float, float]:
+    """Mean and the percentile bootstrap interval of the mean (seeded: deterministic).
+
+    The interval lies within the values' range, so it respects the quantity's bounds
+    (a performance stays in [0, 1], a distance above 0).
+    """
+    v = _clean(values)
+    if v.size == 0:
+        return math.nan, math.nan, math.nan
+    if v.size == 1:
+        return float(v[0]), float(v[0]), float(v[0])
+    rng = np.random.default_rng(12345)
+    means = v[rng.integers(v.size, size=(BOOTSTRAP, v.size))].mean(axis=1)
+    lo, hi = np.quantile(means, [(1 - level) / 2, (1 + level) / 2])
+    return float(v.mean()), float(lo), float(hi)
+
+
+def paired(a: Sequence[float | None], b: Sequence[float | None]) -> np.ndarray:
+    """The per-seed differences ``a - b`` (seeds where both exist)."""
+    return _clean([x - y for x, y in zip(a, b, strict=True) if x is not None and y is not None])
+
+
+def higher(diff: np.ndarray) -> str:
+    """Verdict of "the first is higher": ``yes`` when the 95 % t-interval of the paired
+    differences lies above 0, ``no`` when its mean is <= 0 or the interval lies below 0 or
+    inside the equivalence band, else ``inconclusive``."""
+    if diff.size < 2:
+        return "inconclusive"
+    mean, half = ci95(diff)
+    if mean - half > 0:
+        return "yes"
+    if mean <= 0 or mean + half < 0:
+        return "no"
+    t90 = _t(diff.size - 1, _T95, 1.645) * diff.std(ddof=1) / math.sqrt(diff.size)
+    if -EQUIVALENCE < mean - t90 and mean + t90 < EQUIVALENCE:
+        return "no"  # equal within the band
+    return "inconclusive"
+
+
+def equivalent(diff: np.ndarray) -> str:
+    """Verdict of "no difference": ``yes`` when the 90 % t-interval of the paired differences
+    lies inside +-:data:`EQUIVALENCE` (two one-sided tests at 5 %), ``no`` when the 95 %
+    interval excludes 0, else ``inconclusive``."""
+    if diff.size < 2:
+        return "inconclusive"
+    mean = float(diff.mean())
+    sd = float(diff.std(ddof=1))
+    t90 = _t(diff.size - 1, _T95, 1.645) * sd / math.sqrt(diff.size)
+    if -EQUIVALENCE < mean - t90 and mean + t90 < EQUIVALENCE:
+        return "yes"
+    _, half = ci95(diff)
+    if mean - half > 0 or mean + half < 0:
+        return "no"
+    return "inconclusive"
+
+
+# ---------------------------------------------------------------------------------------
+# experiments
+# ---------------------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -60,6 +141,10 @@ class Experiment:
     controller: str = "lcs"
 
 
+#: The two readings of the two-lights task (``task.two_lights``), both reported.
+TWO_LIGHTS_READINGS = ("nearest", "sum")
+TWO_LIGHTS_ARCHS = ("monolithic", "vectorial", "hierarchical")
+
 EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment("light-circle", "light-circle", block=25),
     Experiment("light-circle-ml1", "light-circle", ("lcs.message_list_size=1",), block=25),
@@ -70,9 +155,16 @@ EXPERIMENTS: tuple[Experiment, ...] = (
     Experiment("light-rectangle-continued", "light-rectangle", block=50),
     Experiment("light-rectangle-frozen", "light-rectangle", ("training.freeze_at=1000",), 50),
     Experiment("heat-light", "heat-light", block=100),
-    Experiment("two-lights-monolithic", "two-lights-monolithic", block=1000),
-    Experiment("two-lights-vectorial", "two-lights-vectorial", block=1000),
-    Experiment("two-lights-hierarchical", "two-lights-hierarchical", block=1000),
+    *(
+        Experiment(
+            f"two-lights-{arch}-{reading}",
+            f"two-lights-{arch}",
+            (f"task.two_lights={reading}",),
+            block=1000,
+        )
+        for reading in TWO_LIGHTS_READINGS
+        for arch in TWO_LIGHTS_ARCHS
+    ),
     Experiment("three-monolithic", "three-monolithic", block=1000),
     Experiment("three-switch", "three-switch", block=1000),
     Experiment("three-switch-two-phase", "three-switch-two-phase", block=1000),
@@ -83,6 +175,7 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         block=1000,
     ),
 )
+_BY_KEY = {e.key: e for e in EXPERIMENTS}
 
 
 def _blocks(x: np.ndarray, block: int) -> list[float | None]:
@@ -102,49 +195,62 @@ def _behaviour_blocks(correct, governed, name, block) -> list[float | None]:
     return out
 
 
-def run_one(exp: Experiment, seed: int, scale: float) -> dict[str, Any]:
-    """Run one experiment for one seed (in a worker process); returns its numbers."""
-    from animat.runner import run_episode
+#: Config keys counted in cycles, scaled with ``--scale``.
+SCALED_KEYS = ("training.freeze_at", "training.phase1_cycles", "light.switch_cycle")
 
+
+def scaled_sets(exp: Experiment, scale: float) -> tuple[list[str], int, int]:
+    """The experiment's overrides, cycles and curve block at ``scale``."""
     p = get_preset(exp.preset)
     sets = list(exp.sets)
     cycles = exp.cycles or p.cycles
     block = exp.block
+    if scale == 1.0:
+        return sets, cycles, block
     cfg = p.config()
-    if scale != 1.0:
-        cycles = max(50, int(round(cycles * scale)))
-        block = max(5, int(round(block * scale)))
-        scaled = {
-            "training.freeze_at": cfg.training.freeze_at,
-            "training.phase1_cycles": cfg.training.phase1_cycles,
-            "light.switch_cycle": cfg.light.switch_cycle,
-        }
-        given = {x.split("=")[0]: int(x.split("=")[1]) for x in sets if x.split("=")[0] in scaled}
-        sets = [x for x in sets if x.split("=")[0] not in scaled]
-        for key, default in scaled.items():
-            value = given.get(key, default)
-            if value:
-                sets.append(f"{key}={max(1, int(round(value * scale)))}")
+    cycles = max(50, int(round(cycles * scale)))
+    block = max(5, int(round(block * scale)))
+    defaults = {
+        "training.freeze_at": cfg.training.freeze_at,
+        "training.phase1_cycles": cfg.training.phase1_cycles,
+        "light.switch_cycle": cfg.light.switch_cycle,
+    }
+    given = {x.split("=")[0]: int(x.split("=")[1]) for x in sets if x.split("=")[0] in defaults}
+    sets = [x for x in sets if x.split("=")[0] not in defaults]
+    for key in SCALED_KEYS:
+        value = given.get(key, defaults[key])
+        if value:
+            sets.append(f"{key}={max(1, int(round(value * scale)))}")
+    return sets, cycles, block
+
+
+def run_one(exp: Experiment, seed: int, scale: float) -> dict[str, Any]:
+    """Run one experiment for one seed (in a worker process); returns its numbers."""
+    from animat.runner import resolve_config, run_episode
+
+    sets, cycles, block = scaled_sets(exp, scale)
+    cfg = resolve_config(exp.preset, sets)
     t0 = time.perf_counter()
     res = run_episode(
-        exp.preset,
-        cycles=cycles,
-        seed=seed,
-        overrides=sets,
-        controller=exp.controller,
+        exp.preset, cycles=cycles, seed=seed, overrides=sets, controller=exp.controller,
         progress=False,
-    )
+    )  # fmt: skip
     m = res.metrics
+    n = len(res.correct)
+    start = eval_start(n, cfg.task.eval_fraction)
     out: dict[str, Any] = {
         "experiment": exp.key,
         "seed": seed,
         "cycles": m["cycles"],
         "sets": sets,
         "performance": m["performance"],
+        "ceiling": m["ceiling"],
         "behaviours": m["behaviours"],
+        "eval_window": m["eval_window"],
         "block": block,
         "perf_curve": _blocks(res.correct.astype(float), block),
         "dist_curve": _blocks(res.distance, block),
+        "dist_eval": round(float(np.nanmean(res.distance[start:])), 5),
         "wall_s": round(time.perf_counter() - t0, 3),
     }
     for k in ("mean_distance_first_100", "mean_distance_last_100", "danger_rate", "meals"):
@@ -153,19 +259,14 @@ def run_one(exp: Experiment, seed: int, scale: float) -> dict[str, Any]:
     names = sorted({g for g in res.behaviour if g})
     if len(names) > 1:
         out["behaviour_curves"] = {
-            n: _behaviour_blocks(res.correct, res.behaviour, n, block) for n in names
+            b: _behaviour_blocks(res.correct, res.behaviour, b, block) for b in names
         }
-    n = len(res.correct)
-    out["perf_last_20pct"] = m["performance"]
-    out["dist_last_20pct"] = round(float(np.nanmean(res.distance[n - max(1, n // 5) :])), 5)
     if "phase1" in m:
         out["phase1"] = m["phase1"]
-        out["offset"] = cycles - n
-    if p.config().light.switch_to:
-        change = next(
-            (int(s.split("=")[1]) for s in sets if s.startswith("light.switch_cycle=")),
-            cfg.light.switch_cycle,
-        )
+        out["offset"] = m["cycles"] - n
+    if cfg.light.switch_to:
+        change = cfg.light.switch_cycle
+        out["switch_cycle"] = change
         out["perf_after_change"] = round(float(np.mean(res.correct[change:])), 5)
         out["perf_before_change"] = round(float(np.mean(res.correct[:change])), 5)
     return out
@@ -177,11 +278,35 @@ class Runs:
 
     by_exp: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
 
-    def values(self, key: str, field_: str) -> list[float]:
+    def values(self, key: str, field_: str) -> list[Any]:
         return [r.get(field_) for r in self.by_exp.get(key, [])]
 
-    def behaviour(self, key: str, name: str) -> list[float]:
+    def behaviour(self, key: str, name: str) -> list[float | None]:
         return [r["behaviours"].get(name) for r in self.by_exp.get(key, [])]
+
+
+def with_companions(only: Sequence[str]) -> tuple[list[str], dict[str, list[str]]]:
+    """``only`` plus every experiment a claim about one of them also needs.
+
+    Returns:
+        The keys to run, and for each added key the claims that asked for it.
+    """
+    unknown = sorted(set(only) - set(_BY_KEY))
+    if unknown:
+        raise ValueError(
+            f"unknown experiment(s) {unknown}; known: " + ", ".join(e.key for e in EXPERIMENTS)
+        )
+    keys = list(dict.fromkeys(only))
+    added: dict[str, list[str]] = {}
+    for claim in CLAIMS:
+        if not any(k in only for k in claim.needs):
+            continue
+        for k in claim.needs:
+            if k not in only:
+                added.setdefault(k, []).append(claim.id)
+                if k not in keys:
+                    keys.append(k)
+    return keys, added
 
 
 def run_all(
@@ -191,18 +316,22 @@ def run_all(
     only: Sequence[str] | None = None,
     log=sys.stderr,
 ) -> Runs:
-    """Run every (selected) experiment for every seed in ``jobs`` worker processes."""
-    exps = [e for e in EXPERIMENTS if not only or e.key in only]
+    """Run every (selected) experiment for every seed in ``jobs`` worker processes.
+
+    With ``only``, the experiments that the claims about the selected ones compare them
+    with are run too (and said so on ``log``).
+    """
+    keys = [e.key for e in EXPERIMENTS]
     if only:
-        unknown = set(only) - {e.key for e in EXPERIMENTS}
-        if unknown:
-            raise ValueError(
-                f"unknown experiment(s) {sorted(unknown)}; known: "
-                + ", ".join(e.key for e in EXPERIMENTS)
-            )
+        keys, added = with_companions(only)
+        for k, ids in added.items():
+            _say(log, f"also running {k}: claim(s) {', '.join(ids)} compare with it")
+    exps = [_BY_KEY[k] for k in keys]
     tasks = [(e, s) for e in exps for s in seeds]
     # Longest first keeps the workers busy to the end.
     tasks.sort(key=lambda t: -(t[0].cycles or get_preset(t[0].preset).cycles))
+    _say(log, f"running {len(exps)} experiments x {len(seeds)} seeds = {len(tasks)} runs "
+              f"on {jobs} worker(s), scale {scale:g}")  # fmt: skip
     results: dict[tuple[str, int], dict] = {}
     t0 = time.perf_counter()
     if jobs <= 1:
@@ -221,38 +350,50 @@ def run_all(
     return runs
 
 
+def _say(log, text: str) -> None:
+    if log is not None:
+        log.write(text + "\n")
+        log.flush()
+
+
 def _log(log, k, n, r, t0):
-    if log is None:
-        return
     perf = r["performance"]
-    log.write(
+    _say(
+        log,
         f"[{k}/{n}] {r['experiment']} seed {r['seed']}: performance "
-        f"{perf if perf is None else round(perf, 3)} ({r['wall_s']:.1f} s; "
-        f"{time.perf_counter() - t0:.0f} s elapsed)\n"
+        f"{perf if perf is None else round(perf, 3)}, ceiling {r['ceiling']} "
+        f"({r['wall_s']:.1f} s; {time.perf_counter() - t0:.0f} s elapsed)",
     )
-    log.flush()
 
 
 # ---------------------------------------------------------------------------------------
-# claims
+# claims: one row each
 # ---------------------------------------------------------------------------------------
 
 
-def _fmt(mean: float, half: float, digits: int = 3) -> str:
+def _fmt(values: Sequence[float | None], digits: int = 3) -> str:
+    """Mean and 95 % bootstrap interval of a bounded quantity: ``0.912 [0.880, 0.940]``."""
+    mean, lo, hi = bootstrap(values)
+    if math.isnan(mean):
+        return "n/a"
+    if lo == hi:
+        return f"{mean:.{digits}f}"
+    return f"{mean:.{digits}f} [{lo:.{digits}f}, {hi:.{digits}f}]"
+
+
+def _fmt_diff(diff: np.ndarray, digits: int = 3) -> str:
+    """Mean ± 95 % t half-width of paired differences."""
+    mean, half = ci95(diff)
     if math.isnan(mean):
         return "n/a"
     if math.isnan(half):
-        return f"{mean:.{digits}f}"
-    return f"{mean:.{digits}f} ± {half:.{digits}f}"
+        return f"{mean:+.{digits}f}"
+    return f"{mean:+.{digits}f} ± {half:.{digits}f}"
 
 
 def _frac(flags: Sequence[bool]) -> str:
     flags = [bool(f) for f in flags]
     return f"{sum(flags)}/{len(flags)} seeds"
-
-
-def _paired(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
-    return ci95([x - y for x, y in zip(a, b, strict=True) if x is not None and y is not None])
 
 
 def _reach(curve: Sequence[float | None], level: float, block: int, offset: int = 0) -> float:
@@ -263,196 +404,247 @@ def _reach(curve: Sequence[float | None], level: float, block: int, offset: int 
     return math.nan
 
 
-def claims(runs: Runs) -> list[dict[str, Any]]:
-    """Evaluate the paper's claims (and our acceptance targets) on the runs."""
-    out: list[dict[str, Any]] = []
+def _window(runs: Runs, key: str) -> str:
+    a, b = runs.by_exp[key][0]["eval_window"]
+    return f"cycles {a:,}-{b:,}"
 
-    def add(cid, paper, target, numbers, ok, note=""):
-        out.append({"id": cid, "paper": paper, "target": target, "ours": numbers,
-                    "reproduces": ok, "note": note})  # fmt: skip
 
-    if "light-circle" in runs.by_exp:
-        rs = runs.by_exp["light-circle"]
-        win = []
-        for r in rs:  # cycles 800-1000 of 1000, whatever the scale
-            c = r["perf_curve"]
-            win.append(float(np.mean(c[int(len(c) * 0.8) :])))
-        ratio = [r["mean_distance_last_100"] / r["mean_distance_first_100"] for r in rs]
-        ok = [w >= 0.85 for w in win]
-        okd = [x < 1 / 3 for x in ratio]
-        add(
-            "light-circle",
-            "Fig. 11: good after 250 cycles, learned after 900",
-            "performance >= 0.85 over cycles 800-1000; distance last 100 < 1/3 of first 100",
-            f"performance {_fmt(*ci95(win))} ({_frac(ok)}); distance ratio "
-            f"{_fmt(*ci95(ratio))} ({_frac(okd)})",
-            all(ok) and all(okd),
+@dataclass(frozen=True)
+class Outcome:
+    """A claim's numbers and verdict (``yes``, ``no`` or ``inconclusive``)."""
+
+    ours: str
+    verdict: str
+    note: str = ""
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One claim of the paper: its text, our target, the experiments it needs, its judge."""
+
+    id: str
+    paper: str
+    target: str
+    needs: tuple[str, ...]
+    judge: Callable[[Runs], Outcome]
+
+
+def _light_circle(runs: Runs) -> Outcome:
+    rs = runs.by_exp["light-circle"]
+    perf = [r["performance"] for r in rs]
+    ratio = [r["mean_distance_last_100"] / r["mean_distance_first_100"] for r in rs]
+    ok = [p >= 0.85 for p in perf]
+    okd = [x < 1 / 3 for x in ratio]
+    return Outcome(
+        f"performance over {_window(runs, 'light-circle')} {_fmt(perf)} ({_frac(ok)} >= 0.85); "
+        f"distance over the last 100 cycles / first 100: {_fmt(ratio)} ({_frac(okd)} below 1/3)",
+        "yes" if all(ok) and all(okd) else "no",
+    )
+
+
+def _light_fast(runs: Runs) -> Outcome:
+    d = runs.values("light-fast", "dist_eval")
+    do = runs.values("light-fast-oracle", "dist_eval")
+    half = [r["dist_curve"][len(r["dist_curve"]) // 2 - 1] for r in runs.by_exp["light-fast"]]
+    ok = [x <= 1.25 * y for x, y in zip(d, do, strict=True)]
+    grows = np.mean(d) > np.mean(half)
+    return Outcome(
+        f"mean distance over {_window(runs, 'light-fast')} {_fmt(d)} m ({_frac(ok)} within "
+        f"1.25x the oracle's); oracle {_fmt(do)} m; at mid-run {_fmt(half)} m "
+        + ("(it grows)" if grows else "(it does not grow)"),
+        "yes" if all(ok) and not grows else "no",
+    )
+
+
+def _compare(key_a: str, key_b: str, field_: str, names: tuple[str, str], test) -> Callable:
+    def judge(runs: Runs) -> Outcome:
+        a, b = runs.values(key_a, field_), runs.values(key_b, field_)
+        diff = paired(a, b)
+        return Outcome(
+            f"{names[0]} {_fmt(a)}, {names[1]} {_fmt(b)}, paired difference {_fmt_diff(diff)}",
+            test(diff),
         )
-    if {"light-fast", "light-fast-oracle"} <= set(runs.by_exp):
-        d = runs.values("light-fast", "dist_last_20pct")
-        do = runs.values("light-fast-oracle", "dist_last_20pct")
-        half = [r["dist_curve"][len(r["dist_curve"]) // 2 - 1] for r in runs.by_exp["light-fast"]]
-        ok = [x <= 1.25 * y for x, y in zip(d, do, strict=True)]
-        add(
-            "light-fast",
-            "Fig. 12: a light faster than the robot is still followed, by shortcuts",
-            "bounded mean distance over the last 20 %: within 1.25x that of the oracle "
-            "(the best message-driven policy, which cannot catch the light either)",
-            f"mean distance {_fmt(*ci95(d))} m ({_frac(ok)}); oracle {_fmt(*ci95(do))} m; "
-            f"at mid-run {_fmt(*ci95(half))} m"
-            + (" (it does not grow)" if np.mean(d) <= np.mean(half) else " (it grows)"),
-            all(ok),
-        )
-    if {"light-circle", "light-random"} <= set(runs.by_exp):
-        a = runs.values("light-circle", "perf_last_20pct")
-        b = runs.values("light-random", "perf_last_20pct")
-        diff = _paired(a, b)
-        add(
-            "circle-vs-random",
-            "Fig. 13: performance is higher on the circular path than on the random path",
-            "light-circle performs at least as well as light-random",
-            f"circle {_fmt(*ci95(a))}, random {_fmt(*ci95(b))}, difference {_fmt(*diff)}",
-            diff[0] >= 0,
-        )
-    if {"light-rectangle-continued", "light-rectangle-frozen"} <= set(runs.by_exp):
-        a = runs.values("light-rectangle-continued", "perf_after_change")
-        b = runs.values("light-rectangle-frozen", "perf_after_change")
-        diff = _paired(a, b)
-        not_worse = diff[0] >= 0 or (not math.isnan(diff[1]) and diff[0] + diff[1] >= 0)
-        add(
-            "rectangle",
-            "after the change to a rectangle, continued learning performs better than frozen",
-            "continued >= frozen after the path change (not significantly worse: the 95 % "
-            "CI of the paired difference reaches 0)",
-            f"continued {_fmt(*ci95(a))}, frozen {_fmt(*ci95(b))}, difference {_fmt(*diff)}",
-            not_worse,
-            "a learned stimulus-response mapping from light message to move does not depend "
-            "on the path, so freezing costs nothing here"
-            if abs(diff[0]) < 0.02
-            else "",
-        )
-    if {"light-circle-ml1", "light-circle-ml8"} <= set(runs.by_exp):
-        a = runs.values("light-circle-ml1", "perf_last_20pct")
-        b = runs.values("light-circle-ml8", "perf_last_20pct")
-        diff = _paired(a, b)
-        no_sig = math.isnan(diff[1]) or abs(diff[0]) <= diff[1]
-        add(
-            "message-list",
-            "message list 1 (stimulus-response) vs longer: no significant difference",
-            "report the difference with its 95 % CI",
-            f"list 1 {_fmt(*ci95(a))}, list 8 {_fmt(*ci95(b))}, difference {_fmt(*diff)}",
-            no_sig,
-        )
-    if "heat-light" in runs.by_exp:
-        dr = runs.values("heat-light", "danger_rate")
-        lp = runs.behaviour("heat-light", "light")
-        ok = [x <= 0.05 and (y or 0) >= 0.7 for x, y in zip(dr, lp, strict=True)]
-        add(
-            "heat-light",
-            "Figs. 14-16: follows the light and avoids the hot object on its path",
-            "danger_rate <= 0.05 in the evaluation window, light performance >= 0.7",
-            f"danger rate {_fmt(*ci95(dr))}, light performance {_fmt(*ci95(lp))} ({_frac(ok)})",
-            all(ok),
-        )
-    tl = {a: f"two-lights-{a}" for a in ("monolithic", "vectorial", "hierarchical")}
-    if set(tl.values()) <= set(runs.by_exp):
-        final = {a: runs.values(k, "perf_last_20pct") for a, k in tl.items()}
-        early = {
+
+    return judge
+
+
+def _heat_light(runs: Runs) -> Outcome:
+    dr = runs.values("heat-light", "danger_rate")
+    lp = runs.behaviour("heat-light", "light")
+    ok = [x <= 0.05 and (y or 0) >= 0.7 for x, y in zip(dr, lp, strict=True)]
+    return Outcome(
+        f"danger rate {_fmt(dr)}, light performance {_fmt(lp)} ({_frac(ok)})",
+        "yes" if all(ok) else "no",
+    )
+
+
+def _two_lights(reading: str) -> list[Claim]:
+    keys = {a: f"two-lights-{a}-{reading}" for a in TWO_LIGHTS_ARCHS}
+    needs = tuple(keys.values())
+    sense = f" ({reading} reading)"
+
+    def worst(runs: Runs) -> Outcome:
+        final = {a: runs.values(k, "performance") for a, k in keys.items()}
+        v = higher(paired(final["vectorial"], final["monolithic"]))
+        h = higher(paired(final["hierarchical"], final["monolithic"]))
+        verdict = "yes" if v == h == "yes" else ("no" if "no" in (v, h) else "inconclusive")
+        return Outcome(", ".join(f"{a} {_fmt(x)}" for a, x in final.items()), verdict)
+
+    def early(runs: Runs) -> Outcome:
+        first = {
             a: [float(np.mean(r["perf_curve"][: max(1, len(r["perf_curve"]) // 6)]))
                 for r in runs.by_exp[k]]
-            for a, k in tl.items()
+            for a, k in keys.items()
         }  # fmt: skip
-        mono_low = np.mean(final["monolithic"]) < min(
-            np.mean(final["vectorial"]), np.mean(final["hierarchical"])
-        )
-        add(
-            "two-lights-monolithic",
-            "Fig. 18: the monolithic architecture performs worst (3^60 vs 3^30 search space)",
-            "monolithic below both vectorial and hierarchical at 60,000 cycles",
-            ", ".join(f"{a} {_fmt(*ci95(v))}" for a, v in final.items()),
-            bool(mono_low),
-        )
-        add(
-            "two-lights-early",
-            "Fig. 18: the vectorial architecture learns quicker",
-            "report: performance over the first sixth of the cycles",
-            ", ".join(f"{a} {_fmt(*ci95(v))}" for a, v in early.items()),
-            bool(np.mean(early["vectorial"]) > np.mean(early["hierarchical"])),
-        )
-        add(
-            "two-lights-late",
-            "Fig. 18: after 60,000 cycles the hierarchical coordination is slightly better",
-            "report: hierarchical vs vectorial at the end",
-            f"difference {_fmt(*_paired(final['hierarchical'], final['vectorial']))}",
-            bool(np.mean(final["hierarchical"]) > np.mean(final["vectorial"])),
-        )
-    for key, fig in (("three-monolithic", "Fig. 20"), ("three-switch", "Fig. 21")):
-        if key in runs.by_exp:
-            b = {n: runs.behaviour(key, n) for n in ("predator", "light", "food")}
-            order = [
-                (p or 0) >= (li or 0) >= (f or 0)
-                for p, li, f in zip(b["predator"], b["light"], b["food"], strict=True)
-            ]
-            means = {n: ci95(v)[0] for n, v in b.items()}
-            add(
-                f"{key}-order",
-                f"{fig}: escaping the predator is easiest, finding food hardest",
-                "per-behaviour performance predator >= light >= food",
-                ", ".join(f"{n} {_fmt(*ci95(v))}" for n, v in b.items()) + f" ({_frac(order)})",
-                means["predator"] >= means["light"] >= means["food"],
-            )
-
-    def short_note(level: float) -> str:
-        rs = runs.by_exp.get("three-switch-two-phase-short")
-        if not rs:
-            return ""
-        reach = [_reach(r["perf_curve"], level, r["block"], r.get("offset", 0)) for r in rs]
-        final = [r["perf_last_20pct"] for r in rs]
-        return (
-            f"; with a phase 1 of {rs[0].get('offset', 0)} cycles it ends at "
-            f"{_fmt(*ci95(final))} and reaches {level:.3f} at cycle {_fmt(*ci95(reach), 0)}"
+        diff = paired(first["vectorial"], first["hierarchical"])
+        return Outcome(
+            ", ".join(f"{a} {_fmt(x)}" for a, x in first.items())
+            + f"; vectorial - hierarchical {_fmt_diff(diff)}",
+            higher(diff),
         )
 
-    if {"three-switch", "three-switch-two-phase"} <= set(runs.by_exp):
-        bb = runs.values("three-switch", "perf_last_20pct")
-        tp = runs.values("three-switch-two-phase", "perf_last_20pct")
-        level = float(np.mean(bb))
-        reach_bb = [_reach(r["perf_curve"], level, r["block"]) for r in runs.by_exp["three-switch"]]
-        reach_tp = [
-            _reach(r["perf_curve"], level, r["block"], r.get("offset", 0))
-            for r in runs.by_exp["three-switch-two-phase"]
+    def late(runs: Runs) -> Outcome:
+        diff = paired(runs.values(keys["hierarchical"], "performance"),
+                      runs.values(keys["vectorial"], "performance"))  # fmt: skip
+        return Outcome(f"hierarchical - vectorial {_fmt_diff(diff)}", higher(diff))
+
+    return [
+        Claim(f"two-lights-monolithic-{reading}",
+              "Fig. 18: the monolithic architecture performs worst (3^60 vs 3^30 search space)",
+              "monolithic below both vectorial and hierarchical (paired)" + sense, needs, worst),
+        Claim(f"two-lights-early-{reading}", "Fig. 18: the vectorial architecture learns quicker",
+              "vectorial above hierarchical over the first sixth of the cycles" + sense,
+              needs, early),
+        Claim(f"two-lights-late-{reading}",
+              "Fig. 18: after 60,000 cycles the hierarchical coordination is slightly better",
+              "hierarchical above vectorial at the end (paired)" + sense, needs, late),
+    ]  # fmt: skip
+
+
+def _order(key: str) -> Callable[[Runs], Outcome]:
+    def judge(runs: Runs) -> Outcome:
+        b = {n: runs.behaviour(key, n) for n in ("predator", "light", "food")}
+        order = [
+            (p or 0) >= (li or 0) >= (f or 0)
+            for p, li, f in zip(b["predator"], b["light"], b["food"], strict=True)
         ]
-        offset = float(np.mean([r.get("offset", 0) for r in runs.by_exp["three-switch-two-phase"]]))
-        add(
-            "two-phase-level",
-            "Fig. 22: the two-phase reward policy reaches a higher performance level",
-            "two-phase ends higher than the black-box switch",
-            f"two-phase {_fmt(*ci95(tp))}, black box {_fmt(*ci95(bb))}, difference "
-            f"{_fmt(*_paired(tp, bb))}",
-            bool(np.mean(tp) > level),
+        means = {n: float(np.mean(v)) if (v := _clean(vals)).size else math.nan
+                 for n, vals in b.items()}  # fmt: skip
+        ok = means["predator"] >= means["light"] >= means["food"]  # False when one is missing
+        return Outcome(
+            ", ".join(f"{n} {_fmt(v)}" for n, v in b.items())
+            + f" (order per seed: {_frac(order)})",
+            "yes" if ok else "no",
         )
-        add(
-            "two-phase-speed",
-            "Fig. 22: ... and needs fewer cycles to get there",
-            "two-phase reaches the black-box switch's final level in fewer cycles (counting "
-            "its phase-1 cycles, as Fig. 22's axis does)",
-            f"cycle reaching {level:.3f}: two-phase {_fmt(*ci95(reach_tp), 0)}, black box "
-            f"{_fmt(*ci95(reach_bb), 0)}",
-            bool(np.nanmean(reach_tp) < np.nanmean(reach_bb)),
-            f"of which phase 1 (the paper's 30,000-cycle schedule, scaled) is {offset:.0f}; "
-            f"counting the full-world cycles only, two-phase needs "
-            f"{_fmt(*ci95([x - offset for x in reach_tp]), 0)}" + short_note(level),
+
+    return judge
+
+
+def _two_phase_speed(runs: Runs) -> Outcome:
+    bb = runs.values("three-switch", "performance")
+    level = float(np.mean(bb))
+    reach_bb = [_reach(r["perf_curve"], level, r["block"]) for r in runs.by_exp["three-switch"]]
+    tp = runs.by_exp["three-switch-two-phase"]
+    reach_tp = [_reach(r["perf_curve"], level, r["block"], r.get("offset", 0)) for r in tp]
+    offset = float(np.mean([r.get("offset", 0) for r in tp]))
+    note = (
+        f"of which phase 1 (the paper's 30,000-cycle schedule, scaled) is {offset:.0f}; "
+        f"counting the full-world cycles only, two-phase needs "
+        f"{_fmt([x - offset for x in reach_tp], 0)}"
+    )
+    short = runs.by_exp.get("three-switch-two-phase-short")
+    if short:
+        reach = [_reach(r["perf_curve"], level, r["block"], r.get("offset", 0)) for r in short]
+        note += (
+            f"; with a phase 1 of {short[0].get('offset', 0)} cycles it ends at "
+            f"{_fmt([r['performance'] for r in short])} and reaches {level:.3f} at cycle "
+            f"{_fmt(reach, 0)}"
         )
-    if {"three-monolithic", "three-switch"} <= set(runs.by_exp):
-        a = runs.values("three-monolithic", "perf_last_20pct")
-        b = runs.values("three-switch", "perf_last_20pct")
-        add(
-            "switch-vs-monolithic",
-            "Figs. 20-21: the switch (black box) is a little lower than the monolithic",
-            "report",
-            f"monolithic {_fmt(*ci95(a))}, switch {_fmt(*ci95(b))}",
-            bool(np.mean(b) <= np.mean(a)),
-        )
+    faster = bool(np.nanmean(reach_tp) < np.nanmean(reach_bb))
+    return Outcome(
+        f"cycle reaching {level:.3f}: two-phase {_fmt(reach_tp, 0)}, black box {_fmt(reach_bb, 0)}",
+        "yes" if faster else "no",
+        note,
+    )
+
+
+def _switch_vs_monolithic(runs: Runs) -> Outcome:
+    a = runs.values("three-monolithic", "performance")
+    b = runs.values("three-switch", "performance")
+    diff = paired(a, b)
+    return Outcome(
+        f"monolithic {_fmt(a)}, switch {_fmt(b)}, monolithic - switch {_fmt_diff(diff)}",
+        higher(diff),
+    )
+
+
+#: The claims, in the report's order.
+CLAIMS: tuple[Claim, ...] = (
+    Claim("light-circle", "Fig. 11: good after 250 cycles, learned after 900",
+          "performance >= 0.85 over the evaluation window; distance over the last 100 cycles "
+          "< 1/3 of the first 100", ("light-circle",), _light_circle),
+    Claim("light-fast", "Fig. 12: a light faster than the robot is still followed, by shortcuts",
+          "bounded mean distance over the evaluation window: within 1.25x the oracle's, and "
+          "not growing after mid-run", ("light-fast", "light-fast-oracle"), _light_fast),
+    Claim("circle-vs-random",
+          "Fig. 13: performance is higher on the circular path than on the random path",
+          "circle above random (paired)", ("light-circle", "light-random"),
+          _compare("light-circle", "light-random", "performance", ("circle", "random"), higher)),
+    Claim("rectangle",
+          "after the change to a rectangle, continued learning performs better than frozen",
+          "continued above frozen after the path change (paired)",
+          ("light-rectangle-continued", "light-rectangle-frozen"),
+          _compare("light-rectangle-continued", "light-rectangle-frozen", "perf_after_change",
+                   ("continued", "frozen"), higher)),
+    Claim("message-list", "message list 1 (stimulus-response) vs longer: no significant difference",
+          f"the paired difference is within +-{EQUIVALENCE} (90 % interval)",
+          ("light-circle-ml1", "light-circle-ml8"),
+          _compare("light-circle-ml1", "light-circle-ml8", "performance", ("list 1", "list 8"),
+                   equivalent)),
+    Claim("heat-light", "Figs. 14-16: follows the light and avoids the hot object on its path",
+          "every seed: danger rate <= 0.05 in the evaluation window, light performance >= 0.7",
+          ("heat-light",), _heat_light),
+    *(c for reading in TWO_LIGHTS_READINGS for c in _two_lights(reading)),
+    Claim("three-monolithic-order",
+          "Fig. 20: escaping the predator is easiest, finding food hardest",
+          "mean per-behaviour performance predator >= light >= food", ("three-monolithic",),
+          _order("three-monolithic")),
+    Claim("three-switch-order", "Fig. 21: the switch architecture keeps that order",
+          "mean per-behaviour performance predator >= light >= food", ("three-switch",),
+          _order("three-switch")),
+    Claim("two-phase-level",
+          "Fig. 22: the two-phase reward policy reaches a higher performance level",
+          "two-phase above the black-box switch (paired)",
+          ("three-switch", "three-switch-two-phase"),
+          _compare("three-switch-two-phase", "three-switch", "performance",
+                   ("two-phase", "black box"), higher)),
+    Claim("two-phase-speed", "Fig. 22: ... and needs fewer cycles to get there",
+          "two-phase reaches the black-box switch's final level in fewer cycles (counting its "
+          "phase-1 cycles, as Fig. 22's axis does)",
+          ("three-switch", "three-switch-two-phase", "three-switch-two-phase-short"),
+          _two_phase_speed),
+    Claim("switch-vs-monolithic",
+          "Figs. 20-21: the switch (black box) is a little lower than the monolithic",
+          "monolithic above the black-box switch (paired)",
+          ("three-monolithic", "three-switch"), _switch_vs_monolithic),
+)  # fmt: skip
+
+
+def claims(runs: Runs) -> list[dict[str, Any]]:
+    """Judge every claim whose experiments ran; a claim missing one is listed as skipped."""
+    out = []
+    for c in CLAIMS:
+        missing = [k for k in c.needs if k not in runs.by_exp]
+        if len(missing) == len(c.needs):
+            continue
+        row = {"id": c.id, "paper": c.paper, "target": c.target}
+        if missing:
+            row.update(ours=f"skipped: {', '.join(missing)} did not run", verdict="skipped",
+                       reproduces=False, note="")  # fmt: skip
+        else:
+            o = c.judge(runs)
+            row.update(ours=o.ours, verdict=o.verdict, reproduces=o.verdict == "yes", note=o.note)
+        out.append(row)
     return out
 
 
@@ -462,6 +654,7 @@ def claims(runs: Runs) -> list[dict[str, Any]]:
 
 
 def _band(ax, runs: list[dict], key: str, label: str, offset_key: str | None = None, **kw):
+    """Mean curve over seeds with its 95 % bootstrap band (within the values' bounds)."""
     curves = [r[key] for r in runs]
     n = min(len(c) for c in curves)
     arr = np.array([[np.nan if v is None else v for v in c[:n]] for c in curves], float)
@@ -471,10 +664,11 @@ def _band(ax, runs: list[dict], key: str, label: str, offset_key: str | None = N
     with warnings.catch_warnings():  # blocks where a behaviour never governed are nan
         warnings.simplefilter("ignore", RuntimeWarning)
         mean = np.nanmean(arr, axis=0)
-        if arr.shape[0] > 1:
-            t = _T975[arr.shape[0] - 2] if arr.shape[0] - 1 <= len(_T975) else 1.96
-            half = t * np.nanstd(arr, axis=0, ddof=1) / math.sqrt(arr.shape[0])
-            ax.fill_between(x, mean - half, mean + half, alpha=0.25, **kw)
+    if arr.shape[0] > 1:
+        lo, hi = np.full(n, np.nan), np.full(n, np.nan)
+        for i in range(n):
+            _, lo[i], hi[i] = bootstrap(arr[:, i])
+        ax.fill_between(x, lo, hi, alpha=0.25, **kw)
     ax.plot(x, mean, label=label, **kw)
 
 
@@ -488,7 +682,7 @@ def _behaviour_runs(runs: list[dict], name: str) -> list[dict]:
 
 
 def figures(runs: Runs, out_dir: str) -> list[str]:
-    """Redraw Figs. 11, 13, 18, 20, 21 and 22 as PNG files; returns their paths."""
+    """Redraw Figs. 11, 13, 18 (both two-lights readings), 20, 21 and 22 as PNG files."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -521,12 +715,14 @@ def figures(runs: Runs, out_dir: str) -> list[str]:
         _band(ax, by["light-circle"], "dist_curve", "circular path", color="C0")
         _band(ax, by["light-random"], "dist_curve", "random path", color="C3")
         save(fig, "fig13.png", "Fig. 13: circular vs random path", "cycle", "distance (m)")
-    keys = [f"two-lights-{a}" for a in ("monolithic", "vectorial", "hierarchical")]
-    if set(keys) <= set(by):
-        fig, ax = plt.subplots(figsize=(6, 3.6))
-        for k, c in zip(keys, ("C3", "C0", "C2"), strict=True):
-            _band(ax, by[k], "perf_curve", k.removeprefix("two-lights-"), color=c)
-        save(fig, "fig18.png", "Fig. 18: two lights", "cycle", "performance")
+    for reading in TWO_LIGHTS_READINGS:
+        keys = [f"two-lights-{a}-{reading}" for a in TWO_LIGHTS_ARCHS]
+        if set(keys) <= set(by):
+            fig, ax = plt.subplots(figsize=(6, 3.6))
+            for a, k, c in zip(TWO_LIGHTS_ARCHS, keys, ("C3", "C0", "C2"), strict=True):
+                _band(ax, by[k], "perf_curve", a, color=c)
+            name = "fig18.png" if reading == TWO_LIGHTS_READINGS[0] else f"fig18_{reading}.png"
+            save(fig, name, f"Fig. 18: two lights, {reading}", "cycle", "performance")
     for key, name, title in (
         ("three-monolithic", "fig20.png", "Fig. 20: monolithic, three behaviours"),
         ("three-switch", "fig21.png", "Fig. 21: switch architecture"),
@@ -560,23 +756,37 @@ def report(runs: Runs, cl: list[dict], figs: list[str], meta: dict) -> str:
         "# animat: results against the paper",
         "",
         f"Seeds {meta['seeds']}, scale {meta['scale']}, {meta['jobs']} worker(s), "
-        f"{meta['wall_s']:.0f} s in all. Each number is the mean over seeds ± the half-width "
-        "of its 95 % confidence interval (Student's t); performance is the proportion of "
-        "correct moves over the evaluation window (the last 20 % of the cycles) unless said.",
+        f"{meta['wall_s']:.0f} s in all. A number is the mean over seeds with its 95 % "
+        "bootstrap interval in brackets; a paired difference is the mean ± the half-width of "
+        "its 95 % confidence interval (Student's t). Performance is the proportion of "
+        "correct moves over the evaluation window (the last 20 % of the cycles). A claim "
+        "that one result is higher reproduces only when the interval of the paired "
+        f"difference lies above 0; one of no difference only when its 90 % interval lies "
+        f"within ±{EQUIVALENCE}.",
         "",
         "| claim | the paper | target | ours | reproduces |",
         "| --- | --- | --- | --- | --- |",
     ]
     for c in cl:
-        verdict = "yes" if c["reproduces"] else "**no**"
+        verdict = {"yes": "yes", "no": "**no**"}.get(c["verdict"], f"**{c['verdict']}**")
         ours = c["ours"] + (f"; {c['note']}" if c.get("note") else "")
         lines.append(f"| {c['id']} | {c['paper']} | {c['target']} | {ours} | {verdict} |")
-    lines += ["", "## Runs", "", "| experiment | performance | wall s (median) |",
-              "| --- | --- | --- |"]  # fmt: skip
+    lines += [
+        "",
+        "## Runs",
+        "",
+        "The ceiling is the performance of the best policy that sees only the messages, on "
+        "the same window of the same trajectory (`metrics.json`'s `ceiling`).",
+        "",
+        "| experiment | performance | ceiling | performance / ceiling | wall s (median) |",
+        "| --- | --- | --- | --- | --- |",
+    ]
     for key, rs in runs.by_exp.items():
-        perf = ci95([r["performance"] for r in rs])
+        perf = [r["performance"] for r in rs]
+        ceil = [r["ceiling"] for r in rs]
+        ratio = [p / c if p is not None and c else None for p, c in zip(perf, ceil, strict=True)]
         wall = float(np.median([r["wall_s"] for r in rs]))
-        lines.append(f"| {key} | {_fmt(*perf)} | {wall:.1f} |")
+        lines.append(f"| {key} | {_fmt(perf)} | {_fmt(ceil)} | {_fmt(ratio)} | {wall:.1f} |")
     if figs:
         lines += ["", "## Figures", ""]
         lines += [f"![{os.path.basename(f)}]({os.path.basename(f)})" for f in figs]
@@ -609,5 +819,5 @@ def reproduce(
     figs = figures(runs, out_dir)
     write_atomic(os.path.join(out_dir, "report.md"), report(runs, cl, figs, meta))
     results = {"meta": meta, "claims": cl, "runs": runs.by_exp}
-    write_atomic(os.path.join(out_dir, "results.json"), json.dumps(results, indent=1) + "\n")
+    write_json(os.path.join(out_dir, "results.json"), results, indent=1)
     return results

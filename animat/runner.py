@@ -1,55 +1,59 @@
-"""The episode runner: sense -> decide -> act -> judge -> learn, one row per cycle.
+"""The episode runner: sense -> decide -> act -> judge -> learn, once per cycle.
 
-``run_episode`` writes the files of ARCHITECTURE.md's contract to ``out_dir``:
-``metrics.json``, ``episode.csv`` and, when the controller learns, ``ruleset.json``.
-Every file is written to a temporary name and renamed, so an interrupted run never
-leaves a half-written file.
+:func:`run_episode` builds the world, the controller and the task of a preset, runs the
+loop (:func:`episode_loop`) and writes the run's files to ``out_dir`` (see
+``docs/architecture.md``, "Files a run leaves"): ``metrics.json``, ``episode.csv`` and,
+when the controller learns, ``ruleset.json``, each through a temporary name and a rename,
+also when the run is interrupted. The loop knows only the controller's decision, the
+task's judgement and its hooks (:mod:`animat.episode`).
 """
 
 from __future__ import annotations
 
-import json
 import math
 import os
-import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
-from animat.presets import RunConfig, get_preset, module_specs
-from animat.tasks import OracleController, Scene, Task, make_task
+from animat.episode import CycleRecord, EpisodeInfo, Hook
+from animat.episode_csv import EpisodeCsv
+from animat.files import write_json
+from animat.metrics import EpisodeMetrics
+from animat.oracle import OracleController
+from animat.presets import RunConfig, get_preset, module_specs, resolve
+from animat.progress import ProgressBar
+from animat.tasks import Scene, Task, make_task
 from controllers import Controller, FixedController, RandomController, architectures
-from controllers.architectures import Architecture, Monolithic
-from robot.config import ConfigError, override, to_dict
+from robot.config import ConfigError
 from robot.interface import RobotInterface
-from robot.sensors import message_text
 from robot.sim import SimRobot
 
 
-def _make_lcs(cfg: RunConfig, rng: np.random.Generator) -> Controller:
+def build_controller(cfg: RunConfig, rng: np.random.Generator) -> Controller:
     """The preset's architecture of classifier systems, fresh."""
+    params: dict[str, Any] = {"excitation_levels": list(cfg.arch.excitation_levels)}
+    if cfg.arch.stay_below is not None:
+        params["stay_below"] = cfg.arch.stay_below
     return architectures.build(
         cfg.arch.name,
         module_specs(cfg, cfg.arch.name),
-        cfg.lcs,
+        cfg.lcs.learner_config(),
         rng,
-        coordinator=cfg.coordinator,
-        params={
-            "stay_below": cfg.arch.stay_below,
-            "excitation_levels": list(cfg.arch.excitation_levels),
-        },
+        coordinator=cfg.coordinator.learner_config(),
+        params=params,
     )
 
 
 #: Controller registry: spec name -> factory(cfg, rng, argument).
 CONTROLLERS: dict[str, Callable[[RunConfig, np.random.Generator, str], Controller]] = {
     "random": lambda cfg, rng, arg: RandomController(rng),
-    "oracle": lambda cfg, rng, arg: OracleController(),
+    "oracle": lambda cfg, rng, arg: OracleController(cfg.task.two_lights),
     "fixed": lambda cfg, rng, arg: FixedController(arg),
-    "lcs": lambda cfg, rng, arg: _make_lcs(cfg, rng),
+    "lcs": lambda cfg, rng, arg: build_controller(cfg, rng),
 }
 
 
@@ -67,44 +71,9 @@ def make_controller(spec: str, cfg: RunConfig, rng: np.random.Generator) -> Cont
 
 
 def resolve_config(preset: str, overrides: Sequence[str] = ()) -> RunConfig:
-    """The preset's config with ``key=value`` overrides applied and validated."""
-    return override(get_preset(preset).config(), overrides)
-
-
-def write_atomic(path: str, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8", newline="\n") as fh:
-        fh.write(text)
-    os.replace(tmp, path)
-
-
-class Progress:
-    """A one-line progress bar on stderr, shown only on a terminal."""
-
-    def __init__(self, total: int, label: str, enabled: bool | None = None):
-        self.total = max(1, total)
-        self.label = label
-        self.enabled = sys.stderr.isatty() if enabled is None else enabled
-        self.next = 0
-        self.t0 = time.perf_counter()
-
-    def update(self, done: int, extra: str = "") -> None:
-        if not self.enabled or done < self.next:
-            return
-        self.next = done + max(1, self.total // 100)
-        frac = done / self.total
-        bar = "#" * int(30 * frac)
-        rate = done / max(1e-9, time.perf_counter() - self.t0)
-        sys.stderr.write(
-            f"\r{self.label} [{bar:<30}] {done}/{self.total} {rate:,.0f} cycles/s {extra}"
-        )
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
+    """The preset's config (for the learner kinds the overrides choose) with ``key=value``
+    overrides applied and validated."""
+    return resolve(get_preset(preset), overrides)
 
 
 @dataclass
@@ -119,12 +88,83 @@ class EpisodeResult:
     files: dict[str, str] = field(default_factory=dict)
 
 
-def csv_header(robot: SimRobot, message_names: Sequence[str]) -> list[str]:
-    cols = ["cycle", "robot_x", "robot_y", "motor", "correct", "reward", "behaviour"]
-    for name in robot.sources:
-        cols += [f"{name}_x", f"{name}_y", f"dist_{name}"]
-    cols += [f"msg_{m}" for m in message_names]
-    return cols
+def _reads(cfg: RunConfig) -> tuple[str, ...]:
+    """Every modality the preset's controllers read (the monolithic LCS reads them all)."""
+    return tuple(m for m, _ in module_specs(cfg, "monolithic")[0].inputs)
+
+
+class _Ground:
+    """Ground truth of the simulated robot's world: positions and hunger, read publicly."""
+
+    def __init__(self, robot: SimRobot):
+        self.robot = robot
+        self.sources = tuple(robot.sources)
+
+    def now(self) -> tuple[tuple[float, float], dict[str, tuple[float, float]], bool]:
+        pos = self.robot.get_position
+        return self.robot.robot_position(), {s: pos(s) for s in self.sources}, self.robot.hungry
+
+
+def episode_loop(
+    name: str,
+    cfg: RunConfig,
+    robot: SimRobot,
+    ctrl: Controller,
+    task: Task,
+    n: int,
+    seed: int,
+    hooks: Sequence[Hook] = (),
+    *,
+    body: RobotInterface | None = None,
+    offset: int = 0,
+    fill: Mapping[str, int] | None = None,
+    events: Mapping[int, Callable[[], None]] | None = None,
+) -> tuple[int, BaseException | None]:
+    """Run ``n`` cycles; returns the cycles completed and the exception that stopped the
+    loop early (a Ctrl-C or an error), if any; the hooks are closed either way.
+
+    Args:
+        body: the body the controller talks to (default: ``robot``; a CAN robot whose node
+            serves ``robot`` for hardware in the loop). The task judges from ``robot``.
+        offset: number the cycles ``offset + 1 ...``.
+        fill: messages for modalities this world lacks (two-phase training's
+            single-stimulus worlds).
+        events: cycle number -> an action run before that cycle's decision (freezing).
+    """
+    body = robot if body is None else body
+    events = events or {}
+    obs = body.observe()
+    info = EpisodeInfo(name, cfg, seed, n, offset, robot, ctrl, task, tuple(robot.sources),
+                       tuple(obs.messages), dict(obs.widths))  # fmt: skip
+    for h in hooks:
+        h.on_start(info)
+    ground = _Ground(robot)
+    r_before, before, hungry = ground.now()
+    done, stopped = 0, None
+    try:
+        for t in range(n):
+            cycle = offset + t + 1
+            if cycle in events:
+                events[cycle]()
+            seen = obs.messages if fill is None else {**fill, **obs.messages}
+            decision = ctrl.decide(seen)
+            obs = body.step(decision.motor)
+            r_after, after, hungry_after = ground.now()
+            scene = Scene(r_before, r_after, before, after, hungry)
+            judgement = task.judge(decision, scene)
+            # per learner when the task judged each module, else one payoff for all
+            ctrl.reward(judgement.payoffs or judgement.reward)
+            record = CycleRecord(cycle, t, seen, decision, obs, scene, judgement)
+            for h in hooks:
+                h.on_cycle(record)
+            r_before, before, hungry = r_after, after, hungry_after
+            done = t + 1
+    except BaseException as exc:  # Ctrl-C or an error: keep what was done
+        stopped = exc
+    finally:
+        for h in hooks:
+            h.close()
+    return done, stopped
 
 
 def run_episode(
@@ -136,7 +176,7 @@ def run_episode(
     out_dir: str | None = None,
     progress: bool | None = None,
     config: RunConfig | None = None,
-    hooks: Sequence[Any] = (),
+    hooks: Sequence[Hook] = (),
     interface: Callable[[SimRobot], RobotInterface] | None = None,
 ) -> EpisodeResult:
     """Run one headless episode of a preset and write its files to ``out_dir`` (if given).
@@ -150,10 +190,8 @@ def run_episode(
         out_dir: where to write ``metrics.json``, ``episode.csv`` (and ``ruleset.json``).
         progress: show a progress bar (default: when stderr is a terminal).
         config: a resolved config to use instead of ``preset`` + ``overrides``.
-        hooks: observers of the episode (recorders): each may have
-            ``on_start(robot, controller, task, cfg)``, then gets
-            ``on_cycle(cycle, robot, obs, motor, (correct, reward, behaviour))`` after every
-            cycle and ``close()`` at the end, also when the run is interrupted.
+        hooks: observers of the episode (:class:`animat.episode.Hook`, e.g. a recorder);
+            their ``metrics()`` are added to ``metrics.json``.
         interface: wraps the simulated robot in the body the controller talks to (for
             hardware-in-the-loop: a CAN robot whose node serves the SimRobot); the task
             still judges from the SimRobot's ground truth. The body is closed at the end.
@@ -169,7 +207,7 @@ def run_episode(
     ctrl = (
         controller if isinstance(controller, Controller) else make_controller(controller, cfg, rng)
     )
-    task = make_task(cfg, cfg.task)
+    task = make_task(cfg, per_module=cfg.training.rewards == "modules")
     t_start = time.perf_counter()
     events: dict[int, Callable[[], None]] = {}
     tr = cfg.training
@@ -177,8 +215,11 @@ def run_episode(
         events[tr.freeze_at] = lambda: setattr(ctrl, "learning", False)
     offset, phase1 = 0, None
     if tr.phase1_cycles:
-        if not isinstance(ctrl, Architecture) or isinstance(ctrl, Monolithic):
-            raise ConfigError("two-phase training (training.phase1_cycles) needs the lcs modules")
+        if not ctrl.modules or ctrl.coordinator is None:
+            raise ConfigError(
+                "two-phase training (training.phase1_cycles) needs the lcs modules and a switch "
+                "or coordinator (--controller lcs)"
+            )
         offset = tr.phase1_cycles
         if n <= offset:
             raise ConfigError(
@@ -186,28 +227,62 @@ def run_episode(
                 "after phase 1 are the switch's"
             )
         phase1 = _phase_one(p.name, cfg, ctrl, seed, out_dir, progress)
-        ctrl.set_learning([s.name for s in ctrl.specs], False)
+        ctrl.set_learning([s.name for s in ctrl.modules], False)
         if tr.phase2_cycles:
             events[offset + tr.phase2_cycles + 1] = lambda: setattr(ctrl, "learning", False)
+    n_loop = n - offset
+    metrics_hook = EpisodeMetrics(n_loop, _reads(cfg))
+    own: list[Hook] = [metrics_hook, ProgressBar(n_loop, p.name, progress)]
+    if out_dir is not None:
+        own.append(EpisodeCsv(os.path.join(out_dir, "episode.csv")))
     with SimRobot(cfg, seed=seed) as robot:
         body = interface(robot) if interface is not None else robot
+        t0 = time.perf_counter()
         try:
-            result = _loop(
-                p.name, cfg, robot, ctrl, task, n - offset, seed, out_dir, progress, hooks,
-                body, offset=offset, events=events,
+            done, stopped = episode_loop(
+                p.name, cfg, robot, ctrl, task, n_loop, seed, [*own, *hooks],
+                body=body, offset=offset, events=events,
             )  # fmt: skip
         finally:
             if body is not robot:
                 body.close()
+        elapsed = time.perf_counter() - t0
+    metrics = metrics_hook.result()
+    metrics["timing"] = {
+        "loop_s": round(elapsed, 4),
+        "cycles_per_s": round(done / elapsed, 1) if elapsed > 0 else None,
+    }
     if phase1 is not None:
-        result.metrics["phase1"] = phase1
-        result.metrics["cycles"] = n
-    result.metrics["timing"]["wall_s"] = round(time.perf_counter() - t_start, 4)
+        metrics["phase1"] = phase1
+        metrics["cycles"] = offset + done
+    for h in hooks:  # hooks add entries (merged into a section that is already there)
+        for key, value in h.metrics().items():
+            if isinstance(value, dict) and isinstance(metrics.get(key), dict):
+                metrics[key].update(value)
+            else:
+                metrics[key] = value
+    if stopped is not None:
+        metrics["interrupted"] = type(stopped).__name__
+    ruleset = ctrl.to_dict()
+    result = EpisodeResult(
+        metrics,
+        metrics_hook.correct[:done],
+        metrics_hook.governed[:done],
+        metrics_hook.distance[:done],
+        ruleset,
+    )
     if out_dir is not None:
-        write_atomic(
-            os.path.join(out_dir, "metrics.json"), json.dumps(result.metrics, indent=2) + "\n"
-        )
+        os.makedirs(out_dir, exist_ok=True)
+        result.files["episode"] = os.path.join(out_dir, "episode.csv")
+        if ruleset is not None:
+            result.files["ruleset"] = os.path.join(out_dir, "ruleset.json")
+            write_json(result.files["ruleset"], ruleset, indent=1)
+    metrics["timing"]["wall_s"] = round(time.perf_counter() - t_start, 4)
+    if out_dir is not None:
         result.files["metrics"] = os.path.join(out_dir, "metrics.json")
+        write_json(result.files["metrics"], metrics)
+    if stopped is not None:
+        raise stopped
     return result
 
 
@@ -236,20 +311,27 @@ def single_stimulus_world(cfg: RunConfig, stimulus: str) -> RunConfig:
 
 def _phase_one(name, cfg, ctrl, seed, out_dir, progress) -> dict[str, Any]:
     """Two-phase training, phase 1: each module learns alone in its own world."""
-    fill = {m: 0 for s in ctrl.specs for m, _ in s.inputs}
+    fill = {m: 0 for s in ctrl.modules for m, _ in s.inputs}
+    n = cfg.training.phase1_cycles
     out = {}
-    for spec in ctrl.specs:
+    for spec in ctrl.modules:
         world = single_stimulus_world(cfg, spec.behaviour)
+        label = f"{name} phase 1: {spec.name}"
+        metrics_hook = EpisodeMetrics(n, _reads(world))
+        hooks: list[Hook] = [metrics_hook, ProgressBar(n, label, progress)]
+        if out_dir is not None:
+            hooks.append(EpisodeCsv(os.path.join(out_dir, f"phase1_{spec.name}.csv")))
         with SimRobot(world, seed=seed) as robot:
-            res = _loop(
-                f"{name} phase 1: {spec.name}", world, robot, ctrl, make_task(world, world.task),
-                cfg.training.phase1_cycles, seed, out_dir, progress, (),
-                csv_name=f"phase1_{spec.name}.csv", fill=fill,
-            )  # fmt: skip
+            task = make_task(world, per_module=True)
+            done, stopped = episode_loop(label, world, robot, ctrl, task, n, seed, hooks, fill=fill)
+        if stopped is not None:
+            raise stopped
+        m = metrics_hook.result()
         out[spec.name] = {
-            "performance": res.metrics["performance"],
-            "cycles": cfg.training.phase1_cycles,
-            "curve": curve(res.correct, 1000),
+            "performance": m["performance"],
+            "ceiling": m["ceiling"],
+            "cycles": n,
+            "curve": curve(metrics_hook.correct, 1000),
         }
     return out
 
@@ -261,190 +343,9 @@ def curve(correct: np.ndarray, window: int) -> list[float]:
     ]
 
 
-def _loop(
-    name: str,
-    cfg: RunConfig,
-    robot: SimRobot,
-    ctrl: Controller,
-    task: Task,
-    n: int,
-    seed: int,
-    out_dir: str | None,
-    progress: bool | None,
-    hooks: Sequence[Any],
-    body: RobotInterface | None = None,
-    offset: int = 0,
-    csv_name: str = "episode.csv",
-    fill: dict[str, int] | None = None,
-    events: dict[int, Callable[[], None]] | None = None,
-) -> EpisodeResult:
-    """The episode loop; ``offset`` numbers the cycles from ``offset + 1``, ``fill`` gives
-    messages for modalities this world lacks (single-stimulus worlds of two-phase training)
-    and ``events`` maps a cycle number to an action run before that cycle's decision
-    (freezing learning)."""
-    body = robot if body is None else body
-    sources = robot.sources
-    obs = body.observe()
-    msg_names = list(obs.messages)
-    events = dict(events or {})
-    module_rewards = (
-        cfg.training.rewards == "modules"
-        and isinstance(ctrl, Architecture)
-        and not isinstance(ctrl, Monolithic)
-    )
-    specs = {s.name: s for s in ctrl.specs} if isinstance(ctrl, Architecture) else {}
-    step_len = cfg.robot.speed * cfg.sim.control_period
-    module_log: dict[str, list[tuple[int, bool]]] = {m: [] for m in specs}
-    widths = obs.widths
-    header = csv_header(robot, msg_names)
-    lines = [",".join(header)]
-    correct = np.zeros(n, dtype=bool)
-    governed = [""] * n
-    target = "light" if "light" in sources else (sources[0] if sources else "")
-    distance = np.full(n, np.nan)
-    danger = np.zeros(n, dtype=bool)
-    danger_r = cfg.heat.danger_radius if cfg.heat.enabled else None
-    bar = Progress(n, name, progress)
-    pos = robot.get_position
-    rpos = robot.robot_position
-    hungry = False
-    for h in hooks:
-        if hasattr(h, "on_start"):
-            h.on_start(robot, ctrl, task, cfg)
-    t0 = time.perf_counter()
-    interrupted: BaseException | None = None
-    done = 0
-    try:
-        before = {s: pos(s) for s in sources}
-        r_before = rpos()
-        for t in range(n):
-            cycle = offset + t + 1
-            if cycle in events:
-                events[cycle]()
-            motor = ctrl.act(obs.messages if fill is None else {**fill, **obs.messages})
-            obs = body.step(motor)
-            after = {s: pos(s) for s in sources}
-            r_after = rpos()
-            scene = Scene(r_before, r_after, before, after, hungry)
-            beh, ok, reward = task.judge(motor, scene)
-            if module_rewards:
-                pay = {}
-                for m in ctrl.acted:
-                    spec = specs.get(m)
-                    if spec is None:  # coordinator or switch: judged by the performed move
-                        pay[m] = reward
-                    else:
-                        prop = ctrl.proposals[m]
-                        right, pay[m] = task.judge_proposal(spec.behaviour, prop, scene, step_len)
-                        module_log[m].append((t, right))
-                ctrl.reward(pay)
-            else:
-                ctrl.reward(reward)
-            correct[t] = ok
-            governed[t] = beh
-            parts = [
-                f"{cycle},{r_after[0]:.4f},{r_after[1]:.4f},{motor:04b},{int(ok)},{reward:g},{beh}"
-            ]
-            for s in sources:
-                sx, sy = after[s]
-                d = math.hypot(sx - r_after[0], sy - r_after[1])
-                parts.append(f"{sx:.4f},{sy:.4f},{d:.4f}")
-                if s == target:
-                    distance[t] = d
-                if danger_r is not None and s == "heat":
-                    danger[t] = d < danger_r
-            msgs = obs.messages
-            parts.append(",".join(message_text(msgs[m], widths[m]) for m in msg_names))
-            lines.append(",".join(parts))
-            for h in hooks:
-                h.on_cycle(cycle, robot, obs, motor, (ok, reward, beh))
-            before, r_before = after, r_after
-            hungry = robot.hungry
-            done = t + 1
-            bar.update(done)
-    except BaseException as exc:  # Ctrl-C or an error: keep what was done, then re-raise
-        interrupted = exc
-        n = done  # cycles completed
-        correct, governed, distance, danger = correct[:n], governed[:n], distance[:n], danger[:n]
-        lines = lines[: n + 1]
-    finally:
-        bar.close()
-        for h in hooks:
-            h.close()
-    elapsed = time.perf_counter() - t0
-    metrics = _metrics(name, cfg, robot, ctrl, task, n, seed, correct, governed, distance, danger)
-    if module_rewards:
-        start = metrics["eval_window"][0] - 1  # (loop-local index)
-        metrics["modules"] = {
-            m: (round(float(np.mean([ok for t, ok in log if t >= start])), 6)
-                if any(t >= start for t, _ in log) else None)
-            for m, log in module_log.items()
-        }  # fmt: skip
-    metrics["eval_window"] = [
-        offset + metrics["eval_window"][0],
-        offset + metrics["eval_window"][1],
-    ]
-    metrics["timing"] = {
-        "loop_s": round(elapsed, 4),
-        "cycles_per_s": round(n / elapsed, 1) if elapsed > 0 else None,
-    }
-    if interrupted is not None:
-        metrics["interrupted"] = type(interrupted).__name__
-    ruleset = ctrl.to_dict()
-    result = EpisodeResult(metrics, correct, governed, distance, ruleset)
-    if out_dir is not None:
-        os.makedirs(out_dir, exist_ok=True)
-        path = os.path.join(out_dir, csv_name)
-        write_atomic(path, "\n".join(lines) + "\n")
-        result.files[csv_name.removesuffix(".csv")] = path
-        if ruleset is not None:
-            path = os.path.join(out_dir, "ruleset.json")
-            write_atomic(path, json.dumps(ruleset, indent=1) + "\n")
-            result.files["ruleset"] = path
-    if interrupted is not None:
-        if out_dir is not None:
-            write_atomic(
-                os.path.join(out_dir, "metrics.json"), json.dumps(metrics, indent=2) + "\n"
-            )
-        raise interrupted
-    return result
-
-
-def window_performance(correct: np.ndarray, governed: list[str], start: int, name: str | None):
-    """Proportion of correct moves over ``[start:]`` among cycles governed by ``name``
-    (any behaviour when None); None when there are no such cycles."""
-    sel = [
-        i
-        for i in range(start, len(correct))
-        if governed[i] and (name is None or governed[i] == name)
-    ]
-    if not sel:
+def performance_ratio(metrics: Mapping[str, Any]) -> float | None:
+    """``performance / ceiling`` of a run's metrics (None when either is missing or 0)."""
+    perf, ceil = metrics.get("performance"), metrics.get("ceiling")
+    if perf is None or not ceil or not math.isfinite(ceil):
         return None
-    return round(float(np.mean(correct[sel])), 6)
-
-
-def _metrics(name, cfg, robot, ctrl, task, n, seed, correct, governed, distance, danger):
-    start = n - max(1, int(math.ceil(cfg.task.eval_fraction * n))) if n else 0
-    behaviours = {b: window_performance(correct, governed, start, b) for b in task.names}
-    metrics: dict[str, Any] = {
-        "preset": name,
-        "seed": seed,
-        "cycles": n,
-        "controller": ctrl.name,
-        "config": to_dict(cfg),
-        "performance": window_performance(correct, governed, start, None),
-        "behaviours": behaviours,
-        "eval_window": [start + 1, n],
-        "model": robot.model_path,
-        "control_period_s": robot.control_period,
-        "physics_timestep_s": robot.timestep,
-    }
-    if n and not np.all(np.isnan(distance)):
-        k = min(100, n)
-        metrics["mean_distance_first_100"] = round(float(np.nanmean(distance[:k])), 6)
-        metrics["mean_distance_last_100"] = round(float(np.nanmean(distance[-k:])), 6)
-    if cfg.heat.enabled and n:
-        metrics["danger_rate"] = round(float(np.mean(danger[start:])), 6)
-    if cfg.food.enabled:
-        metrics["meals"] = robot.meals
-    return metrics
+    return perf / ceil

@@ -1,7 +1,7 @@
 """Tasks: which behaviour is active, whether a move was correct, and the reward.
 
 Performance is the paper's: the proportion of correct moves in a window. Each behaviour's
-rule (ARCHITECTURE.md, "Correct moves and performance"):
+rule (``docs/architecture.md``, "Task rules"):
 
 - **approach** (light, food): outside the capture radius (centre to centre, at decision
   time) a move is correct when the robot moves (m = 1) in a direction within 45 degrees of
@@ -13,12 +13,13 @@ rule (ARCHITECTURE.md, "Correct moves and performance"):
   bring the robot closer: it stays, or moves in a direction at least 90 degrees from the
   bearing to the heat source.
 
-- **two lights** (``lights``): minimise the mean distance to the two lights (the paper's
-  wording): correct when moving within 45 degrees of the steepest descent ``u_a + u_b``
-  (the sum of the unit vectors towards the lights); when the lights lie more than 135
-  degrees apart the robot is near the segment between them and staying is correct too.
-  Under per-module rewards each light module is judged by the approach rule for its own
-  light.
+- **two lights** (``lights``), two readings (``task.two_lights``): ``nearest``, approach
+  the nearer light (the approach rule for the light nearer at decision time); ``sum``,
+  minimise the mean distance to the two lights: correct when moving within 45 degrees of
+  the steepest descent ``u_a + u_b`` (the sum of the unit vectors towards the lights);
+  when the lights lie more than 135 degrees apart the robot is near the segment between
+  them and staying is correct too. Under per-module rewards each light module is judged
+  by the approach rule for its own light.
 
 A task lists its behaviours in priority order. A behaviour is *active* when its stimulus
 is present: light always (when the world has it); food when the robot is hungry; predator
@@ -33,10 +34,11 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-from controllers import DIRECTION_VECTORS, Controller, decode_motor, nearest_direction
-from robot.config import check_range
+from contract import DIRECTION_VECTORS, N_MOTOR, decode_motor, motor_vector
+from controllers import Decision
+from robot.config import check_choice, check_range
 
 COS45 = math.cos(math.radians(45.0)) - 1e-9
 
@@ -55,6 +57,8 @@ class TaskConfig:
             this times the cosine of its angle to the source's bearing (payoff only).
         capture_reward: approach tasks: payoff for a correct move inside the capture
             radius that does not head for the target (staying, or moving sideways).
+        two_lights: two-lights worlds: ``nearest`` (approach the nearer light) or ``sum``
+            (move along the steepest descent of the summed distances to both).
     """
 
     capture_radius: float = 0.1
@@ -64,6 +68,7 @@ class TaskConfig:
     heat_stay_reward: float = 0.0
     heat_pain: float = 2.0
     capture_reward: float = 0.0
+    two_lights: str = "sum"
 
     def __post_init__(self):
         check_range("task", "capture_radius", self.capture_radius, 0, 5, lo_open=True)
@@ -73,6 +78,7 @@ class TaskConfig:
         check_range("task", "heat_stay_reward", self.heat_stay_reward)
         check_range("task", "heat_pain", self.heat_pain, 0)
         check_range("task", "capture_reward", self.capture_reward)
+        check_choice("task", "two_lights", self.two_lights, TWO_LIGHTS)
 
 
 @dataclass(frozen=True)
@@ -144,8 +150,8 @@ class Approach(Behaviour):
         whatever its direction; but only heading for the target (within 45 degrees of its
         bearing) pays ``+reward`` there; other correct moves pay ``task.capture_reward``
         (default 0). The robot sees the same light message just inside and just outside the
-        radius, so paying any move that happens to stay inside teaches it moves that are
-        wrong a few centimetres away (seen on 2 of 5 seeds: 0.55 and 0.23 on light-circle).
+        radius, so paying any move that happens to stay inside would teach it moves that are
+        wrong a few centimetres away (the README's "Tasks and performance" has the numbers).
         """
         if not ok:
             return -cfg.punishment
@@ -209,7 +215,7 @@ class Danger(Behaviour):
         ``task.heat_stay_reward`` (default 0): the robot is paid for getting out of the
         danger zone, not for standing in it. Without this, staying is an attractor that
         pays every cycle and the robot learns to sit on the heat source."""
-        if ok and not motor & 1:
+        if ok and not decode_motor(motor)[1]:
             return cfg.heat_stay_reward
         return cfg.reward if ok else -cfg.punishment
 
@@ -221,9 +227,8 @@ class TwoLights(Behaviour):
     the unit vectors towards the two lights. A move is correct when it is within 45 degrees
     of ``g``. When the lights lie in nearly opposite directions (bearings more than 135
     degrees apart, ``|g| < 2 cos(67.5 deg)``) the robot is on or near the segment between
-    them, where the mean distance is already minimal: there staying is correct as well.
-    Within the capture radius of a light, that light's bearing is taken at the end of the
-    cycle's move instead (it is undefined on top of the light).
+    them, where the mean distance is already minimal: there staying is correct as well. A
+    light the robot sits exactly on (closer than 1e-9 m) has no bearing and is left out.
     """
 
     BETWEEN = 2 * math.cos(math.radians(67.5))
@@ -261,6 +266,66 @@ class TwoLights(Behaviour):
         )
 
 
+class NearestLight(Behaviour):
+    """Two lights, approach the nearer one (``task.two_lights=nearest``).
+
+    The paper gives each light's distance because "Rob1 must learn from sensory data which
+    light is the closest and which one is the most distant": the nearer light (at decision
+    time; light ``a`` on a tie) is the target, judged and paid by the approach rule
+    (:class:`Approach`: within 45 degrees of its bearing, or, inside its capture radius,
+    ending the cycle inside).
+    """
+
+    def __init__(self, name: str = "lights", a: str = "light", b: str = "light_b"):
+        self.name, self.a, self.b = name, a, b
+        self.source = a
+        self._approach = {a: Approach(a, a), b: Approach(b, b)}
+
+    def target(self, scene: Scene) -> str:
+        """The nearer light's name."""
+        rx, ry = scene.robot
+        (ax, ay), (bx, by) = scene.sources[self.a], scene.sources[self.b]
+        return self.a if math.hypot(ax - rx, ay - ry) <= math.hypot(bx - rx, by - ry) else self.b
+
+    def active(self, scene: Scene, cfg: TaskConfig) -> bool:
+        return True
+
+    def correct(self, motor: int, scene: Scene, cfg: TaskConfig) -> bool:
+        return self._approach[self.target(scene)].correct(motor, scene, cfg)
+
+    def payoff(self, ok: bool, motor: int, scene: Scene, cfg: TaskConfig) -> float:
+        return self._approach[self.target(scene)].payoff(ok, motor, scene, cfg)
+
+    def distance(self, scene: Scene) -> float:
+        return self._approach[self.target(scene)].distance(scene)
+
+
+#: The readings of the two-lights task (``task.two_lights``).
+TWO_LIGHTS = {"sum": TwoLights, "nearest": NearestLight}
+
+
+@dataclass(frozen=True)
+class Judgement:
+    """The task's verdict on one cycle.
+
+    Attributes:
+        behaviour: the governing behaviour (``""`` when none governs; then the cycle is
+            judged correct with payoff 0 and counts in no performance).
+        correct: whether the performed move was correct by that behaviour's rule.
+        reward: the payoff of the performed move.
+        payoffs: under per-module rewards, the payoff of every learner that acted (a module
+            by its own behaviour's judgement of its proposal, a coordinator or switch by
+            the performed move); empty otherwise.
+        modules: under per-module rewards, each proposing module's own judgement.
+    """
+
+    behaviour: str
+    correct: bool
+    reward: float
+    payoffs: Mapping[str, float] = field(default_factory=dict)
+    modules: Mapping[str, bool] = field(default_factory=dict)
+
+
 class Task:
     """A prioritised list of behaviours that judges each cycle.
 
@@ -269,6 +334,9 @@ class Task:
         cfg: the task's settings.
         judges: further behaviours by name that only judge modules' proposals (the two
             lights' own approach rules under per-module rewards).
+        step: the robot's step per cycle (m), to predict where a proposal would lead.
+        per_module: judge every module's proposal by its own behaviour (per-module
+            rewards); otherwise a judgement carries the performed move's verdict only.
     """
 
     def __init__(
@@ -276,6 +344,8 @@ class Task:
         behaviours: list[Behaviour],
         cfg: TaskConfig,
         judges: Mapping[str, Behaviour] | None = None,
+        step: float = 0.02,
+        per_module: bool = False,
     ):
         if not behaviours:
             raise ValueError("a task needs at least one behaviour")
@@ -285,28 +355,27 @@ class Task:
         self.judges = {b.name: b for b in behaviours}
         self.judges.update(judges or {})
         self.painful = [b for b in behaviours if isinstance(b, Danger)]
+        self.step = float(step)
+        self.per_module = bool(per_module)
 
-    def judge_proposal(
-        self, behaviour: str, motor: int, scene: Scene, step: float
-    ) -> tuple[bool, float]:
+    def predicted(self, motor: int, scene: Scene) -> Scene:
+        """The scene as if the robot had made ``motor``'s move of one step (the world alike)."""
+        ux, uy = motor_vector(motor)
+        rx, ry = scene.robot
+        after = (rx + self.step * ux, ry + self.step * uy)
+        return Scene(scene.robot, after, scene.sources, scene.sources_after, scene.hungry)
+
+    def judge_proposal(self, behaviour: str, motor: int, scene: Scene) -> tuple[bool, float]:
         """(correct, payoff) of a module's proposed move by its own behaviour's rule.
 
         The module proposed because its stimulus is present, so the rule applies whatever
         the behaviour's activity test says (LCS-danger learns from the heat sensors' range
         on, not only inside the danger radius). The robot's position after the proposal is
-        predicted as one step of ``step`` metres in the proposed direction (the proposal may
-        not be the move performed).
+        predicted as one step in the proposed direction (the proposal may not be the move
+        performed).
         """
         b = self.judges[behaviour]
-        ux, uy = DIRECTION_VECTORS[(motor >> 1) & 7] if motor & 1 else (0.0, 0.0)
-        rx, ry = scene.robot
-        predicted = Scene(
-            scene.robot,
-            (rx + step * ux, ry + step * uy),
-            scene.sources,
-            scene.sources_after,
-            scene.hungry,
-        )
+        predicted = self.predicted(motor, scene)
         ok = b.correct(motor, predicted, self.cfg)
         return ok, b.payoff(ok, motor, predicted, self.cfg)
 
@@ -316,8 +385,8 @@ class Task:
                 return b
         return None
 
-    def judge(self, motor: int, scene: Scene) -> tuple[str, bool, float]:
-        """(governing behaviour name or "", correct, reward) for one cycle."""
+    def judge_move(self, motor: int, scene: Scene) -> tuple[str, bool, float]:
+        """(governing behaviour name or "", correct, payoff) of one performed move."""
         b = self.governing(scene)
         if b is None:
             return "", True, 0.0
@@ -327,10 +396,50 @@ class Task:
             payoff -= d.pain(motor, scene, self.cfg)
         return b.name, ok, payoff
 
+    def judge(self, decision: Decision, scene: Scene) -> Judgement:
+        """The :class:`Judgement` of a decision (and, per module, of its proposals)."""
+        beh, ok, reward = self.judge_move(decision.motor, scene)
+        if not self.per_module:
+            return Judgement(beh, ok, reward)
+        payoffs: dict[str, float] = {}
+        modules: dict[str, bool] = {}
+        proposals = decision.proposals
+        for name in decision.acted:
+            p = proposals.get(name)
+            if p is None or not p.behaviour:  # a coordinator, a switch, a monolithic LCS
+                payoffs[name] = reward
+                continue
+            modules[name], payoffs[name] = self.judge_proposal(p.behaviour, p.motor, scene)
+        return Judgement(beh, ok, reward, payoffs, modules)
 
-def make_task(world, cfg: TaskConfig) -> Task:
-    """The task of a world config, in priority order predator > heat > food > light(s)."""
+    def correct_moves(self, scene: Scene) -> int:
+        """Counterfactual: bit ``m`` set when motor message ``m`` would have been correct.
+
+        Every one of the 16 moves is judged by the governing behaviour's rule with the
+        robot's position after it predicted as one step in its direction (nothing else in
+        the world changes). All 16 bits are set when no behaviour governs.
+        """
+        b = self.governing(scene)
+        if b is None:
+            return (1 << N_MOTOR) - 1
+        mask = 0
+        for m in range(N_MOTOR):
+            if b.correct(m, self.predicted(m, scene), self.cfg):
+                mask |= 1 << m
+        return mask
+
+
+def make_task(world, cfg: TaskConfig | None = None, *, per_module: bool = False) -> Task:
+    """The task of a world config, in priority order predator > heat > food > light(s).
+
+    Args:
+        world: a world config (``robot.WorldConfig`` or a run config).
+        cfg: the task's settings (default: the world's ``task`` section).
+        per_module: judge each module's proposal by its own behaviour (per-module rewards).
+    """
+    cfg = world.task if cfg is None else cfg
     behaviours: list[Behaviour] = []
+    judges: dict[str, Behaviour] = {}
     if world.predator.enabled:
         behaviours.append(Escape("predator", "predator", world.predator.sense_range))
     if world.heat.enabled:
@@ -338,61 +447,9 @@ def make_task(world, cfg: TaskConfig) -> Task:
     if world.food.enabled:
         behaviours.append(Approach("food", "food", when_hungry=True))
     if world.light.enabled and world.light_b.enabled:
-        behaviours.append(TwoLights("lights", "light", "light_b"))
+        behaviours.append(TWO_LIGHTS[cfg.two_lights]("lights", "light", "light_b"))
         judges = {"light": Approach("light", "light"), "light_b": Approach("light_b", "light_b")}
-        return Task(behaviours, cfg, judges)
-    if world.light.enabled:
+    elif world.light.enabled:
         behaviours.append(Approach("light", "light"))
-    return Task(behaviours, cfg)
-
-
-def _vector(message: int) -> tuple[float, float]:
-    """Direction vector of a 4-bit N E S W half-plane message."""
-    return (
-        (1.0 if message & 4 else 0.0) - (1.0 if message & 1 else 0.0),
-        (1.0 if message & 8 else 0.0) - (1.0 if message & 2 else 0.0),
-    )
-
-
-def _unit(v: tuple[float, float]) -> tuple[float, float]:
-    n = math.hypot(*v)
-    return (v[0] / n, v[1] / n) if n > 0 else (0.0, 0.0)
-
-
-class OracleController(Controller):
-    """The hand-written reference policy: the best a learner that sees only messages can do.
-
-    Priority as the task's: a perceived predator -> move directly away from it; a perceived
-    heat source -> the direction nearest the light's that does not point towards the heat;
-    hungry and food perceived -> towards the food; two lights -> along the sum of their unit
-    directions (stay when they cancel); else towards the light (stay on ``0000``).
-    """
-
-    name = "oracle"
-
-    def act(self, messages: Mapping[str, int]) -> int:
-        pred = messages.get("predator", 0)
-        if pred:
-            vx, vy = _vector(pred)
-            return nearest_direction(-vx, -vy) if (vx or vy) else 1  # N if surrounded
-        food = messages.get("food", 0)
-        if food:
-            return nearest_direction(*_vector(food))
-        if "light_b" in messages:  # two lights: the sum of the two unit directions
-            ax, ay = _unit(_vector(messages.get("light", 0)))
-            bx, by = _unit(_vector(messages["light_b"]))
-            return nearest_direction(ax + bx, ay + by, 0.5)
-        lx, ly = _vector(messages.get("light", 0))
-        heat = messages.get("heat", 0)
-        if heat and (lx or ly):
-            hx, hy = _vector(heat)
-            best, best_c = 0, -2.0
-            norm = math.hypot(lx, ly)
-            for k, (ux, uy) in enumerate(DIRECTION_VECTORS):
-                if ux * hx + uy * hy > 1e-9:
-                    continue
-                c = (ux * lx + uy * ly) / norm
-                if c > best_c:
-                    best, best_c = (k << 1) | 1, c
-            return best
-        return nearest_direction(lx, ly)
+    step = world.robot.speed * world.sim.control_period
+    return Task(behaviours, cfg, judges, step=step, per_module=per_module)

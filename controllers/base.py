@@ -1,117 +1,150 @@
-"""The controller contract: messages in, a 4-bit motor message out, rewards in.
+"""The controller contract: messages in, a decision record out, payoffs in.
 
-Every brain of the robot -- the learning classifier systems and the architectures built of
-them, as well as the hand-written reference policies -- implements :class:`Controller`, so
-the same object drives a :class:`robot.SimRobot` today and a CAN robot later. This package
-imports numpy only.
+Every brain of the robot -- the architectures of classifier systems as well as fixed
+policies -- implements :class:`Controller`, so the same object drives a
+:class:`robot.SimRobot` today and a CAN robot later. :meth:`Controller.decide` returns a
+:class:`Decision`: the motor message plus what the episode loop needs to judge and reward
+the modules (each module's :class:`Proposal`, who acted, who was in control), so the loop
+never looks inside a controller. This package imports numpy only (and ``contract``).
 """
 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
 
-#: Motor message layout (ARCHITECTURE.md): ``d d d m``; direction index 0..7 clockwise from N.
-DIRECTION_NAMES = ("N", "NE", "E", "SE", "S", "SW", "W", "NW")
+@dataclass(frozen=True)
+class ModuleSpec:
+    """One low-level module: its name, its inputs and the behaviour that judges it.
 
-#: Unit vectors (x east, y north) of the 8 directions, indexed like ``DIRECTION_NAMES``.
-_S = 0.7071067811865476
-DIRECTION_VECTORS = (
-    (0.0, 1.0),
-    (_S, _S),
-    (1.0, 0.0),
-    (_S, -_S),
-    (0.0, -1.0),
-    (-_S, -_S),
-    (-1.0, 0.0),
-    (-_S, _S),
-)
-
-
-def motor_message(direction: int, move: bool = True) -> int:
-    """Build a 4-bit motor message from a direction index (0 = N, clockwise) and a move flag."""
-    if not 0 <= int(direction) <= 7:
-        raise ValueError(f"direction index must be 0..7 (0 = N, clockwise), got {direction}")
-    return (int(direction) << 1) | int(bool(move))
-
-
-def decode_motor(message: int) -> tuple[int, bool]:
-    """Split a 4-bit motor message into (direction index, move flag)."""
-    if not 0 <= int(message) <= 15:
-        raise ValueError(f"a motor message has 4 bits (0..15), got {message}")
-    return (int(message) >> 1) & 7, bool(int(message) & 1)
-
-
-def nearest_direction(vx: float, vy: float, stay_below: float = 1e-6) -> int:
-    """Map a vector to the motor message of the nearest of the 8 directions.
-
-    Returns the "stay" message (direction 0, m = 0) when the vector's length is below
-    ``stay_below``; this is how a sum of proposed moves maps back to a motor message.
+    Attributes:
+        name: module name (``light``, ``danger``, ``food``...; ``lcs`` for a monolithic one).
+        inputs: ``(modality, bits)`` pairs concatenated MSB first into the module's message.
+        behaviour: the task behaviour that judges its proposals under per-module rewards
+            (``""``: judged by the performed move, as a monolithic LCS is).
     """
-    if vx * vx + vy * vy < stay_below * stay_below:
-        return 0
-    angle = np.arctan2(vx, vy)  # clockwise from north
-    index = int(np.round(angle / (np.pi / 4))) % 8
-    return motor_message(index, True)
+
+    name: str
+    inputs: tuple[tuple[str, int], ...]
+    behaviour: str = ""
+
+    @property
+    def bits(self) -> int:
+        """Bits of the module's message (the sum of its inputs' widths)."""
+        return sum(b for _, b in self.inputs)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"name": self.name, "inputs": [list(i) for i in self.inputs],
+                "behaviour": self.behaviour}  # fmt: skip
+
+    @classmethod
+    def from_dict(cls, d: Any) -> ModuleSpec:
+        """Read :meth:`to_dict`'s output; ``ValueError`` saying what a module needs."""
+        try:
+            inputs = tuple((str(m), _width(b)) for m, b in d["inputs"])
+            if not inputs:
+                raise ValueError
+            return cls(str(d["name"]), inputs, str(d["behaviour"]))
+        except (KeyError, TypeError, ValueError, OverflowError):
+            raise ValueError(
+                f"layout.modules: each module needs name, inputs [[modality, bits]...] and "
+                f"behaviour, got {_short(d)}"
+            ) from None
+
+
+def _width(b: Any) -> int:
+    if isinstance(b, bool) or not isinstance(b, int) or not 1 <= b <= 62:
+        raise ValueError(b)
+    return b
+
+
+def _short(d: Any) -> str:
+    text = repr(d)
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
+@dataclass(frozen=True)
+class Proposal:
+    """A module's proposed motor message and the behaviour that judges it."""
+
+    motor: int
+    behaviour: str = ""
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What a controller decided in one cycle.
+
+    Attributes:
+        motor: the 4-bit motor message to perform.
+        proposals: each module that proposed a move, by name (a coordinator or switch
+            proposes nothing: it is judged by the performed move).
+        acted: every learner that acted this cycle, by name; a payoff goes to these.
+        in_control: switch: the module whose proposal was performed.
+        excitation: hierarchical: each module's excitation level this cycle.
+    """
+
+    motor: int
+    proposals: Mapping[str, Proposal] = field(default_factory=dict)
+    acted: tuple[str, ...] = ()
+    in_control: str | None = None
+    excitation: Mapping[str, float] = field(default_factory=dict)
 
 
 class Controller(ABC):
-    """One robot brain. Subclasses implement :meth:`act`; learning ones also :meth:`reward`.
+    """One robot brain. Subclasses implement :meth:`decide`; learning ones also :meth:`reward`.
 
     ``messages`` maps a modality name (``"light"``, ``"heat"``, ``"us"``, ``"ir"``,
-    ``"touch"``, ``"food"``, ``"predator"``, ``"light_a"``...) to its message as an int
+    ``"touch"``, ``"food"``, ``"predator"``, ``"light_dist"``...) to its message as an int
     (MSB first, N E S W for 4-bit messages). A controller reads the modalities it needs.
     """
 
-    #: Registry name, e.g. ``"random"``; set by subclasses.
+    #: Name reported in a run's files, e.g. ``"random"``; set by subclasses.
     name: str = "controller"
     #: Whether the controller changes itself from rewards (False for fixed policies).
     learning: bool = False
+    #: Whether :meth:`telemetry` reports anything (recordings then get an ``lcs/`` tab).
+    reports_telemetry: bool = False
+
+    @abstractmethod
+    def decide(self, messages: Mapping[str, int]) -> Decision:
+        """The decision for this cycle's sensor messages."""
+
+    def act(self, messages: Mapping[str, int]) -> int:
+        """Just the motor message of :meth:`decide`."""
+        return self.decide(messages).motor
 
     def reset(self) -> None:  # noqa: B027 - optional hook
         """Forget per-episode state (message lists, previous winners); keep what was learned."""
 
-    @abstractmethod
-    def act(self, messages: Mapping[str, int]) -> int:
-        """Return the 4-bit motor message for this cycle's sensor messages."""
-
     def reward(self, payoff: float | Mapping[str, float]) -> None:  # noqa: B027
-        """Payoff for the action just performed: one float, or one per module by name."""
+        """Payoff for the decision just performed: one float, or one per learner by name."""
 
-    def to_dict(self) -> dict[str, Any] | None:
-        """The learned rule set (ARCHITECTURE.md's rule-set contract), or None if nothing learns."""
+    @property
+    def modules(self) -> tuple[ModuleSpec, ...]:
+        """The learning modules (empty for fixed policies)."""
+        return ()
+
+    @property
+    def coordinator(self) -> str | None:
+        """Name of the coordinator or switch learner, if the controller has one."""
         return None
 
+    def set_learning(self, names: Sequence[str], value: bool) -> None:
+        """Freeze or resume the named learners only (two-phase training)."""
+        raise ValueError(f"the {self.name} controller has no learners to freeze or resume")
 
-class RandomController(Controller):
-    """Uniformly random motor messages (all 16, half of which are "stay")."""
+    def telemetry(self) -> dict[str, dict[str, Any]]:
+        """Per learner, numbers and texts for recordings (empty when nothing learns)."""
+        return {}
 
-    name = "random"
+    def rule_tables(self) -> dict[str, list[dict[str, Any]]]:
+        """Per learner, its rules as rows (a snapshot for recordings; empty if none)."""
+        return {}
 
-    def __init__(self, rng: np.random.Generator):
-        self._rng = rng
-
-    def act(self, messages: Mapping[str, int]) -> int:
-        return int(self._rng.integers(16))
-
-
-class FixedController(Controller):
-    """Always the same motor message, e.g. ``FixedController("0101")`` moves east."""
-
-    name = "fixed"
-
-    def __init__(self, bits: str | int):
-        if isinstance(bits, str):
-            if len(bits) != 4 or set(bits) - {"0", "1"}:
-                raise ValueError(
-                    f"a fixed motor message is 4 bits of 0/1 like '0101' (move east), got {bits!r}"
-                )
-            bits = int(bits, 2)
-        decode_motor(bits)
-        self.message = int(bits)
-
-    def act(self, messages: Mapping[str, int]) -> int:
-        return self.message
+    def to_dict(self) -> dict[str, Any] | None:
+        """The learned rule set (the rule-set envelope), or None if nothing learns."""
+        return None

@@ -3,7 +3,8 @@
 One :class:`ClassifierSystem` is one LCS of the paper (section II): a population of rules
 (:mod:`controllers.rules`) with strengths, a message list, a performance system (matching,
 auction, effector conflict resolution), the bucket brigade, and a genetic algorithm with
-covering. :class:`LCSController` wraps one as a robot :class:`~controllers.base.Controller`.
+covering. It is the ``strength`` kind of :class:`controllers.learner.Learner`; its
+parameters are :class:`controllers.lcs_config.LCSConfig`.
 
 One cycle (:meth:`ClassifierSystem.step`):
 
@@ -44,10 +45,6 @@ One cycle (:meth:`ClassifierSystem.step`):
 punishment) to the action set, split equally. :meth:`ClassifierSystem.reset` ends an
 episode: it empties the message list and forgets the previous action set, so that no chain
 payment crosses an episode boundary.
-
-Defaults (:class:`LCSConfig`) are tuned for the robot's tasks (a 4-bit light message in, a
-4-bit motor message out, +1 for a correct move and a negative payoff for a wrong one, the
-same message for long stretches) and also solve the 6-multiplexer; see the field docs.
 """
 
 from __future__ import annotations
@@ -56,285 +53,23 @@ import math
 import numbers
 import operator
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 import numpy as np
 
 from controllers import _kernels as K
-from controllers.base import Controller
-from controllers.rules import MAX_BITS, Rule, unmask
+from controllers._config import check_finite, check_int
+from controllers.lcs_config import EFFECTOR_CHOICES, LCSConfig
+from controllers.learner import Learner, register
+from controllers.rules import Rule, unmask
 
-RULESET_FORMAT = "animat-ruleset"
-RULESET_VERSION = 1
-
-PAYMENTS = ("winner", "action_set")
-EFFECTOR_CHOICES = ("max", "roulette")
-
-
-# ----------------------------------------------------------------------------------------
-# configuration
-# ----------------------------------------------------------------------------------------
+#: Calls of :meth:`ClassifierSystem.telemetry` between two re-rankings of its top rules.
+RANK_EVERY = 10
 
 
-@dataclass(frozen=True)
-class LCSConfig:
-    """Parameters of one classifier system; validated on construction, then immutable
-    (derive variants with ``dataclasses.replace``).
-
-    The defaults work for the robot's light tasks and the multiplexer; the reasons are the
-    prototype findings in ARCHITECTURE.md and the measurements in ``tests/test_lcs*.py``.
-
-    Attributes:
-        condition_bits: Bits per condition (= per message on the list). Robot: 4 per modality.
-        action_bits: Bits of the action part. Robot: 4 (the motor message ``d d d m``).
-        population_size: Number of classifiers (the paper used 300).
-        message_list_size: Capacity of the message list, detector messages included; 1 is
-            the stimulus-response variant (the paper found no difference with a longer list).
-        n_conditions: Conditions per rule, all of which must be satisfied (paper: 2).
-        ga_period: Learning cycles between two GA invocations. 50 (prototype: more
-            frequent or larger GA steps hurt, 0.77-0.81 on the multiplexer).
-        ga_replace: Offspring per GA invocation, each replacing one of the weakest
-            classifiers (or a similar weak one under crowding); 0 disables the GA.
-        initial_strength: Strength of the initial random classifiers.
-        bid_coefficient: Fraction of strength bid (SCS's cbid). 0.1: with ZCS-style covering
-            that proposes an action no matcher advocates, the winner-only payment learns the
-            light world at 0.1 (the prototype, without that, needed 0.3 or the action set);
-            here 0.3 fell to 0.38 on the fast light and 0.62 on the multiplexer.
-        bid_specificity: Weight of specificity in the bid factor ``(1 - w) + w * spec``;
-            0 bids on strength alone (SCS's ebid2 = 0).
-        bid_noise: Relative standard deviation of the auction noise. Small (0.05): the
-            prototype lost accuracy with large noise (0.86) but the light world needs
-            a little exploration.
-        bid_tax: Fraction of strength every matched classifier pays per cycle (SCS bid tax).
-            0.01: it lets never-rewarded matchers decay and keeps strengths bounded.
-        life_tax: Fraction of strength every classifier pays per cycle. 0: a life tax of
-            0.005 cut the prototype's multiplexer accuracy to 0.58.
-        payment: ``"winner"`` (only the effector winner pays and is paid, SCS; default) or
-            ``"action_set"`` (all matched external classifiers advocating the chosen action
-            pay their bids and share the payoff, ZCS-like). Measured here: kinematic light
-            world (8 seeds, last 20 % of 5,000 cycles, light at 1.5x the robot's speed):
-            winner 0.986, action set 0.947; simulator ``light-random`` (10 seeds): 0.95
-            against 0.70.
-        effector_choice: ``"max"`` (highest noisy bid acts; default) or ``"roulette"``
-            (bid-proportional; 0.88 against 0.96 in the prototype).
-        env_chain: Pay detector messages' shares to the previous cycle's action set (the
-            environment as a link in the chain). Off by default: with immediate rewards
-            every cycle (the robot, the multiplexer) it only blurs the strengths; turn it on
-            for tasks where an action sets the stage for a later reward, and call
-            :meth:`ClassifierSystem.reset` at episode ends.
-        internal_messages: Allow internal (classifier-to-classifier) messages where possible
-            (``action_bits == condition_bits`` and ``message_list_size > 1``). Internal
-            messages are tagged apart from detector messages, so a detector condition is
-            never satisfied by an internal message (without the tag, a list of 8 on a
-            4-bit task collapsed: all strengths at the floor, 7 % right).
-        pass_through: Allow ``*`` in actions (bits copied from the matched message); only
-            where ``action_bits == condition_bits``. Off: for the robot a motor bit copied
-            from a light bit means nothing.
-        p_internal: When internal messages are possible: probability that a new random
-            classifier posts internal messages, and that each of its conditions after the
-            first reads internal messages (``@``). Mutation then also flips both flags.
-        p_negation: Probability that a new random condition is negated; when > 0, mutation
-            also flips negation flags. 0 (off): the robot's tasks don't need not-matches.
-        p_wildcard: Probability of ``*`` per position of a new random classifier. 0.5: with
-            two conditions over one message a position is general only when both are ``*``.
-        cover_wildcard: Probability of ``*`` per position of a covering classifier (ZCS: 0.33).
-        cover_threshold: Covering also fires when the matching external classifiers' total
-            strength is below this fraction of the mean strength (ZCS's phi = 0.5); needed
-            in the light world, where a rarely seen message is otherwise matched only by
-            wrong, weak classifiers and plain covering never fires (0: the slow kinematic
-            light fell from 1.00 to 0.81).
-        p_crossover: Probability that a pair of parents is crossed (one point, whole rule).
-        p_mutation: Per-position mutation probability (to one of the other two symbols).
-        offspring_strength: Offspring strength as a fraction of the parents' mean strength.
-            0.5: new rules must earn their strength; at 1.0 the light world fell to 0.45-0.49
-            and the multiplexer to 0.51.
-        crowding_factor: 0 replaces the weakest; k > 0 uses De Jong crowding: for each
-            offspring, the most similar of k weakest-of-``crowding_subpop`` draws is replaced.
-        crowding_subpop: Draws per crowding trial.
-        min_strength: Lower strength bound (> 0 so every classifier can still bid).
-        max_strength: Upper strength bound.
-    """
-
-    condition_bits: int = 4
-    action_bits: int = 4
-    population_size: int = 300
-    message_list_size: int = 1
-    n_conditions: int = 2
-    ga_period: int = 50
-    ga_replace: int = 10
-    initial_strength: float = 10.0
-    bid_coefficient: float = 0.1
-    bid_specificity: float = 0.0
-    bid_noise: float = 0.05
-    bid_tax: float = 0.01
-    life_tax: float = 0.0
-    payment: str = "winner"
-    effector_choice: str = "max"
-    env_chain: bool = False
-    internal_messages: bool = True
-    pass_through: bool = False
-    p_internal: float = 0.5
-    p_negation: float = 0.0
-    p_wildcard: float = 0.5
-    cover_wildcard: float = 0.33
-    cover_threshold: float = 0.5
-    p_crossover: float = 0.8
-    p_mutation: float = 0.01
-    offspring_strength: float = 0.5
-    crowding_factor: int = 0
-    crowding_subpop: int = 5
-    min_strength: float = 0.01
-    max_strength: float = 10000.0
-
-    def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            kind = f.type if isinstance(f.type, str) else f.type.__name__
-            object.__setattr__(self, f.name, _coerce(f.name, value, kind))
-        self._check()
-
-    def _check(self) -> None:
-        def need(ok: bool, name: str, msg: str) -> None:
-            if not ok:
-                raise ValueError(f"LCSConfig.{name}={getattr(self, name)!r}: {msg}")
-
-        for name in ("condition_bits", "action_bits"):
-            need(1 <= getattr(self, name) <= MAX_BITS, name, f"use 1..{MAX_BITS} bits")
-        need(
-            1 <= self.population_size <= 1_000_000,
-            "population_size",
-            "use 1..1000000 classifiers (the paper used 300)",
-        )
-        need(
-            1 <= self.message_list_size <= 4096,
-            "message_list_size",
-            "use 1 (stimulus-response) .. 4096",
-        )
-        need(1 <= self.n_conditions <= 8, "n_conditions", "use 1..8 conditions (paper: 2)")
-        need(self.ga_period >= 1, "ga_period", "use a period of at least 1 cycle (default 50)")
-        need(
-            0 <= self.ga_replace <= self.population_size,
-            "ga_replace",
-            "use 0 (no GA) .. population_size offspring per GA call",
-        )
-        need(
-            0.0 < self.min_strength < self.max_strength,
-            "min_strength",
-            "need 0 < min_strength < max_strength",
-        )
-        need(
-            self.min_strength <= self.initial_strength <= self.max_strength,
-            "initial_strength",
-            f"must lie in [min_strength, max_strength] = [{self.min_strength}, "
-            f"{self.max_strength}]",
-        )
-        need(0.0 < self.bid_coefficient <= 1.0, "bid_coefficient", "use a value in (0, 1]")
-        for name in ("bid_tax", "life_tax"):
-            need(0.0 <= getattr(self, name) < 1.0, name, "use a fraction in [0, 1)")
-        need(
-            self.bid_coefficient + self.bid_tax + self.life_tax <= 1.0,
-            "bid_coefficient",
-            "bid_coefficient + bid_tax + life_tax must not exceed 1 (a classifier cannot pay "
-            "more than its strength)",
-        )
-        need(self.bid_noise >= 0.0, "bid_noise", "use 0 (no noise) or a positive deviation")
-        for name in (
-            "bid_specificity",
-            "p_internal",
-            "p_negation",
-            "p_wildcard",
-            "cover_wildcard",
-            "p_crossover",
-            "p_mutation",
-        ):
-            need(0.0 <= getattr(self, name) <= 1.0, name, "use a probability in [0, 1]")
-        need(self.cover_threshold >= 0.0, "cover_threshold", "use 0 (off) or a positive fraction")
-        need(self.offspring_strength > 0.0, "offspring_strength", "use a positive fraction")
-        need(self.payment in PAYMENTS, "payment", f"use one of {PAYMENTS}")
-        need(self.effector_choice in EFFECTOR_CHOICES, "effector_choice",
-             f"use one of {EFFECTOR_CHOICES}")  # fmt: skip
-        need(
-            0 <= self.crowding_factor <= 1000,
-            "crowding_factor",
-            "use 0 (replace the weakest) .. 1000 trials",
-        )
-        need(1 <= self.crowding_subpop <= 1000, "crowding_subpop", "use 1..1000 draws per trial")
-
-    @property
-    def internal_enabled(self) -> bool:
-        """Whether internal messages are possible with these settings."""
-        return (
-            self.internal_messages
-            and self.action_bits == self.condition_bits
-            and self.message_list_size > 1
-        )
-
-    @property
-    def pass_through_enabled(self) -> bool:
-        """Whether ``*`` (pass-through) is allowed in actions."""
-        return self.pass_through and self.action_bits == self.condition_bits
-
-    def to_dict(self) -> dict[str, Any]:
-        """All fields as a JSON-able dict."""
-        return asdict(self)
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> LCSConfig:
-        """Build from :meth:`to_dict`'s output; every field must be present.
-
-        Raises:
-            ValueError: Naming a missing, unknown or bad field (``config.<name>``).
-        """
-        if not isinstance(d, Mapping):
-            raise ValueError(f"config must be a dict of LCSConfig fields, got {type(d).__name__}")
-        names = [f.name for f in fields(cls)]
-        unknown = sorted(str(k) for k in d if k not in names)
-        if unknown:
-            raise ValueError(f"config: unknown field(s) {unknown}; known fields are {names}")
-        missing = [n for n in names if n not in d]
-        if missing:
-            raise ValueError(f"config: missing field(s) {missing}")
-        try:
-            return cls(**{n: d[n] for n in names})
-        except (TypeError, ValueError) as exc:
-            raise ValueError(f"config: {exc}") from None
-
-
-def _coerce(name: str, value: Any, kind: str) -> Any:
-    """Type-check one config field (TypeError), normalising numpy scalars to Python ones."""
-    if kind == "bool":
-        if isinstance(value, bool | np.bool_):
-            return bool(value)
-        raise TypeError(f"LCSConfig.{name} must be True or False, got {value!r}")
-    if kind == "int":
-        if isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_):
-            return int(value)
-        raise TypeError(f"LCSConfig.{name} must be an int, got {type(value).__name__} {value!r}")
-    if kind == "float":
-        if isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_):
-            try:
-                out = float(value)
-            except OverflowError:
-                out = math.inf
-            if not math.isfinite(out):
-                raise ValueError(f"LCSConfig.{name} must be finite, got {value!r}")
-            return out
-        raise TypeError(f"LCSConfig.{name} must be a number, got {type(value).__name__} {value!r}")
-    if kind == "str":
-        if isinstance(value, str):
-            return value
-        raise TypeError(f"LCSConfig.{name} must be a string, got {type(value).__name__}")
-    raise AssertionError(kind)  # pragma: no cover - every field has one of the kinds above
-
-
-# ----------------------------------------------------------------------------------------
-# the classifier system
-# ----------------------------------------------------------------------------------------
-
-
-class ClassifierSystem:
-    """One learning classifier system (see the module docstring for the cycle).
+@register
+class ClassifierSystem(Learner):
+    """One strength-based learning classifier system (see the module docstring for the cycle).
 
     Args:
         config: The parameters.
@@ -348,6 +83,9 @@ class ClassifierSystem:
         >>> action = lcs.step([0b100110])
         >>> lcs.reward(1.0)
     """
+
+    kind = "strength"
+    config_class = LCSConfig
 
     def __init__(
         self,
@@ -401,6 +139,11 @@ class ClassifierSystem:
         self._pend_msgs = np.zeros(0, np.int64)
         self._pend_posters = np.zeros(0, np.int64)
         self._last_as = np.zeros(0, np.int64)
+        #: Cycles each classifier was in the action set (0 for new or replaced ones).
+        self.experience = np.zeros(n, np.int64)
+        self._texts: tuple[tuple[int, int], dict[int, str]] = ((-1, -1), {})
+        self._ranked: list[int] = []
+        self._rank_calls = 0
         # scratch buffers for the kernels
         L = config.message_list_size
         self._msgs = np.zeros(L + 8, np.int64)
@@ -487,6 +230,61 @@ class ClassifierSystem:
         """A copy of the strengths, in population order."""
         return self.strength.copy()
 
+    def weight(self) -> float:
+        """Strength of the strongest classifier of the last action set (0 if none)."""
+        idx = self._last_as
+        if idx.size == 0:
+            return 0.0
+        return float(self.strength[idx].max())
+
+    def rule_text(self, i: int) -> str:
+        """``str(self.rule(i))``, cached until the GA or covering changes the rules."""
+        key = (self.n_ga, self.n_covered)
+        if self._texts[0] != key:
+            self._texts = (key, {})
+        cache = self._texts[1]
+        text = cache.get(i)
+        if text is None:
+            text = cache[i] = str(self.rule(i))
+        return text
+
+    def telemetry(self, top: int = 3) -> dict[str, Any]:
+        """For recordings: ``matched``, the ``winner`` (strongest of the last action set)
+        and its strength ``winner_value``, ``top_rules`` (the ``top`` strongest among the
+        classifiers that have acted, re-ranked every :data:`RANK_EVERY` calls), ``ga_events``
+        and ``covered``."""
+        idx = self._last_as
+        strength = self.strength
+        winner, value = "", 0.0
+        if idx.size:
+            best = int(idx[0]) if idx.size == 1 else int(idx[np.argmax(strength[idx])])
+            winner, value = self.rule_text(best), float(strength[best])
+        n_acted = int(np.count_nonzero(self.experience))
+        stale = len(self._ranked) < min(top, n_acted) or any(
+            self.experience[i] == 0 for i in self._ranked
+        )
+        if stale or self._rank_calls % RANK_EVERY == 0:
+            acted = np.flatnonzero(self.experience)
+            k = min(top, acted.size)
+            best_k = acted[np.argsort(-strength[acted], kind="stable")[:k]] if k else acted
+            self._ranked = best_k.tolist()
+        self._rank_calls += 1
+        return {
+            "matched": int(self.n_matched),
+            "winner": winner,
+            "winner_value": value,
+            "top_rules": [(self.rule_text(i), float(strength[i])) for i in self._ranked],
+            "ga_events": int(self.n_ga),
+            "covered": int(self.n_covered),
+        }
+
+    def rule_table(self) -> list[dict[str, Any]]:
+        """Every classifier: ``rule``, ``strength`` and ``experience``, in population order."""
+        return [
+            {"rule": self.rule_text(i), "strength": float(s), "experience": int(e)}
+            for i, (s, e) in enumerate(zip(self.strength, self.experience, strict=True))
+        ]
+
     # --------------------------------------------------------------------- the cycle
 
     def step(self, messages: Sequence[int] | int) -> int:
@@ -541,6 +339,8 @@ class ClassifierSystem:
         if action < 0:  # nothing external matched and covering is off (frozen)
             action = int(self.rng.integers(self._amask + 1))
         self._last_as = self._out_as[:n_as].copy()
+        if n_as:
+            self.experience[self._last_as] += 1
         self._pend_msgs = self._out_imsg[:n_iw].copy()
         self._pend_posters = self._out_iw[:n_iw].copy()
         self.cycle += 1
@@ -674,6 +474,7 @@ class ClassifierSystem:
 
     def _forget(self, idx: np.ndarray) -> None:
         """Drop replaced classifiers from the bookkeeping (posters, last action set)."""
+        self.experience[idx] = 0
         if self._pend_posters.size:
             gone = (self._pend_posters[:, None] == idx[None, :]).any(axis=1)
             if gone.any():
@@ -810,11 +611,13 @@ class ClassifierSystem:
 
         Returns:
             ``{"config": {...}, "classifiers": [{"rule": str, "strength": float}, ...],
-            "state": {"cycle", "ga_clock", "learning", "pending", "action_set"}}``, where
+            "state": {"cycle", "ga_clock", "learning", "pending", "action_set",
+            "experience"}}``, where
             ``pending`` lists ``[message, poster]`` of the internal messages for the next list
             (poster -2 = replaced since) and ``action_set`` the indices of the classifiers
             that acted last (they receive the next reward and, with ``env_chain``, the next
-            chain payment). JSON-able; floats round-trip exactly through ``json``.
+            chain payment) and ``experience`` how often each classifier acted (optional on
+            load). JSON-able; floats round-trip exactly through ``json``.
         """
         return {
             "config": self.config.to_dict(),
@@ -831,6 +634,7 @@ class ClassifierSystem:
                     for m, p in zip(self._pend_msgs, self._pend_posters, strict=True)
                 ],
                 "action_set": [int(i) for i in self._last_as],
+                "experience": [int(e) for e in self.experience],
             },
         }
 
@@ -891,7 +695,13 @@ class ClassifierSystem:
                 raise ValueError(f"{where}.rule: {exc}") from None
             rules.append(rule)
             strengths.append(
-                _finite(entry["strength"], f"{where}.strength", cfg.min_strength, cfg.max_strength)
+                check_finite(
+                    entry["strength"],
+                    f"{where}.strength",
+                    cfg.min_strength,
+                    cfg.max_strength,
+                    bounds="[min_strength, max_strength]",
+                )
             )
         for i, rule in enumerate(rules):
             care, val, acare, aval = rule.masks()
@@ -918,11 +728,11 @@ class ClassifierSystem:
         for key in keys:
             if key not in st:
                 raise ValueError(f"state: missing key {key!r}")
-        unknown = sorted(str(k) for k in st if k not in keys)
+        unknown = sorted(str(k) for k in st if k not in (*keys, "experience"))
         if unknown:
             raise ValueError(f"state: unknown key(s) {unknown}")
-        cycle = _int(st["cycle"], "state.cycle", 0, None)
-        ga_clock = _int(st["ga_clock"], "state.ga_clock", 0, cfg.ga_period)
+        cycle = check_int(st["cycle"], "state.cycle", 0, None)
+        ga_clock = check_int(st["ga_clock"], "state.ga_clock", 0, cfg.ga_period)
         if not isinstance(st["learning"], bool):
             raise ValueError("state.learning: must be true or false")
         pending = st["pending"]
@@ -937,8 +747,8 @@ class ClassifierSystem:
         for i, pair in enumerate(pending):
             if not isinstance(pair, list | tuple) or len(pair) != 2:
                 raise ValueError(f"state.pending[{i}]: must be a [message, poster] pair")
-            msgs.append(_int(pair[0], f"state.pending[{i}][0]", 0, self._cmask))
-            posters.append(_int(pair[1], f"state.pending[{i}][1]", K.GONE, n - 1))
+            msgs.append(check_int(pair[0], f"state.pending[{i}][0]", 0, self._cmask))
+            posters.append(check_int(pair[1], f"state.pending[{i}][1]", K.GONE, n - 1))
             if posters[-1] == K.ENV:
                 raise ValueError(
                     f"state.pending[{i}][1]: poster -1 is a detector; use a classifier index "
@@ -947,7 +757,7 @@ class ClassifierSystem:
         aset = st["action_set"]
         if not isinstance(aset, list):
             raise ValueError("state.action_set: must be a list of classifier indices")
-        idx = [_int(x, f"state.action_set[{i}]", 0, n - 1) for i, x in enumerate(aset)]
+        idx = [check_int(x, f"state.action_set[{i}]", 0, n - 1) for i, x in enumerate(aset)]
         if len(set(idx)) != len(idx):
             raise ValueError("state.action_set: indices must be distinct")
         self.cycle = cycle
@@ -956,319 +766,10 @@ class ClassifierSystem:
         self._pend_msgs = np.array(msgs, np.int64)
         self._pend_posters = np.array(posters, np.int64)
         self._last_as = np.array(idx, np.int64)
-
-
-def _int(x: Any, where: str, lo: int | None, hi: int | None) -> int:
-    if not isinstance(x, int) or isinstance(x, bool):
-        raise ValueError(f"{where}: must be an integer, got {type(x).__name__}")
-    if (lo is not None and x < lo) or (hi is not None and x > hi):
-        raise ValueError(f"{where}: {x} is out of range [{lo}, {hi}]")
-    return x
-
-
-def _finite(x: Any, where: str, lo: float, hi: float) -> float:
-    if not isinstance(x, int | float) or isinstance(x, bool):
-        raise ValueError(f"{where}: must be a number, got {type(x).__name__}")
-    try:
-        v = float(x)
-    except OverflowError:
-        v = math.inf
-    if not math.isfinite(v):
-        raise ValueError(f"{where}: must be finite, got {x!r}")
-    if not lo <= v <= hi:
-        raise ValueError(f"{where}: {v} lies outside [min_strength, max_strength] = [{lo}, {hi}]")
-    return v
-
-
-# ----------------------------------------------------------------------------------------
-# rule-set envelope
-# ----------------------------------------------------------------------------------------
-
-
-@dataclass
-class RuleSet:
-    """A loaded rule set: the architecture's name, its modules and any extra fields."""
-
-    architecture: str
-    modules: dict[str, ClassifierSystem]
-    extra: dict[str, Any]
-
-
-_ENVELOPE_KEYS = ("format", "version", "architecture", "modules")
-
-
-def ruleset_to_dict(
-    modules: Mapping[str, ClassifierSystem], architecture: str, **extra: Any
-) -> dict[str, Any]:
-    """The versioned rule-set envelope (ARCHITECTURE.md's contract).
-
-    Args:
-        modules: Module name -> classifier system.
-        architecture: The architecture's name, e.g. ``"monolithic"``.
-        **extra: Further JSON-able top-level fields (not one of the envelope's own keys).
-
-    Returns:
-        ``{"format": "animat-ruleset", "version": 1, "architecture": ..., "modules": {name:
-        lcs.to_dict()}, **extra}``.
-    """
-    if not isinstance(architecture, str) or not architecture:
-        raise ValueError("architecture must be a non-empty string like 'monolithic'")
-    if not isinstance(modules, Mapping) or not modules:
-        raise ValueError("modules must be a non-empty dict {name: ClassifierSystem}")
-    clash = [k for k in extra if k in _ENVELOPE_KEYS]
-    if clash:
-        raise ValueError(f"extra field(s) {clash} clash with the envelope's own keys")
-    out: dict[str, Any] = {
-        "format": RULESET_FORMAT,
-        "version": RULESET_VERSION,
-        "architecture": architecture,
-        "modules": {},
-    }
-    for name, lcs in modules.items():
-        if not isinstance(name, str) or not isinstance(lcs, ClassifierSystem):
-            raise ValueError(f"modules[{name!r}] must map a str to a ClassifierSystem")
-        out["modules"][name] = lcs.to_dict()
-    out.update(extra)
-    return out
-
-
-def ruleset_from_dict(
-    d: Mapping[str, Any],
-    rng: np.random.Generator | Mapping[str, np.random.Generator],
-    *,
-    backend: str | None = None,
-) -> RuleSet:
-    """Load and validate a rule-set envelope.
-
-    Args:
-        d: The envelope (as from :func:`ruleset_to_dict`, possibly through JSON).
-        rng: One Generator shared by all modules, or one per module name.
-        backend: Passed to :meth:`ClassifierSystem.from_dict`.
-
-    Returns:
-        The :class:`RuleSet`; modules keep the envelope's order.
-
-    Raises:
-        ValueError: Naming the bad field (``format``, ``version``, ``modules.<name>...``).
-    """
-    if not isinstance(d, Mapping):
-        raise ValueError(f"a rule set must be a dict, got {type(d).__name__}")
-    for key in _ENVELOPE_KEYS:
-        if key not in d:
-            raise ValueError(f"rule set: missing key {key!r}")
-    if d["format"] != RULESET_FORMAT:
-        raise ValueError(f"format: expected {RULESET_FORMAT!r}, got {d['format']!r}")
-    if not isinstance(d["version"], int) or isinstance(d["version"], bool):
-        raise ValueError(f"version: must be the integer {RULESET_VERSION}")
-    if d["version"] != RULESET_VERSION:
-        raise ValueError(
-            f"version: this code reads version {RULESET_VERSION}, got {d['version']!r}"
-        )
-    arch = d["architecture"]
-    if not isinstance(arch, str) or not arch:
-        raise ValueError("architecture: must be a non-empty string")
-    mods = d["modules"]
-    if not isinstance(mods, Mapping) or not mods:
-        raise ValueError("modules: must be a non-empty dict {name: module state}")
-    out: dict[str, ClassifierSystem] = {}
-    for name, state in mods.items():
-        if not isinstance(name, str):
-            raise ValueError(f"modules: names must be strings, got {name!r}")
-        if isinstance(rng, Mapping):
-            if name not in rng:
-                raise ValueError(f"modules.{name}: no rng given for this module")
-            r = rng[name]
-        else:
-            r = rng
-        try:
-            out[name] = ClassifierSystem.from_dict(state, r, backend=backend)
-        except ValueError as exc:
-            raise ValueError(f"modules.{name}: {exc}") from None
-    extra = {k: v for k, v in d.items() if k not in _ENVELOPE_KEYS}
-    return RuleSet(arch, out, extra)
-
-
-# ----------------------------------------------------------------------------------------
-# robot controller
-# ----------------------------------------------------------------------------------------
-
-#: Bits of a robot sensor message (N E S W) when a modality is named without a width.
-MODALITY_BITS = 4
-
-
-def _inputs(modalities: Any) -> tuple[tuple[str, int], ...]:
-    """Normalise ``["light", ("light_dist", 6)]`` to ``(("light", 4), ("light_dist", 6))``."""
-    if isinstance(modalities, str):
-        modalities = (modalities,)
-    try:
-        items = list(modalities)
-    except TypeError:
-        items = None
-    out = []
-    for item in items or ():
-        if isinstance(item, str) and item:
-            out.append((item, MODALITY_BITS))
-        elif (
-            isinstance(item, list | tuple)
-            and len(item) == 2
-            and isinstance(item[0], str)
-            and item[0]
-            and isinstance(item[1], int)
-            and not isinstance(item[1], bool)
-            and 1 <= item[1] <= MAX_BITS
-        ):
-            out.append((item[0], int(item[1])))
-        else:
-            items = None
-            break
-    if not items:
-        raise ValueError(
-            "modalities must be a non-empty list of names like ['light'] or [name, bits] pairs "
-            f"like [['light', 4], ['light_dist', 6]], got {modalities!r}"
-        )
-    return tuple(out)
-
-
-class LCSController(Controller):
-    """One classifier system as a monolithic robot brain.
-
-    The messages of ``modalities`` are concatenated into one detector message, the first
-    modality in the most significant bits: ``("light", "heat")`` with light ``1100`` and heat
-    ``0001`` gives ``11000001``. A modality named alone has 4 bits (N E S W); a
-    ``(name, bits)`` pair gives another width. The LCS acts with 4-bit motor messages
-    (``d d d m``); rewards and :attr:`learning` are forwarded to it.
-
-    Args:
-        modalities: Modalities to read, e.g. ``("light",)``.
-        rng: The LCS's randomness (needed unless ``lcs`` is given).
-        config: LCS parameters; default ``LCSConfig(condition_bits=<total bits>,
-            action_bits=4)``, i.e. the defaults of :class:`LCSConfig`. Its widths must agree.
-        lcs: Use this classifier system instead of building one (e.g. a loaded one).
-        backend: Passed to :class:`ClassifierSystem`.
-    """
-
-    name = "lcs"
-
-    def __init__(
-        self,
-        modalities: Sequence[str | tuple[str, int]] = ("light",),
-        rng: np.random.Generator | None = None,
-        config: LCSConfig | None = None,
-        *,
-        lcs: ClassifierSystem | None = None,
-        backend: str | None = None,
-    ):
-        inputs = _inputs(modalities)
-        bits = sum(b for _, b in inputs)
-        if bits > MAX_BITS:
-            raise ValueError(f"modalities {inputs} need {bits} bits; at most {MAX_BITS} fit")
-        if lcs is None:
-            if rng is None:
-                raise ValueError("LCSController needs rng=np.random.default_rng(seed)")
-            if config is None:
-                config = LCSConfig(condition_bits=bits, action_bits=4)
-            lcs = ClassifierSystem(config, rng, backend=backend)
-        cfg = lcs.config
-        if cfg.condition_bits != bits or cfg.action_bits != 4:
-            raise ValueError(
-                f"modalities {[list(i) for i in inputs]} give {bits}-bit messages and the motor "
-                f"message has 4 bits; the LCS has condition_bits={cfg.condition_bits}, "
-                f"action_bits={cfg.action_bits}: use LCSConfig(condition_bits={bits}, "
-                "action_bits=4)"
-            )
-        self.inputs = inputs
-        self.modalities = tuple(n for n, _ in inputs)
-        self.lcs = lcs
-
-    @classmethod
-    def for_inputs(
-        cls,
-        modalities: Sequence[str | tuple[str, int]],
-        rng: np.random.Generator,
-        config: LCSConfig | None = None,
-        **overrides: Any,
-    ) -> LCSController:
-        """Build one with the default config for these inputs, with field overrides.
-
-        Example: ``LCSController.for_inputs(["light"], rng, population_size=200)``.
-
-        Raises:
-            ValueError: For bad modalities or config values (TypeError for wrong types).
-        """
-        inputs = _inputs(modalities)
-        bits = sum(b for _, b in inputs)
-        base = asdict(config) if config is not None else {}
-        base.update({"condition_bits": bits, "action_bits": 4})
-        base.update(overrides)
-        return cls(inputs, rng, LCSConfig(**base))
-
-    @property
-    def learning(self) -> bool:  # type: ignore[override]
-        """Forwarded to the classifier system."""
-        return self.lcs.learning
-
-    @learning.setter
-    def learning(self, value: bool) -> None:
-        self.lcs.learning = value
-
-    def reset(self) -> None:
-        """End the episode in the LCS (message list and last action set)."""
-        self.lcs.reset()
-
-    def act(self, messages: Mapping[str, int]) -> int:
-        msg = 0
-        for name, bits in self.inputs:
-            try:
-                v = messages[name]
-            except KeyError:
-                raise ValueError(
-                    f"LCSController reads modality {name!r}, but the messages have only "
-                    f"{sorted(messages)}"
-                ) from None
-            v = int(v)
-            if not 0 <= v < (1 << bits):
-                raise ValueError(f"modality {name!r}: expected a {bits}-bit message, got {v}")
-            msg = (msg << bits) | v
-        return self.lcs.step([msg])
-
-    def reward(self, payoff: float | Mapping[str, float]) -> None:
-        """Forward the payoff; a mapping must hold the module name ``"lcs"``."""
-        if isinstance(payoff, Mapping):
-            if "lcs" not in payoff:
-                raise ValueError(
-                    f"a per-module payoff for LCSController needs key 'lcs', got {sorted(payoff)}"
-                )
-            payoff = payoff["lcs"]
-        self.lcs.reward(payoff)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The full rule-set envelope: architecture ``"monolithic"``, one module ``"lcs"``,
-        and ``"inputs": [[modality, bits], ...]``."""
-        return ruleset_to_dict(
-            {"lcs": self.lcs}, "monolithic", inputs=[[n, b] for n, b in self.inputs]
-        )
-
-    @classmethod
-    def from_dict(
-        cls, d: Mapping[str, Any], rng: np.random.Generator, *, backend: str | None = None
-    ) -> LCSController:
-        """Load :meth:`to_dict`'s envelope.
-
-        Raises:
-            ValueError: If it is not a valid monolithic rule set with one module ``"lcs"``.
-        """
-        rs = ruleset_from_dict(d, rng, backend=backend)
-        if rs.architecture != "monolithic":
-            raise ValueError(f"architecture: expected 'monolithic', got {rs.architecture!r}")
-        if list(rs.modules) != ["lcs"]:
-            raise ValueError(f"modules: expected one module 'lcs', got {list(rs.modules)}")
-        if "inputs" not in rs.extra:
-            raise ValueError("rule set: missing key 'inputs' ([[modality, bits], ...])")
-        try:
-            inputs = _inputs(rs.extra["inputs"])
-        except ValueError as exc:
-            raise ValueError(f"inputs: {exc}") from None
-        try:
-            return cls(inputs, lcs=rs.modules["lcs"])
-        except ValueError as exc:
-            raise ValueError(f"inputs: {exc}") from None
+        if "experience" in st:
+            exp = st["experience"]
+            if not isinstance(exp, list) or len(exp) != n:
+                raise ValueError(f"state.experience: must be a list of {n} counts")
+            self.experience[:] = [
+                check_int(x, f"state.experience[{i}]", 0, None) for i, x in enumerate(exp)
+            ]

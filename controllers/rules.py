@@ -2,7 +2,7 @@
 
 A rule (a *classifier* without its strength) has ``n_conditions`` conditions and one
 action/message part, each a string over ``{0, 1, *}`` written most significant bit first
-(ARCHITECTURE.md's message conventions). The text form is::
+(the message conventions of ``docs/architecture.md``). The text form is::
 
     *1*;011 -> 010        two conditions, external action 010 (goes to the effectors)
     *1*;011 => 010        the same rule posting an *internal* message (to the message list)

@@ -11,6 +11,8 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
 
+from contract import message_text
+
 
 @dataclass(frozen=True)
 class Observation:
@@ -34,7 +36,7 @@ class Observation:
 
     def message_text(self, name: str) -> str:
         """A message as its bit string, e.g. ``"1100"``."""
-        return format(self.messages[name], f"0{self.widths[name]}b")
+        return message_text(self.messages[name], self.widths[name])
 
 
 class RobotInterface(ABC):

@@ -19,7 +19,7 @@ Stages, like dm_control observables (raw -> corruptor -> delay -> quantise):
 2. **Corruption** (:class:`Corruptor`): relative Gaussian noise on every raw reading, bit
    flips on every message, and a latency of k cycles.
 
-3. **Messages** (MSB first as N E S W, ARCHITECTURE.md): a light-like bit is on when the
+3. **Messages** (MSB first as N E S W, the ``contract`` package): a light-like bit is on when the
    side's reading exceeds ``light_threshold``, which acts as the half-plane dead band (at
    1 m, 0.01 is a 1 cm band; a light due north at 1 m gives ``1000``, north-east ``1100``).
    Ultrasonic and infrared bits are on when the side's reading is closer than the
@@ -41,13 +41,6 @@ from collections import deque
 import numpy as np
 
 from robot.worlds import SensorConfig
-
-SIDES = ("n", "e", "s", "w")
-#: Bit of each side in a 4-bit message (MSB first: N E S W).
-SIDE_BITS = (8, 4, 2, 1)
-
-#: Modalities and their message widths in bits.
-OBSTACLE_MODALITIES = ("us", "ir", "touch")
 
 
 def source_readings(dx: float, dy: float, power: float, rng: float) -> tuple[float, ...]:
@@ -102,11 +95,6 @@ def distance_code(distance: float, levels) -> int:
         if distance > level:
             code |= 1 << (5 - k)
     return code
-
-
-def message_text(value: int, bits: int = 4) -> str:
-    """A message as its bit string, MSB first (``12 -> "1100"``)."""
-    return format(int(value), f"0{bits}b")
 
 
 class Corruptor:

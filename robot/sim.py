@@ -10,10 +10,12 @@ rangefinders and touch sensors at the final state, which is all the sensor layer
 from __future__ import annotations
 
 import math
+import time
 
 import mujoco
 import numpy as np
 
+from contract import motor_vector
 from robot.interface import Observation, RobotInterface
 from robot.scenarios import LightMover, PredatorMover, random_place
 from robot.sensors import (
@@ -27,28 +29,10 @@ from robot.sensors import (
 from robot.world import HEIGHT, build_world
 from robot.worlds import WorldConfig, world_config
 
-_S = 0.7071067811865476
-#: Motor layer: unit vectors (x east, y north) of direction index 0..7, clockwise from N.
-DIRECTIONS = (
-    (0.0, 1.0),
-    (_S, _S),
-    (1.0, 0.0),
-    (_S, -_S),
-    (0.0, -1.0),
-    (-_S, -_S),
-    (-1.0, 0.0),
-    (-_S, _S),
-)
-
 
 def motor_velocity(motor: int, speed: float) -> tuple[float, float]:
     """The motor layer: a 4-bit message ``d d d m`` to the (vx, vy) velocity target."""
-    motor = int(motor)
-    if not 0 <= motor <= 15:
-        raise ValueError(f"a motor message has 4 bits (0..15), got {motor}")
-    if not motor & 1:
-        return 0.0, 0.0
-    ux, uy = DIRECTIONS[motor >> 1]
+    ux, uy = motor_vector(motor)
     return ux * speed, uy * speed
 
 
@@ -110,6 +94,12 @@ class SimRobot(RobotInterface):
             self._static["food"] = (config.food.x, config.food.y)
         self._predator = PredatorMover(config.predator, limit) if config.predator.enabled else None
         self._limit = limit
+        self._speed = self.default_speed = config.robot.speed
+        #: Set True to accumulate the wall time of the physics in :attr:`physics_s`.
+        self.profile = False
+        #: Seconds spent in the physics (substeps and the sensors' ``mj_forward``) while
+        #: :attr:`profile` was on.
+        self.physics_s = 0.0
         self._pinned: set[str] = set()
         self._closed = False
         self.reset(seed)
@@ -149,7 +139,7 @@ class SimRobot(RobotInterface):
         if self._closed:
             raise RuntimeError("this SimRobot is closed; make a new one")
         d = self.data
-        vx, vy = motor_velocity(motor, self.config.robot.speed)
+        vx, vy = motor_velocity(motor, self._speed)
         self._motor = int(motor)
         d.ctrl[self._ax] = vx
         d.ctrl[self._ay] = vy
@@ -174,6 +164,24 @@ class SimRobot(RobotInterface):
 
     def _close(self) -> None:
         self.data = None  # type: ignore[assignment]
+
+    @property
+    def speed(self) -> float:
+        """The speed (m/s) of the next moves."""
+        return self._speed
+
+    def set_speed(self, speed: float | None) -> None:
+        """Move at ``speed`` m/s from the next step on (None: back to ``robot.speed``).
+
+        Raises:
+            ValueError: unless 0 < speed <= 1 m/s.
+        """
+        if speed is None:
+            self._speed = self.default_speed
+            return
+        if isinstance(speed, bool) or not isinstance(speed, int | float) or not 0 < speed <= 1:
+            raise ValueError(f"speed must lie in (0, 1] m/s, got {speed!r}")
+        self._speed = float(speed)
 
     # -- positions ---------------------------------------------------------------------------
 
@@ -233,10 +241,13 @@ class SimRobot(RobotInterface):
 
     def _physics(self) -> None:
         m, d = self.model, self.data
+        t0 = time.perf_counter() if self.profile else 0.0
         m.opt.disableflags = self._flags_nosensor
         mujoco.mj_step(m, d, self.substeps)
         m.opt.disableflags = self._flags
         mujoco.mj_forward(m, d)
+        if self.profile:
+            self.physics_s += time.perf_counter() - t0
 
     def _forward(self) -> None:
         m = self.model

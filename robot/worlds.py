@@ -158,7 +158,7 @@ class LightConfig:
 
 @dataclass(frozen=True)
 class HeatConfig:
-    """A hot, dangerous object (static, or following a path like a light).
+    """A hot, dangerous object; it stays where it is put (``x``, ``y``).
 
     Attributes:
         enabled: whether the world has a heat source.
@@ -358,7 +358,7 @@ def _light_circle() -> WorldConfig:
 
 
 def _light_fast() -> WorldConfig:
-    # 1.5x the robot's speed (ARCHITECTURE.md).
+    # 1.5x the robot's speed (docs/architecture.md, "Worlds").
     return WorldConfig(light=LightConfig(speed=0.3))
 
 

@@ -2,16 +2,21 @@
 
 - :mod:`sim2real.protocol`: ``robot.dbc`` (the single source of truth) bound to a node id;
 - :class:`CanRobot`: a ``robot.RobotInterface`` over a python-can bus;
-- :class:`RobotNode`: the robot's firmware twin serving any ``RobotInterface`` over CAN;
-- :mod:`sim2real.packing`: rule sets to a compact binary and a C header;
+- :class:`RobotNode`: the robot's firmware twin serving any ``RobotInterface`` over CAN,
+  with its deploy receiver (:mod:`sim2real.receiver`) and onboard runtime
+  (:mod:`sim2real.onboard`);
+- :mod:`sim2real.packing`: rule sets to a compact binary; :mod:`sim2real.cheader`: to a C
+  header;
 - :func:`deploy`: a rule set to the node over ISO-TP; :class:`OnboardController` runs it there;
 - :func:`virtual_rig`: the whole loop on a ``virtual`` bus, for hardware-in-the-loop runs.
 
-Imports ``robot`` and ``controllers``, never ``animat`` (ARCHITECTURE.md's layering).
+Imports ``contract``, ``robot`` and ``controllers``, never ``animat`` (the layering of
+``docs/architecture.md``).
 """
 
 from sim2real.bus import ImpairedBus
 from sim2real.can_robot import CanRobot, CanTimeoutError, NodeError, OnboardController
+from sim2real.cheader import ruleset_to_c
 from sim2real.deploy import DeployError, deploy
 from sim2real.node import MODES, RobotNode
 from sim2real.packing import (
@@ -20,7 +25,6 @@ from sim2real.packing import (
     PackError,
     load_ruleset,
     pack_ruleset,
-    ruleset_to_c,
     unpack_ruleset,
 )
 from sim2real.protocol import DBC_PATH, InvalidFrame, Protocol, load_dbc, protocol_table

@@ -130,12 +130,13 @@ class ImpairedBus(can.BusABC):
         return self.inner.recv(timeout), True
 
     def shutdown(self) -> None:
-        if self._is_shutdown:
-            return
-        super().shutdown()
+        """Stop delivering, then shut down this end and the wrapped bus (safe twice)."""
         with self._lock:
+            if self._closing:
+                return
             self._closing = True
             self._wake.notify_all()
+        super().shutdown()
         if self._thread is not None:
             self._thread.join(2.0)
         self.inner.shutdown()

@@ -1,6 +1,7 @@
-"""``CanRobot``: a ``RobotInterface`` whose body is a robot node behind a CAN bus.
+"""The host's end of the CAN bus: the robot node as a ``RobotInterface``, and its onboard brain.
 
-Every controller runs unchanged against ``SimRobot`` or ``CanRobot``. ``step(motor)`` sends
+:class:`CanRobot` is a ``RobotInterface`` whose body is a robot node behind the bus. Every
+controller runs unchanged against ``SimRobot`` or ``CanRobot``. ``step(motor)`` sends
 ``MotorCmd`` with a fresh sequence number and waits for the publication that echoes it
 (``CycleStatus`` plus the ``SensorMsgs`` of the same cycle); when no answer comes within
 ``retry_s`` it sends the same command again (the node treats a repeated ``Seq`` as a
@@ -8,7 +9,7 @@ retransmission: in lockstep it republishes without stepping), up to ``timeout_s`
 The host sends its own heartbeat every 100 ms (python-can's periodic send).
 
 :class:`OnboardController` is the host-side face of a rule set running *on the node*: its
-``act`` asks the node to decide (``Decide``/``Decision``) and its ``reward`` forwards the
+``decide`` asks the node to decide (``Decide``/``Decision``) and its ``reward`` forwards the
 trainer's payoff (``Reward``), so ``animat.runner.run_episode`` drives an onboard rule set
 like any other controller.
 """
@@ -22,11 +23,16 @@ from typing import Any
 
 import can
 
-from controllers.base import Controller
+from controllers import Controller, Decision
 from robot.interface import Observation, RobotInterface
 from sim2real.protocol import (
     ALL_MODULES,
+    DECIDE_OK,
+    DECISION_TEXT,
+    DECISIONS,
     FAULT_NAMES,
+    FAULT_NONE,
+    INIT,
     MODALITIES,
     SIDES,
     STATE_NAMES,
@@ -43,7 +49,8 @@ class NodeError(RuntimeError):
     """The node answered, but could not do what was asked (e.g. no rule set to decide)."""
 
 
-_DECIDE_STATUS = ("ok", "no rule set deployed", "onboard execution is off", "decision failed")
+#: ``Decision.Status`` code -> what it means.
+_STATUS_TEXT = {code: DECISION_TEXT[name] for name, code in DECISIONS.items()}
 
 
 class CanRobot(RobotInterface):
@@ -146,12 +153,12 @@ class CanRobot(RobotInterface):
     @property
     def state(self) -> str:
         """The node's state from its last heartbeat (``ready``, ``running``, ``estop``...)."""
-        return STATE_NAMES[self.node_status.get("State", 0)]
+        return STATE_NAMES[self.node_status.get("State", INIT)]
 
     @property
     def fault(self) -> str:
         """The node's fault code from its last heartbeat."""
-        return FAULT_NAMES[self.node_status.get("FaultCode", 0)]
+        return FAULT_NAMES[self.node_status.get("FaultCode", FAULT_NONE)]
 
     def estop(self) -> None:
         """Emergency stop (latched on the node until :meth:`clear_fault`)."""
@@ -173,15 +180,17 @@ class CanRobot(RobotInterface):
         """The onboard rule set's motor message for the current observation.
 
         Raises:
-            NodeError: If the node has no rule set or onboard execution is off.
+            NodeError: If the node has no rule set, onboard execution is off or the decision
+                failed (the message says which).
         """
         self._seq = (self._seq + 1) & 0xFF
         seq = self._seq
         msg = self.proto.encode("Decide", Seq=seq)
         sig = self._wait(msg, lambda name, s: name == "Decision" and s["Seq"] == seq)
         status = int(sig["Status"])
-        if status:
-            raise NodeError(f"node {self.node_id} cannot decide: {_DECIDE_STATUS[status]}")
+        if status != DECIDE_OK:
+            why = _STATUS_TEXT.get(status, f"status {status}")
+            raise NodeError(f"node {self.node_id} cannot decide: {why}")
         return int(sig["Motor"])
 
     def send_reward(self, payoff: float | Mapping[int, float]) -> None:
@@ -314,8 +323,8 @@ class CanRobot(RobotInterface):
 class OnboardController(Controller):
     """The host's handle on a rule set running on the node (learning frozen or on).
 
-    ``act`` returns the node's own decision (``Decide``), so the node's rule set picks every
-    move; ``reward`` sends the trainer's payoff (``Reward``). Bind it to the robot with
+    ``decide`` returns the node's own decision (``Decide``), so the node's rule set picks
+    every move; ``reward`` sends the trainer's payoff (``Reward``). Bind it to the robot with
     :meth:`attach` (``run_episode`` builds the controller before the body exists).
 
     Args:
@@ -338,7 +347,9 @@ class OnboardController(Controller):
         self.robot: CanRobot | None = None
         self._learning = bool(learning)
         self.seed = int(seed)
-        self.modules = list(modules)
+        #: The rule set's module names (``Controller.modules`` stays empty: the host holds no
+        #: module specs of the onboard rule set).
+        self.module_names = list(modules)
         if robot is not None:
             self.attach(robot)
 
@@ -363,16 +374,19 @@ class OnboardController(Controller):
             raise RuntimeError("OnboardController is not attached to a CanRobot; call attach()")
         return self.robot
 
-    def act(self, messages: Mapping[str, int]) -> int:
-        return self._robot().decide()
+    def decide(self, messages: Mapping[str, int]) -> Decision:
+        """The node's decision for its own current observation (``messages`` are the host's
+        copy of it, not sent)."""
+        return Decision(self._robot().decide())
 
     def reward(self, payoff: float | Mapping[str, float]) -> None:
         if not self._learning:
             return
         if isinstance(payoff, Mapping):
-            unknown = [m for m in payoff if m not in self.modules]
+            names = self.module_names
+            unknown = [m for m in payoff if m not in names]
             if unknown:
-                raise ValueError(f"payoff for unknown module(s) {unknown}; has {self.modules}")
-            self._robot().send_reward({self.modules.index(m): p for m, p in payoff.items()})
+                raise ValueError(f"payoff for unknown module(s) {unknown}; has {names}")
+            self._robot().send_reward({names.index(m): p for m, p in payoff.items()})
         else:
             self._robot().send_reward(float(payoff))

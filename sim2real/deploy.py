@@ -10,8 +10,8 @@ from typing import Any
 
 import can
 
-from sim2real.packing import MAX_BINARY_SIZE, load_ruleset, pack_ruleset
-from sim2real.protocol import REASON_TEXT, InvalidFrame, Protocol, reason_names
+from sim2real.packing import MAGIC, MAX_BINARY_SIZE, load_ruleset, pack_ruleset
+from sim2real.protocol import REASON_NAMES, REASON_TEXT, InvalidFrame, Protocol
 from sim2real.transport import IsoTpLink
 
 
@@ -40,7 +40,7 @@ def to_binary(ruleset: str | os.PathLike | Mapping[str, Any] | bytes) -> bytes:
     if isinstance(ruleset, str | os.PathLike):
         with open(ruleset, "rb") as fh:
             data = fh.read()
-        if data[:4] == b"ANRS":
+        if data[:4] == MAGIC:
             return data
         return pack_ruleset(load_ruleset(ruleset))
     if isinstance(ruleset, Mapping):
@@ -84,7 +84,6 @@ def deploy(
     bus.send(proto.encode("DeployBegin", Size=len(blob), Crc=crc))
     link.send(blob)
     deadline = time.monotonic() + timeout_s
-    names = reason_names()
     while True:
         link.process()
         now = time.monotonic()
@@ -108,7 +107,7 @@ def deploy(
             continue
         if int(sig["Crc"]) != crc:
             continue  # the verdict on an older transfer
-        reason = names.get(int(sig["Reason"]), str(sig["Reason"]))
+        reason = REASON_NAMES.get(int(sig["Reason"]), str(sig["Reason"]))
         if sig["Accepted"]:
             return crc
         detail = int(sig["Detail"])

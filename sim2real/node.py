@@ -3,7 +3,10 @@
 The node runs in one background thread (:meth:`RobotNode.start`, :meth:`RobotNode.stop`)
 that owns the bus: it reads every frame, applies motor commands to the robot, publishes the
 robot's observation (``RawUs``, ``RawIr``, ``SensorMsgs``, then ``CycleStatus`` closing the
-publication) and sends a ``Heartbeat`` every 100 ms, like an ODrive axis.
+publication) and sends a ``Heartbeat`` every 100 ms, like an ODrive axis. The rule-set
+transfer is its :class:`~sim2real.receiver.DeployReceiver`'s, the rule set running onboard
+its :class:`~sim2real.onboard.OnboardRuntime`'s; the node decodes their frames and calls them
+from its thread.
 
 **Timing modes** (``mode=``):
 
@@ -24,37 +27,40 @@ publication) and sends a ``Heartbeat`` every 100 ms, like an ODrive axis.
   advances one period per command, with the motors stopped);
 - frames that are not valid for this node -- unknown ids, wrong lengths, out-of-range
   values, frames the robot itself sends, remote/extended/FD/error frames -- are counted in
-  ``stats["garbage"]`` and ignored; frames for other node ids in ``stats["other_node"]``;
+  ``stats["garbage"]`` and ignored; standard frames for other node ids in
+  ``stats["other_node"]``;
 - a bus error (``can.CanError`` from send or receive) puts the node into ``fault``
   (``bus_error``) with the motors stopped; it recovers by itself when the bus works again
   (back to ``ready``, motors stopped until the next command). An exception from the robot
   is a latched ``robot_error`` fault (cleared by ``ClearFaults``).
 
-**Rule sets**: ``DeployBegin`` then the binary over ISO-TP; the node checks version, sizes
-and CRC, rebuilds the controller (:mod:`sim2real.onboard`) and only then swaps it in (the
-old one stays active until the new one is verified), and answers ``DeployResult``.
+**Speed**: ``MotorCmd.Speed`` (mm/s, 0 = the robot's own speed) goes to the robot's
+``set_speed(m_per_s | None)``; a robot without ``set_speed`` has no speed control, and a
+command with a speed is garbage to it.
+
+**Rule sets**: ``DeployBegin`` then the binary over ISO-TP; the receiver checks version,
+sizes and CRC, has the runtime rebuild the controller and only then swaps it in (the old
+one stays active until the new one is verified), and answers ``DeployResult``.
 ``OnboardControl`` starts onboard execution (learning frozen or on); ``Decide`` asks the
 onboard rule set for a motor message, ``Reward`` gives it the trainer's payoff.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import threading
 import time
-import zlib
 from collections import deque
 from typing import Any
 
 import can
 
 from robot.interface import Observation, RobotInterface
-from sim2real.onboard import UnsupportedRuleset, build_controller, module_names
-from sim2real.packing import MAX_BINARY_SIZE, PackError, unpack_ruleset
+from sim2real.onboard import OnboardRuntime, RewardOutcome, RewardRefused
+from sim2real.packing import MAX_BINARY_SIZE
 from sim2real.protocol import (
-    ALL_MODULES,
+    DECIDE_OK,
     ESTOP,
     FAULT,
     FAULT_BUS,
@@ -63,24 +69,38 @@ from sim2real.protocol import (
     FAULT_ROBOT,
     INIT,
     MODALITIES,
+    RAW_MAX,
     READY,
     RUNNING,
     STATE_NAMES,
     InvalidFrame,
     Protocol,
-    reason_code,
 )
-from sim2real.transport import IsoTpLink
+from sim2real.receiver import DeployReceiver, Verdict
 
 log = logging.getLogger(__name__)
 
 #: Timing modes of the node.
 MODES = ("realtime", "lockstep")
-#: Decision status codes (``Decision.Status``).
-DECIDE_OK, DECIDE_NO_RULESET, DECIDE_OFF, DECIDE_ERROR = range(4)
 #: The host counts as alive while its heartbeat came within this many seconds (LeKiwi: 0.5 s).
 HOST_ALIVE_S = 0.5
-_US_MAX, _IR_MAX = 65.535, 6.5535
+#: Counters of :attr:`RobotNode.stats`.
+STATS = (
+    "rx",
+    "tx",
+    "garbage",
+    "other_node",
+    "refused",
+    "duplicates",
+    "steps",
+    "watchdog_trips",
+    "bus_errors",
+    "heartbeats",
+    "deploys_ok",
+    "deploys_rejected",
+    "decisions",
+    "rewards",
+)
 
 
 def _positive(name: str, value: float) -> float:
@@ -92,36 +112,23 @@ def _positive(name: str, value: float) -> float:
 
 
 class _Speed:
-    """Applies ``MotorCmd.Speed`` (mm/s, 0 = the robot's own speed) to the served robot.
-
-    A ``SimRobot`` reads its speed from ``config.robot.speed`` at every step, so the node
-    swaps in a config with that speed; any other robot needs a ``set_speed(m_per_s)`` method.
-    """
+    """Applies ``MotorCmd.Speed`` (mm/s, 0 = the robot's own) through ``robot.set_speed``."""
 
     def __init__(self, robot: RobotInterface):
-        self.robot = robot
-        cfg = getattr(robot, "config", None)
-        self._sim = dataclasses.is_dataclass(cfg) and hasattr(getattr(cfg, "robot", None), "speed")
-        self._base_cfg = cfg
+        set_speed = getattr(robot, "set_speed", None)
+        self._set_speed = set_speed if callable(set_speed) else None
         self._current = 0
 
     @property
     def supported(self) -> bool:
-        return self._sim or callable(getattr(self.robot, "set_speed", None))
+        """Whether the robot has speed control (a ``set_speed`` method)."""
+        return self._set_speed is not None
 
     def apply(self, mm_s: int) -> None:
-        if mm_s == self._current:
+        """Move at ``mm_s`` from the next step on (0: the robot's own speed)."""
+        if mm_s == self._current or self._set_speed is None:
             return
-        if self._sim:
-            cfg = self._base_cfg
-            if mm_s:
-                cfg = dataclasses.replace(
-                    cfg, robot=dataclasses.replace(cfg.robot, speed=mm_s / 1000)
-                )
-            self.robot.config = cfg  # type: ignore[attr-defined]
-        else:
-            base = getattr(self.robot, "default_speed", None)
-            self.robot.set_speed(mm_s / 1000 if mm_s else base)  # type: ignore[attr-defined]
+        self._set_speed(mm_s / 1000 if mm_s else None)
         self._current = mm_s
 
 
@@ -175,35 +182,20 @@ class RobotNode:
         self.period_s = _positive(
             "period_s", robot.control_period if period_s is None else period_s
         )
-        self.deploy_timeout_s = _positive("deploy_timeout_s", deploy_timeout_s)
-        if not isinstance(max_ruleset_bytes, int) or not 1 <= max_ruleset_bytes <= MAX_BINARY_SIZE:
-            raise ValueError(
-                f"max_ruleset_bytes must be 1..{MAX_BINARY_SIZE}, got {max_ruleset_bytes!r}"
-            )
-        self.max_ruleset_bytes = max_ruleset_bytes
+        self._runtime = OnboardRuntime()
+        self._receiver = DeployReceiver(
+            self.proto,
+            self._send,
+            self._runtime,
+            self._deployed,
+            timeout_s=_positive("deploy_timeout_s", deploy_timeout_s),
+            max_bytes=max_ruleset_bytes,
+        )
         self._speed = _Speed(robot)
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         self._started = False
-        self.stats: dict[str, int] = {
-            k: 0
-            for k in (
-                "rx",
-                "tx",
-                "garbage",
-                "other_node",
-                "refused",
-                "duplicates",
-                "steps",
-                "watchdog_trips",
-                "bus_errors",
-                "heartbeats",
-                "deploys_ok",
-                "deploys_rejected",
-                "decisions",
-                "rewards",
-            )
-        }
+        self.stats: dict[str, int] = dict.fromkeys(STATS, 0)
         self._trace: deque[tuple[float, int, int, int]] = deque(maxlen=trace_len)
         self.last_garbage: str = ""
         self.last_deploy_error: str = ""
@@ -217,22 +209,12 @@ class RobotNode:
         self._cmd_time = -math.inf
         self._host_seen = -math.inf
         self._hb_counter = 0
+        # the served robot and the publications
         self._obs: Observation | None = None
         self._applied = 0
         self._echo = 0
         self._last_step_seq: int | None = None
         self._last_reset_seq: int | None = None
-        self._last_decide: tuple[int, int, int] | None = None
-        self._rewards: dict[int, dict[int, float]] = {}
-        self._rewarded: deque[int] = deque(maxlen=8)
-        # rule sets
-        self._ruleset: dict[str, Any] | None = None
-        self._ruleset_crc = 0
-        self._ctrl: Any = None
-        self._onboard = False
-        self._learning = False
-        self._seed = 0
-        self._xfer: dict[str, Any] | None = None
 
     # -- public ------------------------------------------------------------------------------
 
@@ -298,22 +280,22 @@ class RobotNode:
     @property
     def active_ruleset(self) -> dict[str, Any] | None:
         """The rule set the node runs onboard (as unpacked from its binary), or None."""
-        return self._ruleset
+        return self._runtime.ruleset
 
     @property
     def active_crc(self) -> int:
         """CRC-32 of the active rule set's binary transfer (0 when none)."""
-        return self._ruleset_crc
+        return self._runtime.crc
 
     @property
     def onboard(self) -> bool:
         """Whether onboard execution is enabled."""
-        return self._onboard
+        return self._runtime.enabled
 
     @property
     def controller(self) -> Any:
         """The onboard controller built from the active rule set (None when none)."""
-        return self._ctrl
+        return self._runtime.controller
 
     def trace(self) -> list[tuple[float, int, int, int]]:
         """The last control periods: ``(time.monotonic(), cycle, motor applied, state)``."""
@@ -395,7 +377,7 @@ class RobotNode:
         while not self._stop.is_set():
             now = mono()
             deadline = min(next_hb, next_tick) if realtime else next_hb
-            if self._xfer is not None:
+            if self._receiver.busy:
                 deadline = min(deadline, now + 0.005)
             msg = self._recv(min(max(deadline - now, 0.0), 0.05))
             n = 0
@@ -409,8 +391,7 @@ class RobotNode:
             if self._cmd is not None and now - self._cmd_time > self.watchdog_s:
                 self._cmd = None
                 self.stats["watchdog_trips"] += 1
-            if self._xfer is not None:
-                self._deploy_process(now)
+            self._receiver.poll(now)
             if realtime and now >= next_tick:
                 if self._blocked() or self._cmd is None:
                     motor, speed = 0, 0
@@ -429,15 +410,16 @@ class RobotNode:
     def _heartbeat(self, now: float) -> None:
         self._hb_counter = (self._hb_counter + 1) & 0xFF
         obs = self._obs
+        rt = self._runtime
         msg = self.proto.encode(
             "Heartbeat",
             State=self._state_code(now),
             FaultCode=self._fault_code(),
             Counter=self._hb_counter,
             Lockstep=int(self.mode == "lockstep"),
-            RulesetLoaded=int(self._ruleset is not None),
-            Onboard=int(self._onboard),
-            Learning=int(self._learning),
+            RulesetLoaded=int(rt.ruleset is not None),
+            Onboard=int(rt.enabled),
+            Learning=int(rt.learning),
             HostAlive=int(now - self._host_seen <= HOST_ALIVE_S),
             GarbageCount=self.stats["garbage"] & 0xFFFF,
             Cycle=(obs.cycle if obs is not None else 0) & 0xFFFF,
@@ -453,13 +435,8 @@ class RobotNode:
 
     def _handle(self, msg: can.Message, now: float) -> None:
         self.stats["rx"] += 1
-        if (
-            not msg.is_extended_id
-            and not msg.is_error_frame
-            and msg.arbitration_id <= 0x7FF
-            and (msg.arbitration_id >> 5) != self.node_id
-        ):
-            self.stats["other_node"] += 1
+        if not (msg.is_extended_id or msg.is_error_frame or self.proto.is_mine(msg)):
+            self.stats["other_node"] += 1  # a standard frame in another node's id block
             return
         try:
             name, sig = self.proto.decode(msg, sender="Host")
@@ -530,106 +507,54 @@ class RobotNode:
         self._cmd = None
         self._applied = 0
         self._last_step_seq = None
-        self._last_decide = None
-        self._rewards.clear()
-        if self._ctrl is not None:
-            self._ctrl.reset()
+        self._runtime.reset()
         self._publish(seq)
 
     def _on_Sync(self, sig, msg, now) -> None:  # noqa: N802
         self._publish(int(sig["Seq"]))
 
     def _on_Reward(self, sig, msg, now) -> None:  # noqa: N802
-        seq, module, count = int(sig["Seq"]), int(sig["Module"]), int(sig["Count"])
-        if seq in self._rewarded:
-            self.stats["duplicates"] += 1
-            return
-        if self._ctrl is None or not self._onboard:
-            self._garbage("Reward: onboard execution is off")
-            return
-        names = module_names(self._ruleset or {"modules": {}})
-        if module != ALL_MODULES and module >= len(names):
-            self._garbage(f"Reward.Module={module}: the rule set has {len(names)} modules")
-            return
-        parts = self._rewards.setdefault(seq, {})
-        parts[module] = float(sig["Payoff"])
-        if len(parts) < count:
-            return
-        del self._rewards[seq]
-        self._rewarded.append(seq)
-        for old in [s for s in self._rewards if s != seq]:
-            del self._rewards[old]  # parts of older cycles that never completed
-        if ALL_MODULES in parts:
-            payoff: Any = parts[ALL_MODULES]
-        else:
-            payoff = {names[i]: p for i, p in parts.items()}
         try:
-            self._ctrl.reward(payoff)
-        except Exception as exc:
-            log.warning("node %d: onboard reward failed: %s", self.node_id, exc)
+            outcome = self._runtime.reward(
+                int(sig["Seq"]), int(sig["Module"]), int(sig["Count"]), float(sig["Payoff"])
+            )
+        except RewardRefused as exc:
+            self._garbage(str(exc))
             return
-        self.stats["rewards"] += 1
+        if outcome is RewardOutcome.REPEATED:
+            self.stats["duplicates"] += 1
+        elif outcome is RewardOutcome.GIVEN:
+            self.stats["rewards"] += 1
 
     def _on_OnboardControl(self, sig, msg, now) -> None:  # noqa: N802
-        enable, seed = bool(sig["Enable"]), int(sig["Seed"])
-        restart = enable and (not self._onboard or seed != self._seed)
-        self._onboard = enable
-        self._learning = bool(sig["Learning"])
-        self._seed = seed
-        if restart and self._ruleset is not None:
-            # (re)start from the deployed rules; only the learning flag changes otherwise
-            self._ctrl = build_controller(self._ruleset, seed)
-            self._last_decide = None
-            self._rewards.clear()
-            self._rewarded.clear()
-        if self._ctrl is not None:
-            self._ctrl.learning = self._learning
+        self._runtime.control(bool(sig["Enable"]), bool(sig["Learning"]), int(sig["Seed"]))
 
     def _on_Decide(self, sig, msg, now) -> None:  # noqa: N802
         seq = int(sig["Seq"])
-        last = self._last_decide
-        if last is not None and last[0] == seq:
+        d = self._runtime.decide(seq, self._obs.messages)
+        if d.repeated:
             self.stats["duplicates"] += 1
-            motor, status = last[1], last[2]
-        else:
-            motor, status = 0, DECIDE_OK
-            if self._ctrl is None:
-                status = DECIDE_NO_RULESET
-            elif not self._onboard:
-                status = DECIDE_OFF
-            else:
-                try:
-                    motor = int(self._ctrl.act(self._obs.messages))
-                    self.stats["decisions"] += 1
-                except Exception as exc:
-                    log.warning("node %d: onboard decision failed: %s", self.node_id, exc)
-                    status = DECIDE_ERROR
-            self._last_decide = (seq, motor, status)
-        self._send(self.proto.encode("Decision", Seq=seq, Motor=motor, Status=status))
+        elif d.status == DECIDE_OK:
+            self.stats["decisions"] += 1
+        self._send(self.proto.encode("Decision", Seq=seq, Motor=d.motor, Status=d.status))
 
     def _on_DeployBegin(self, sig, msg, now) -> None:  # noqa: N802
-        size, crc = int(sig["Size"]), int(sig["Crc"])
-        if size > self.max_ruleset_bytes:
-            self._deploy_reply(
-                False,
-                "too_large",
-                min(size, 0xFFFF),
-                crc,
-                f"{size} bytes announced, the node takes at most {self.max_ruleset_bytes}",
-            )
-            return
-        self._xfer = {
-            "size": size,
-            "crc": crc,
-            "deadline": now + self.deploy_timeout_s,
-            "link": IsoTpLink(self.proto, "robot", self._send),
-        }
+        self._receiver.begin(int(sig["Size"]), int(sig["Crc"]), now)
 
     def _on_IsoTpToRobot(self, sig, msg, now) -> None:  # noqa: N802
-        if self._xfer is None:
+        if not self._receiver.feed(msg):
             self._garbage("IsoTpToRobot without a DeployBegin")
+
+    def _deployed(self, verdict: Verdict) -> None:
+        """Count the receiver's verdict on a transfer (just before it replies)."""
+        if verdict.accepted:
+            self.stats["deploys_ok"] += 1
             return
-        self._xfer["link"].feed(msg)
+        self.stats["deploys_rejected"] += 1
+        self.last_deploy_error = f"{verdict.reason}: {verdict.text}"
+        log.warning(
+            "node %d: rule set rejected: %s: %s", self.node_id, verdict.reason, verdict.text
+        )
 
     # -- stepping and publishing -------------------------------------------------------------
 
@@ -659,13 +584,10 @@ class RobotNode:
             return
         self._echo = seq
         p = self.proto
-        raw = obs.raw
-        if "us" in raw:
-            us = [min(max(float(v), 0.0), _US_MAX) for v in raw["us"]]
-            self._send(p.encode("RawUs", North=us[0], East=us[1], South=us[2], West=us[3]))
-        if "ir" in raw:
-            ir = [min(max(float(v), 0.0), _IR_MAX) for v in raw["ir"]]
-            self._send(p.encode("RawIr", North=ir[0], East=ir[1], South=ir[2], West=ir[3]))
+        for name, frame in (("us", "RawUs"), ("ir", "RawIr")):
+            if name in obs.raw:
+                d = [min(max(float(v), 0.0), RAW_MAX[name]) for v in obs.raw[name]]
+                self._send(p.encode(frame, North=d[0], East=d[1], South=d[2], West=d[3]))
         msgs = obs.messages
         sig: dict[str, int] = {}
         present = 0
@@ -686,88 +608,9 @@ class RobotNode:
                 Seq=seq,
                 Motor=self._applied,
                 State=self._state_code(time.monotonic()),
-                Onboard=int(self._onboard),
+                Onboard=int(self._runtime.enabled),
                 HasInternal=int("hunger" in internal),
                 Hungry=int(bool(internal.get("hungry", 0))),
                 Hunger=min(max(float(internal.get("hunger", 0.0)), 0.0), 1.0),
             )
         )
-
-    # -- rule-set transfer -------------------------------------------------------------------
-
-    def _deploy_reply(self, ok: bool, reason: str, detail: int, crc: int, text: str) -> None:
-        if ok:
-            self.stats["deploys_ok"] += 1
-        else:
-            self.stats["deploys_rejected"] += 1
-            self.last_deploy_error = f"{reason}: {text}"
-            log.warning("node %d: rule set rejected: %s: %s", self.node_id, reason, text)
-        self._send(
-            self.proto.encode(
-                "DeployResult",
-                Accepted=int(ok),
-                Reason=reason_code(reason),
-                Detail=min(max(int(detail), 0), 0xFFFF),
-                Crc=crc,
-            )
-        )
-
-    def _deploy_process(self, now: float) -> None:
-        x = self._xfer
-        link: IsoTpLink = x["link"]
-        link.process()
-        payload = link.received()
-        if payload is not None:
-            self._xfer = None
-            self._deploy_check(payload, x["size"], x["crc"])
-            return
-        if link.errors and not link.stack.is_rx_active():
-            self._xfer = None
-            err = link.errors[-1]
-            reason = "transfer_timeout" if "timed out" in str(err).lower() else "transport_error"
-            self._deploy_reply(False, reason, link.bytes_received, x["crc"], str(err))
-            return
-        if now > x["deadline"]:
-            self._xfer = None
-            got = link.bytes_received
-            self._deploy_reply(
-                False,
-                "transfer_timeout",
-                got,
-                x["crc"],
-                f"received {got} of {x['size']} bytes in {self.deploy_timeout_s:g} s",
-            )
-
-    def _deploy_check(self, payload: bytes, size: int, crc: int) -> None:
-        got_crc = zlib.crc32(payload)
-        if len(payload) != size or got_crc != crc:
-            self._deploy_reply(
-                False,
-                "transfer_mismatch",
-                len(payload),
-                crc,
-                f"announced {size} bytes CRC 0x{crc:08x}, received {len(payload)} bytes "
-                f"CRC 0x{got_crc:08x}",
-            )
-            return
-        try:
-            rs = unpack_ruleset(payload)
-        except PackError as exc:
-            self._deploy_reply(False, exc.reason, exc.detail, crc, str(exc))
-            return
-        try:
-            ctrl = build_controller(rs, self._seed)
-        except UnsupportedRuleset as exc:
-            self._deploy_reply(False, "unsupported_architecture", 0, crc, str(exc))
-            return
-        except ValueError as exc:
-            self._deploy_reply(False, "invalid_ruleset", 0, crc, str(exc))
-            return
-        ctrl.learning = self._learning
-        # verified: swap in atomically (one reference assignment each, in the node's thread)
-        self._ctrl = ctrl
-        self._ruleset = rs
-        self._ruleset_crc = crc
-        self._last_decide = None
-        self._rewards.clear()
-        self._deploy_reply(True, "ok", len(payload) & 0xFFFF, crc, "")

@@ -1,18 +1,23 @@
-"""Rule sets to the robot: the compact binary and the C header.
+"""The rule-set binary: a rule set packed compactly and checkably for the robot.
 
-A rule set is ARCHITECTURE.md's versioned JSON envelope (``{"format": "animat-ruleset",
-"version": 1, "architecture": ..., "modules": {name: {"config": ..., "classifiers": [...]}},
-...}``). :func:`pack_ruleset` turns it into the binary that :func:`sim2real.deploy` sends
-over ISO-TP, :func:`unpack_ruleset` checks and reads it back, :func:`ruleset_to_c` writes a
-C header holding the same tables for a microcontroller.
+A rule set is the versioned JSON envelope of :mod:`controllers.ruleset` (see
+``docs/architecture.md``, "Rule sets")::
 
-Binary format, version 1 (all integers little-endian):
+    {"format": "animat-ruleset", "version": 1, "architecture": ...,
+     "modules": {name: {"kind": "strength", "config": ..., "classifiers": [...]}}, ...}
+
+:func:`pack_ruleset` turns it into the binary that :func:`sim2real.deploy` sends over ISO-TP,
+:func:`unpack_ruleset` checks and reads it back (the node's checks), and
+:func:`sim2real.cheader.ruleset_to_c` writes a C header holding the same tables.
+
+Binary format, version 2 (all integers little-endian). The header is the same in
+versions 1 and 2:
 
 ========  =====  ==============================================================
 offset    bytes  field
 ========  =====  ==============================================================
 0         4      magic ``b"ANRS"``
-4         2      format version (1)
+4         2      format version (2; version 1 is still read)
 6         2      header size (40)
 8         4      total size in bytes
 12        4      CRC-32 (zlib/IEEE) of the whole binary with these 4 bytes as zero
@@ -21,31 +26,58 @@ offset    bytes  field
 34        1      strength fraction bits (16)
 35        1      flags (0)
 36        4      metadata size (bytes of JSON at the end)
-40        32 n   module descriptors: name (16, ASCII, NUL-padded), population (2),
-                 conditions per rule (1), condition bits (1), action bits (1),
-                 bytes per condition (1), bytes per action (1), record size (1),
-                 table offset (4), table size (4)
-...              one table per module: ``population`` records of
-                 ``n_conditions x cond_bytes`` packed conditions, ``act_bytes`` packed
-                 action, ``flag_bytes`` flags, 4 bytes strength
+40        40 n   module descriptors (below)
+...              one table per module: ``population`` records of its kind's layout
 ...              metadata: compact JSON ``{"configs": [module config, ...], "extra": {...}}``
 ========  =====  ==============================================================
+
+A version-2 module descriptor (40 bytes) has a common part and a part that its learner
+kind defines:
+
+========  =====  ==============================================================
+offset    bytes  field
+========  =====  ==============================================================
+0         16     module name, ASCII, NUL-padded
+16        1      learner kind: 0 = ``strength``; 1 is reserved for ``accuracy`` (XCS)
+17        1      reserved (0)
+18        2      record size in bytes
+20        4      population (records in the table)
+24        8      the kind's shape (below)
+32        4      table offset
+36        4      table size (population x record size)
+========  =====  ==============================================================
+
+Each kind has its own code, shape and record layout; a reader dispatches on the kind byte
+and rejects a kind it does not know (``bad_layout``, naming it), and the common part still
+locates every table. Only ``strength`` is defined so far:
+
+- shape: conditions per rule ``n`` (1), condition bits ``b`` (1), action bits (1), bytes
+  per condition (1), bytes per action (1), flag bytes (1), 2 zero bytes;
+- record: ``n`` packed conditions, the packed action, the flags, the strength (4 bytes).
 
 A condition of ``b`` bits packs its care and value masks into one integer
 ``care << b | value`` of ``ceil(2 b / 8)`` bytes (``care`` has a bit set where the condition
 has 0 or 1, ``value`` the bits that must be 1): a 4-bit condition is one byte. The action
-packs the same way (a clear care bit is a pass-through ``*``). Flags, for ``n`` conditions:
+packs the same way (a clear care bit is a pass-through ``*``). Flags (:func:`rule_flags`):
 bit ``j`` = condition ``j`` negated (``~``), bit ``n + j`` = condition ``j`` reads internal
 messages (``@``), bit ``2 n`` = internal classifier (``=>``), in ``ceil((2 n + 1) / 8)``
 bytes (one byte for up to 3 conditions).
 
+Version 1 (written before modules had kinds; still read, every module as ``strength``) has
+32-byte descriptors: name (16), population (2), conditions per rule (1), condition bits (1),
+action bits (1), bytes per condition (1), bytes per action (1), record size (1), table
+offset (4), table size (4). Version 2 exists because those descriptors have no room for a
+kind: firmware must know a table's record layout from the descriptor alone (not from the
+JSON metadata), and a version-1 reader must refuse (``unsupported_version``) a binary whose
+tables it could misread.
+
 **Fixed-point strengths**: unsigned Q16.16 (``round(strength * 65536)`` in 32 bits), so
 strengths up to 65535.99998 are exact to within half a step, ``2**-17`` (7.6e-6) absolute;
 an unpacked strength is clamped into the module's ``[min_strength, max_strength]`` (it can
-only get closer to the original). ``json -> bin -> json`` is lossless otherwise: rules,
-configs and the envelope's extra fields (``modalities``, ``layout``...) come back exactly;
-a module's resumable ``state`` (message list, last action set) is not carried: a deployed
-rule set starts a fresh episode.
+only get closer to the original). ``json -> bin -> json`` is lossless otherwise: kinds,
+rules, configs and the envelope's extra fields (``layout``, ``inputs``...) come back
+exactly, as :func:`controllers.ruleset_to_dict` wrote them; a module's resumable ``state``
+(message list, last action set) is not carried: a deployed rule set starts a fresh episode.
 """
 
 from __future__ import annotations
@@ -53,19 +85,28 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 import struct
 import zlib
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from controllers import Rule, ruleset_from_dict
+from controllers.learner import DEFAULT_KIND
+from controllers.rules import MAX_BITS, unmask
+from controllers.ruleset import ENVELOPE_KEYS, RULESET_FORMAT, RULESET_VERSION
+
 #: First bytes of every rule-set binary.
 MAGIC = b"ANRS"
-#: The binary format version this code writes and reads.
-FORMAT_VERSION = 1
+#: The binary format version this code writes.
+FORMAT_VERSION = 2
+#: The binary format versions this code reads.
+READ_VERSIONS = (1, 2)
+#: Learner kind -> its code in a module descriptor (1 is reserved for ``accuracy``).
+KIND_CODES = {"strength": 0}
+_KIND_NAMES = {code: kind for kind, code in KIND_CODES.items()}
 #: Fraction bits of the fixed-point strengths (Q16.16).
 STRENGTH_FRAC_BITS = 16
 #: One step of the fixed-point strengths; packing rounds to the nearest step.
@@ -74,13 +115,16 @@ STRENGTH_STEP = 2.0**-STRENGTH_FRAC_BITS
 STRENGTH_MAX = (2**32 - 1) * STRENGTH_STEP
 #: Largest binary the node accepts (ISO-TP's 2016 length format carries it).
 MAX_BINARY_SIZE = 1 << 20
+#: Most conditions per rule the strength records hold (``LCSConfig``'s limit).
+MAX_CONDITIONS = 8
 
 _HEADER = struct.Struct("<4sHHII16sHBBI")
-_DESC = struct.Struct("<16sHBBBBBBII")
+_DESC = struct.Struct("<16sBBHI8sII")
+_DESC_V1 = struct.Struct("<16sHBBBBBBII")
 HEADER_SIZE = _HEADER.size  # 40
-DESCRIPTOR_SIZE = _DESC.size  # 32
+DESCRIPTOR_SIZE = _DESC.size  # 40
 _CRC_OFFSET = 12
-_ENVELOPE = ("format", "version", "architecture", "modules")
+_STRENGTH = struct.Struct("<I")
 
 
 class PackError(ValueError):
@@ -109,8 +153,6 @@ def validate_ruleset(ruleset: Mapping[str, Any]) -> dict[str, Any]:
     Raises:
         ValueError: Naming the bad field (from ``controllers.ruleset_from_dict``).
     """
-    from controllers import ruleset_from_dict
-
     if not isinstance(ruleset, Mapping):
         raise ValueError(f"a rule set is a JSON object, got {type(ruleset).__name__}")
     ruleset_from_dict(ruleset, np.random.default_rng(0))
@@ -147,35 +189,70 @@ def load_ruleset(source: str | os.PathLike | Mapping[str, Any] | bytes) -> dict[
 
 
 # ----------------------------------------------------------------------------------------
-# packing
+# the strength kind's records
 # ----------------------------------------------------------------------------------------
-
-
-def _ascii_field(text: str, what: str) -> bytes:
-    if not isinstance(text, str) or not text:
-        raise ValueError(f"{what} must be a non-empty string")
-    try:
-        raw = text.encode("ascii")
-    except UnicodeEncodeError:
-        raise ValueError(f"{what} {text!r} must be ASCII to fit the binary header") from None
-    if len(raw) > 16 or b"\0" in raw:
-        raise ValueError(f"{what} {text!r} must be at most 16 ASCII characters (no NUL)")
-    return raw.ljust(16, b"\0")
 
 
 def _nbytes(bits: int) -> int:
     return (bits + 7) // 8
 
 
-def _layout(cfg: Mapping[str, Any]) -> tuple[int, int, int, int, int, int, int]:
-    n = int(cfg["n_conditions"])
-    cb = int(cfg["condition_bits"])
-    ab = int(cfg["action_bits"])
-    cond_bytes = _nbytes(2 * cb)
-    act_bytes = _nbytes(2 * ab)
-    flag_bytes = _nbytes(2 * n + 1)
-    record = n * cond_bytes + act_bytes + flag_bytes + 4
-    return n, cb, ab, cond_bytes, act_bytes, flag_bytes, record
+class StrengthLayout(NamedTuple):
+    """The record layout of a strength module: its sizes and the bytes they take."""
+
+    n_conditions: int
+    condition_bits: int
+    action_bits: int
+
+    @classmethod
+    def of(cls, config: Mapping[str, Any]) -> StrengthLayout:
+        """The layout of a module config (``n_conditions``, ``condition_bits``...)."""
+        return cls(
+            int(config["n_conditions"]), int(config["condition_bits"]), int(config["action_bits"])
+        )
+
+    @property
+    def cond_bytes(self) -> int:
+        """Bytes of one packed condition (``care << b | value``)."""
+        return _nbytes(2 * self.condition_bits)
+
+    @property
+    def act_bytes(self) -> int:
+        """Bytes of the packed action."""
+        return _nbytes(2 * self.action_bits)
+
+    @property
+    def flag_bytes(self) -> int:
+        """Bytes of the flags (:func:`rule_flags`)."""
+        return _nbytes(2 * self.n_conditions + 1)
+
+    @property
+    def record(self) -> int:
+        """Bytes of one record: conditions, action, flags, strength."""
+        return self.n_conditions * self.cond_bytes + self.act_bytes + self.flag_bytes + 4
+
+    @property
+    def shape(self) -> bytes:
+        """The descriptor's 8 shape bytes."""
+        n, cb, ab = self
+        return bytes((n, cb, ab, self.cond_bytes, self.act_bytes, self.flag_bytes, 0, 0))
+
+    def check(self, what: str) -> None:
+        """Raise ``PackError("bad_layout")`` unless the sizes are ones a record can hold."""
+        n, cb, ab = self
+        if not (1 <= n <= MAX_CONDITIONS and 1 <= cb <= MAX_BITS and 1 <= ab <= MAX_BITS):
+            raise PackError(
+                "bad_layout",
+                f"{what}: bad sizes ({n} conditions of {cb} bits, {ab}-bit actions)",
+            )
+
+
+def rule_flags(rule: Rule) -> int:
+    """A rule's flag bits: negated conditions, internal-source conditions, internal rule."""
+    n = len(rule.conditions)
+    flags = sum(int(neg) << j for j, neg in enumerate(rule.negated))
+    flags |= sum(int(src) << (n + j) for j, src in enumerate(rule.sources))
+    return flags | int(rule.internal) << (2 * n)
 
 
 def strength_to_fixed(strength: float) -> int:
@@ -193,6 +270,100 @@ def strength_to_fixed(strength: float) -> int:
     return int(round(s * (1 << STRENGTH_FRAC_BITS)))
 
 
+def _strength_table(name: str, module: Mapping[str, Any]) -> tuple[StrengthLayout, bytes]:
+    """The records of a strength module."""
+    lay = StrengthLayout.of(module["config"])
+    n, cb, ab = lay
+    out = bytearray()
+    for i, entry in enumerate(module["classifiers"]):
+        rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=n)
+        care, value, a_care, a_value = rule.masks()
+        for c, v in zip(care, value, strict=True):
+            out += ((c << cb) | v).to_bytes(lay.cond_bytes, "little")
+        out += ((a_care << ab) | a_value).to_bytes(lay.act_bytes, "little")
+        out += rule_flags(rule).to_bytes(lay.flag_bytes, "little")
+        try:
+            out += _STRENGTH.pack(strength_to_fixed(entry["strength"]))
+        except ValueError as exc:
+            raise ValueError(f"modules.{name}.classifiers[{i}]: {exc}") from None
+    return lay, bytes(out)
+
+
+def _masks(blob: bytes, pos: int, nbytes: int, bits: int, bad: str) -> str:
+    """The 0/1/* string packed as ``care << bits | value`` in ``nbytes`` at ``pos``."""
+    word = int.from_bytes(blob[pos : pos + nbytes], "little")
+    full = (1 << bits) - 1
+    care, value = word >> bits, word & full
+    if care > full or value & ~care:
+        raise PackError("invalid_ruleset", bad)
+    return unmask(care, value, bits)
+
+
+def _strength_classifiers(t: _Table, cfg: dict[str, Any], blob: bytes) -> list[dict[str, Any]]:
+    """Read a strength module's records back (checked against its config)."""
+    lay = t.layout
+    n, cb, ab = lay
+    sizes = (cfg.get("population_size"), cfg.get("n_conditions"),
+             cfg.get("condition_bits"), cfg.get("action_bits"))  # fmt: skip
+    if sizes != (t.population, n, cb, ab):
+        raise PackError(
+            "invalid_ruleset",
+            f"module {t.name!r}: config sizes {sizes} differ from the table's "
+            f"{(t.population, n, cb, ab)} (population, conditions, condition bits, action bits)",
+        )
+    try:
+        lo, hi = float(cfg["min_strength"]), float(cfg["max_strength"])
+    except (KeyError, TypeError, ValueError):
+        raise PackError(
+            "invalid_ruleset", f"module {t.name!r}: config lacks min/max_strength"
+        ) from None
+    classifiers = []
+    p = t.offset
+    for i in range(t.population):
+        where = f"module {t.name!r} rule {i}"
+        conds = []
+        for _j in range(n):
+            conds.append(_masks(blob, p, lay.cond_bytes, cb, f"{where}: bad condition masks"))
+            p += lay.cond_bytes
+        action = _masks(blob, p, lay.act_bytes, ab, f"{where}: bad action masks")
+        p += lay.act_bytes
+        flags = int.from_bytes(blob[p : p + lay.flag_bytes], "little")
+        p += lay.flag_bytes
+        if flags >> (2 * n + 1):
+            raise PackError("invalid_ruleset", f"{where}: bad flag bits")
+        (raw,) = _STRENGTH.unpack_from(blob, p)
+        p += 4
+        try:
+            rule = Rule(
+                tuple(conds),
+                action,
+                negated=tuple(bool(flags >> j & 1) for j in range(n)),
+                internal=bool(flags >> (2 * n) & 1),
+                sources=tuple(bool(flags >> (n + j) & 1) for j in range(n)),
+            )
+        except ValueError as exc:
+            raise PackError("invalid_ruleset", f"{where}: {exc}") from None
+        classifiers.append({"rule": str(rule), "strength": min(max(raw * STRENGTH_STEP, lo), hi)})
+    return classifiers
+
+
+# ----------------------------------------------------------------------------------------
+# packing
+# ----------------------------------------------------------------------------------------
+
+
+def _ascii_field(text: str, what: str) -> bytes:
+    if not isinstance(text, str) or not text:
+        raise ValueError(f"{what} must be a non-empty string")
+    try:
+        raw = text.encode("ascii")
+    except UnicodeEncodeError:
+        raise ValueError(f"{what} {text!r} must be ASCII to fit the binary header") from None
+    if len(raw) > 16 or b"\0" in raw:
+        raise ValueError(f"{what} {text!r} must be at most 16 ASCII characters (no NUL)")
+    return raw.ljust(16, b"\0")
+
+
 def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
     """Pack a rule set into the binary (see the module docstring for the layout).
 
@@ -200,68 +371,47 @@ def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
         ruleset: The rule-set envelope (validated here with the controllers' loader).
 
     Returns:
-        The binary, CRC included.
+        The binary (format :data:`FORMAT_VERSION`), CRC included.
 
     Raises:
-        ValueError: If the rule set is invalid, a name does not fit the header, or a
-            strength does not fit the fixed-point format.
+        ValueError: If the rule set is invalid, has a module of a kind the binary does not
+            carry yet, a name does not fit the header, or a strength does not fit the
+            fixed-point format.
     """
-    from controllers import Rule
-
     rs = validate_ruleset(ruleset)
     arch = _ascii_field(rs["architecture"], "architecture")
     modules = rs["modules"]
-    names = list(modules)
-    if len(names) > 0xFFFF:
+    if len(modules) > 0xFFFF:
         raise ValueError("too many modules for the binary (at most 65535)")
     descs: list[bytes] = []
     tables: list[bytes] = []
     configs: list[dict[str, Any]] = []
-    offset = HEADER_SIZE + DESCRIPTOR_SIZE * len(names)
-    for name in names:
-        mod = modules[name]
-        cfg = dict(mod["config"])
-        configs.append(cfg)
-        n, cb, ab, cond_bytes, act_bytes, flag_bytes, record = _layout(cfg)
-        classifiers = mod["classifiers"]
-        pop = len(classifiers)
-        if pop > 0xFFFF:
-            raise ValueError(f"modules.{name}: at most 65535 classifiers fit the binary")
-        out = bytearray()
-        for i, entry in enumerate(classifiers):
-            rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=n)
-            care, value, a_care, a_value = rule.masks()
-            for c, v in zip(care, value, strict=True):
-                out += ((c << cb) | v).to_bytes(cond_bytes, "little")
-            out += ((a_care << ab) | a_value).to_bytes(act_bytes, "little")
-            flags = 0
-            for j, neg in enumerate(rule.negated):
-                flags |= int(neg) << j
-            for j, src in enumerate(getattr(rule, "sources", ())):
-                flags |= int(src) << (n + j)
-            flags |= int(rule.internal) << (2 * n)
-            out += flags.to_bytes(flag_bytes, "little")
-            try:
-                out += struct.pack("<I", strength_to_fixed(entry["strength"]))
-            except ValueError as exc:
-                raise ValueError(f"modules.{name}.classifiers[{i}]: {exc}") from None
+    offset = HEADER_SIZE + DESCRIPTOR_SIZE * len(modules)
+    for name, mod in modules.items():
+        kind = mod.get("kind", DEFAULT_KIND)
+        if kind not in KIND_CODES:
+            raise ValueError(
+                f"modules.{name}: a {kind!r} module does not fit the binary yet (it carries "
+                f"{', '.join(KIND_CODES)} modules)"
+            )
+        configs.append(dict(mod["config"]))
+        lay, table = _strength_table(name, mod)
+        pop = len(mod["classifiers"])
         descs.append(
             _DESC.pack(
                 _ascii_field(name, "module name"),
+                KIND_CODES[kind],
+                0,
+                lay.record,
                 pop,
-                n,
-                cb,
-                ab,
-                cond_bytes,
-                act_bytes,
-                record,
+                lay.shape,
                 offset,
-                len(out),
+                len(table),
             )
         )
-        tables.append(bytes(out))
-        offset += len(out)
-    extra = {k: v for k, v in rs.items() if k not in _ENVELOPE}
+        tables.append(table)
+        offset += len(table)
+    extra = {k: v for k, v in rs.items() if k not in ENVELOPE_KEYS}
     meta = json.dumps(
         {"configs": configs, "extra": extra}, sort_keys=True, separators=(",", ":")
     ).encode("utf-8")
@@ -277,7 +427,7 @@ def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
         total,
         0,
         arch,
-        len(names),
+        len(modules),
         STRENGTH_FRAC_BITS,
         0,
         len(meta),
@@ -294,9 +444,25 @@ def binary_crc(blob: bytes) -> int:
     return zlib.crc32(b)
 
 
+def header_crc(blob: bytes) -> int:
+    """The CRC-32 a binary's header holds (the rule set's identity in exports and C)."""
+    return struct.unpack_from("<I", blob, _CRC_OFFSET)[0]
+
+
 # ----------------------------------------------------------------------------------------
 # unpacking (the node's checks)
 # ----------------------------------------------------------------------------------------
+
+
+class _Table(NamedTuple):
+    """One module descriptor, as read."""
+
+    name: str
+    kind: str
+    population: int
+    layout: StrengthLayout
+    offset: int
+    size: int
 
 
 def _text(raw: bytes, what: str) -> str:
@@ -309,11 +475,11 @@ def _text(raw: bytes, what: str) -> str:
         raise PackError("bad_layout", f"{what} is not ASCII") from None
 
 
-def check_header(blob: bytes) -> tuple[int, int]:
+def check_header(blob: bytes) -> tuple[int, int, int]:
     """The checks of the header: length, magic, version, sizes and CRC.
 
     Returns:
-        ``(number of modules, metadata size)``.
+        ``(format version, number of modules, metadata size)``.
 
     Raises:
         PackError: With the reason of the first failed check.
@@ -329,10 +495,11 @@ def check_header(blob: bytes) -> tuple[int, int]:
     )
     if magic != MAGIC:
         raise PackError("bad_magic", f"bad magic {magic!r}: not an animat rule-set binary")
-    if version != FORMAT_VERSION:
+    if version not in READ_VERSIONS:
         raise PackError(
             "unsupported_version",
-            f"unsupported format version {version}; this node reads version {FORMAT_VERSION}",
+            f"unsupported format version {version}; this node reads versions "
+            f"{', '.join(map(str, READ_VERSIONS))}",
             version,
         )
     if hsize != HEADER_SIZE:
@@ -359,62 +526,80 @@ def check_header(blob: bytes) -> tuple[int, int]:
             "bad_layout",
             f"bad header fields: {n_mod} modules, {frac} fraction bits, flags {flags}",
         )
-    return n_mod, meta_size
+    return version, n_mod, meta_size
+
+
+def _descriptor_v1(blob: bytes, pos: int, k: int) -> _Table:
+    name_raw, pop, n, cb, ab, cond_bytes, act_bytes, record, off, size = _DESC_V1.unpack_from(
+        blob, pos
+    )
+    name = _text(name_raw, f"module {k} name")
+    lay = StrengthLayout(n, cb, ab)
+    lay.check(f"module {name!r}")
+    if (cond_bytes, act_bytes, record) != (lay.cond_bytes, lay.act_bytes, lay.record):
+        raise PackError("bad_layout", f"module {name!r}: record layout does not match sizes")
+    return _Table(name, DEFAULT_KIND, pop, lay, off, size)
+
+
+def _descriptor(blob: bytes, pos: int, k: int) -> _Table:
+    name_raw, code, reserved, record, pop, shape, off, size = _DESC.unpack_from(blob, pos)
+    name = _text(name_raw, f"module {k} name")
+    if code not in _KIND_NAMES:
+        known = ", ".join(f"{c} = {kind}" for c, kind in _KIND_NAMES.items())
+        raise PackError(
+            "bad_layout",
+            f"module {name!r}: learner kind code {code} is not one this node reads ({known})",
+        )
+    lay = StrengthLayout(*shape[:3])
+    lay.check(f"module {name!r}")
+    if reserved or shape != lay.shape or record != lay.record:
+        raise PackError("bad_layout", f"module {name!r}: record layout does not match sizes")
+    return _Table(name, _KIND_NAMES[code], pop, lay, off, size)
+
+
+def _tables(blob: bytes, version: int, n_mod: int) -> tuple[list[_Table], int]:
+    """The module descriptors, checked to tile the binary; and where the metadata starts."""
+    read, size = (_descriptor_v1, _DESC_V1.size) if version == 1 else (_descriptor, _DESC.size)
+    expect = HEADER_SIZE + size * n_mod
+    if expect > len(blob):
+        raise PackError("bad_layout", f"{n_mod} module descriptors do not fit the binary")
+    tables = []
+    for k in range(n_mod):
+        t = read(blob, HEADER_SIZE + size * k, k)
+        if t.population < 1:
+            raise PackError("bad_layout", f"module {t.name!r}: no classifiers")
+        end = t.offset + t.size
+        if t.offset != expect or t.size != t.population * t.layout.record or end > len(blob):
+            raise PackError(
+                "bad_layout",
+                f"module {t.name!r}: table at {t.offset}+{t.size} does not fit the binary",
+            )
+        expect = end
+        tables.append(t)
+    return tables, expect
 
 
 def unpack_ruleset(blob: bytes) -> dict[str, Any]:
-    """Check a rule-set binary and read it back into the JSON envelope.
+    """Check a rule-set binary (format version 1 or 2) and read it back into the envelope.
 
     Returns:
-        The rule set (validated by the controllers' loader), strengths rounded to the
-        fixed-point precision and clamped into each module's strength bounds.
+        The rule set (validated by the controllers' loader), every module with its
+        ``kind``, strengths rounded to the fixed-point precision and clamped into each
+        module's strength bounds.
 
     Raises:
         PackError: A ValueError whose ``reason`` names the failed check.
     """
-    from controllers import Rule
-    from controllers.rules import unmask
-
     blob = bytes(blob)
-    n_mod, meta_size = check_header(blob)
+    version, n_mod, meta_size = check_header(blob)
     arch = _text(blob[16:32], "architecture")
-    pos = HEADER_SIZE
-    end_desc = HEADER_SIZE + DESCRIPTOR_SIZE * n_mod
-    if end_desc > len(blob):
-        raise PackError("bad_layout", f"{n_mod} module descriptors do not fit the binary")
-    descs = []
-    expect = end_desc
-    for k in range(n_mod):
-        name_raw, pop, n, cb, ab, cond_bytes, act_bytes, record, off, size = _DESC.unpack_from(
-            blob, pos
-        )
-        pos += DESCRIPTOR_SIZE
-        name = _text(name_raw, f"module {k} name")
-        if not (1 <= n <= 8 and 1 <= cb <= 62 and 1 <= ab <= 62 and pop >= 1):
-            raise PackError(
-                "bad_layout",
-                f"module {name!r}: bad sizes ({pop} rules, {n} conditions of {cb} bits, "
-                f"{ab}-bit actions)",
-            )
-        flag_bytes = _nbytes(2 * n + 1)
-        if (cond_bytes, act_bytes, record) != (
-            _nbytes(2 * cb),
-            _nbytes(2 * ab),
-            n * _nbytes(2 * cb) + _nbytes(2 * ab) + flag_bytes + 4,
-        ):
-            raise PackError("bad_layout", f"module {name!r}: record layout does not match sizes")
-        if off != expect or size != pop * record or off + size > len(blob):
-            raise PackError(
-                "bad_layout", f"module {name!r}: table at {off}+{size} does not fit the binary"
-            )
-        expect = off + size
-        descs.append((name, pop, n, cb, ab, cond_bytes, act_bytes, flag_bytes, record, off))
-    if expect + meta_size != len(blob):
+    tables, meta_at = _tables(blob, version, n_mod)
+    if meta_at + meta_size != len(blob):
         raise PackError(
-            "bad_layout", f"metadata of {meta_size} bytes at {expect} does not end the binary"
+            "bad_layout", f"metadata of {meta_size} bytes at {meta_at} does not end the binary"
         )
     try:
-        meta = json.loads(blob[expect:].decode("utf-8"))
+        meta = json.loads(blob[meta_at:].decode("utf-8"))
         configs = meta["configs"]
         extra = meta["extra"]
         if not isinstance(configs, list) or not isinstance(extra, dict):
@@ -425,75 +610,26 @@ def unpack_ruleset(blob: bytes) -> dict[str, Any]:
         raise PackError(
             "invalid_ruleset", f"metadata has {len(configs)} configs for {n_mod} modules"
         )
-    names = [d[0] for d in descs]
+    names = [t.name for t in tables]
     if len(set(names)) != len(names):
         raise PackError("invalid_ruleset", f"module names repeat: {names}")
-    modules: dict[str, Any] = {}
-    for (name, pop, n, cb, ab, cond_bytes, act_bytes, flag_bytes, _rec, off), cfg in zip(
-        descs, configs, strict=True
-    ):
-        if not isinstance(cfg, dict):
-            raise PackError("invalid_ruleset", f"module {name!r}: config is not an object")
-        sizes = (cfg.get("population_size"), cfg.get("n_conditions"),
-                 cfg.get("condition_bits"), cfg.get("action_bits"))  # fmt: skip
-        if sizes != (pop, n, cb, ab):
-            raise PackError(
-                "invalid_ruleset",
-                f"module {name!r}: config sizes {sizes} differ from the table's "
-                f"{(pop, n, cb, ab)} (population, conditions, condition bits, action bits)",
-            )
-        try:
-            lo, hi = float(cfg["min_strength"]), float(cfg["max_strength"])
-        except (KeyError, TypeError, ValueError):
-            raise PackError(
-                "invalid_ruleset", f"module {name!r}: config lacks min/max_strength"
-            ) from None
-        cmask, amask = (1 << cb) - 1, (1 << ab) - 1
-        classifiers = []
-        p = off
-        for i in range(pop):
-            conds = []
-            for _j in range(n):
-                word = int.from_bytes(blob[p : p + cond_bytes], "little")
-                p += cond_bytes
-                care, value = word >> cb, word & cmask
-                if care > cmask or value & ~care:
-                    raise PackError(
-                        "invalid_ruleset", f"module {name!r} rule {i}: bad condition masks"
-                    )
-                conds.append(unmask(care, value, cb))
-            word = int.from_bytes(blob[p : p + act_bytes], "little")
-            p += act_bytes
-            a_care, a_value = word >> ab, word & amask
-            if a_care > amask or a_value & ~a_care:
-                raise PackError("invalid_ruleset", f"module {name!r} rule {i}: bad action masks")
-            flags = int.from_bytes(blob[p : p + flag_bytes], "little")
-            p += flag_bytes
-            if flags >> (2 * n + 1):
-                raise PackError("invalid_ruleset", f"module {name!r} rule {i}: bad flag bits")
-            (raw,) = struct.unpack_from("<I", blob, p)
-            p += 4
-            try:
-                rule = Rule(
-                    tuple(conds),
-                    unmask(a_care, a_value, ab),
-                    negated=tuple(bool(flags >> j & 1) for j in range(n)),
-                    internal=bool(flags >> (2 * n) & 1),
-                    sources=tuple(bool(flags >> (n + j) & 1) for j in range(n)),
-                )
-            except ValueError as exc:
-                raise PackError("invalid_ruleset", f"module {name!r} rule {i}: {exc}") from None
-            strength = min(max(raw * STRENGTH_STEP, lo), hi)
-            classifiers.append({"rule": str(rule), "strength": strength})
-        modules[name] = {"config": cfg, "classifiers": classifiers}
-    clash = [k for k in extra if k in _ENVELOPE]
+    clash = [k for k in extra if k in ENVELOPE_KEYS]
     if clash:
         raise PackError(
             "invalid_ruleset", f"metadata extra fields clash with the envelope: {clash}"
         )
+    modules: dict[str, Any] = {}
+    for t, cfg in zip(tables, configs, strict=True):
+        if not isinstance(cfg, dict):
+            raise PackError("invalid_ruleset", f"module {t.name!r}: config is not an object")
+        modules[t.name] = {
+            "kind": t.kind,
+            "config": cfg,
+            "classifiers": _strength_classifiers(t, cfg, blob),
+        }
     out: dict[str, Any] = {
-        "format": "animat-ruleset",
-        "version": 1,
+        "format": RULESET_FORMAT,
+        "version": RULESET_VERSION,
         "architecture": arch,
         "modules": modules,
         **extra,
@@ -503,153 +639,3 @@ def unpack_ruleset(blob: bytes) -> dict[str, Any]:
     except ValueError as exc:
         raise PackError("invalid_ruleset", f"invalid rule set: {exc}") from None
     return out
-
-
-# ----------------------------------------------------------------------------------------
-# C header
-# ----------------------------------------------------------------------------------------
-
-
-def _c_ident(name: str) -> str:
-    ident = re.sub(r"[^0-9A-Za-z_]", "_", name)
-    if not ident or ident[0].isdigit():
-        ident = "m_" + ident
-    return ident
-
-
-def _c_type(bits: int) -> str:
-    for width in (8, 16, 32, 64):
-        if bits <= width:
-            return f"uint{width}_t"
-    raise ValueError(f"{bits} bits do not fit a C integer")  # pragma: no cover
-
-
-def _c_int(v: int, bits: int) -> str:
-    suffix = "ull" if bits > 32 else ("u" if bits > 16 else "")
-    return f"0x{v:x}{suffix}" if bits > 8 else str(v)
-
-
-def _c_rows(values: list[str], per_line: int = 12, indent: str = "    ") -> str:
-    lines = []
-    for i in range(0, len(values), per_line):
-        lines.append(indent + ", ".join(values[i : i + per_line]) + ",")
-    return "\n".join(lines)
-
-
-def _c_string(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
-
-
-def ruleset_to_c(source: Mapping[str, Any] | bytes, prefix: str = "animat") -> str:
-    """A C99 header with the packed tables of a rule set, for firmware.
-
-    Declarations are always visible; define ``<PREFIX>_RULESET_IMPLEMENTATION`` in exactly one
-    translation unit to get the definitions (stb style), so the header compiles warning-free
-    with ``cc -std=c99 -Wall -Wextra -pedantic``. Per module ``m``: ``<prefix>_m_care`` and
-    ``<prefix>_m_value`` ``[population][n_conditions]`` condition masks, ``_action_care`` and
-    ``_action_value``, ``_flags`` (the binary's flag bits), ``_strength_q16`` (Q16.16), and
-    ``#define`` s of its sizes and numeric/boolean/string config fields; plus
-    ``<prefix>_ruleset_bin``, the binary exactly as deployed over CAN, with its CRC-32.
-
-    Args:
-        source: A rule-set dict or its binary.
-        prefix: C identifier prefix (letters, digits, underscores).
-
-    Raises:
-        ValueError: If the rule set is invalid or the prefix is not a C identifier.
-    """
-    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", prefix or ""):
-        raise ValueError(f"prefix must be a C identifier like 'animat', got {prefix!r}")
-    blob = bytes(source) if isinstance(source, bytes | bytearray) else pack_ruleset(source)
-    rs = unpack_ruleset(blob)
-    from controllers import Rule
-
-    P = prefix.upper()
-    crc = struct.unpack_from("<I", blob, _CRC_OFFSET)[0]
-    guard = f"{P}_RULESET_H"
-    impl = f"{P}_RULESET_IMPLEMENTATION"
-    decl: list[str] = []
-    defs: list[str] = []
-    head = [
-        f"/* Generated by animat (sim2real.ruleset_to_c): architecture {rs['architecture']!s},",
-        f" * {len(rs['modules'])} module(s), binary format {FORMAT_VERSION}, CRC-32 0x{crc:08x}.",
-        " * Strengths are unsigned Q16.16 (value / 65536). Condition j of rule i matches",
-        " * message m when (m & care[i][j]) == value[i][j]; flags (n conditions): bit j",
-        " * negated, bit n+j reads internal messages, bit 2n internal classifier. Define",
-        f" * {impl} in one .c file for the definitions. */",
-        f"#ifndef {guard}",
-        f"#define {guard}",
-        "",
-        "#include <stdint.h>",
-        "",
-        f"#define {P}_RULESET_FORMAT_VERSION {FORMAT_VERSION}",
-        f"#define {P}_RULESET_CRC32 0x{crc:08x}u",
-        f"#define {P}_RULESET_SIZE {len(blob)}u",
-        f"#define {P}_RULESET_ARCHITECTURE {_c_string(rs['architecture'])}",
-        f"#define {P}_RULESET_N_MODULES {len(rs['modules'])}",
-        f"#define {P}_STRENGTH_FRAC_BITS {STRENGTH_FRAC_BITS}",
-        "",
-    ]
-    seen: set[str] = set()
-    for idx, (name, mod) in enumerate(rs["modules"].items()):
-        ident = _c_ident(name)
-        if ident in seen:
-            ident = f"{ident}_{idx}"
-        seen.add(ident)
-        cfg = mod["config"]
-        n, cb, ab = int(cfg["n_conditions"]), int(cfg["condition_bits"]), int(cfg["action_bits"])
-        pop = len(mod["classifiers"])
-        M = f"{P}_{ident.upper()}"
-        m = f"{prefix}_{ident}"
-        head.append(f"/* module {idx}: {_c_string(name)} */")
-        head += [
-            f"#define {M}_INDEX {idx}",
-            f"#define {M}_POPULATION {pop}",
-            f"#define {M}_N_CONDITIONS {n}",
-            f"#define {M}_CONDITION_BITS {cb}",
-            f"#define {M}_ACTION_BITS {ab}",
-        ]
-        for key, value in cfg.items():
-            k = re.sub(r"[^0-9A-Za-z_]", "_", str(key)).upper()
-            if isinstance(value, bool):
-                head.append(f"#define {M}_CFG_{k} {int(value)}")
-            elif isinstance(value, int):
-                head.append(f"#define {M}_CFG_{k} {value}")
-            elif isinstance(value, float):
-                head.append(f"#define {M}_CFG_{k} {value!r}")
-            elif isinstance(value, str):
-                head.append(f"#define {M}_CFG_{k} {_c_string(value)}")
-        ct, at = _c_type(cb), _c_type(ab)
-        care_rows, val_rows, acare, aval, flags, strength = [], [], [], [], [], []
-        for entry in mod["classifiers"]:
-            rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=n)
-            care, value, a_care, a_value = rule.masks()
-            care_rows.append("{" + ", ".join(_c_int(c, cb) for c in care) + "}")
-            val_rows.append("{" + ", ".join(_c_int(v, cb) for v in value) + "}")
-            acare.append(_c_int(a_care, ab))
-            aval.append(_c_int(a_value, ab))
-            f = sum(int(x) << j for j, x in enumerate(rule.negated))
-            f |= sum(int(x) << (n + j) for j, x in enumerate(getattr(rule, "sources", ())))
-            f |= int(rule.internal) << (2 * n)
-            flags.append(f"0x{f:x}u")
-            strength.append(f"{strength_to_fixed(entry['strength'])}u")
-        arrays = [
-            (f"const {ct} {m}_care[{pop}][{n}]", care_rows, 4),
-            (f"const {ct} {m}_value[{pop}][{n}]", val_rows, 4),
-            (f"const {at} {m}_action_care[{pop}]", acare, 12),
-            (f"const {at} {m}_action_value[{pop}]", aval, 12),
-            (f"const uint32_t {m}_flags[{pop}]", flags, 8),
-            (f"const uint32_t {m}_strength_q16[{pop}]", strength, 8),
-        ]
-        for sig, values, per in arrays:
-            decl.append(f"extern {sig};")
-            defs.append(f"{sig} = {{\n{_c_rows(values, per)}\n}};")
-        head.append("")
-    decl.append(f"extern const uint8_t {prefix}_ruleset_bin[{len(blob)}];")
-    defs.append(
-        f"const uint8_t {prefix}_ruleset_bin[{len(blob)}] = {{\n"
-        + _c_rows([f"0x{b:02x}" for b in blob], 16)
-        + "\n};"
-    )
-    text = "\n".join(head + decl) + f"\n\n#ifdef {impl}\n" + "\n".join(defs)
-    return text + f"\n#endif /* {impl} */\n\n#endif /* {guard} */\n"

@@ -5,6 +5,13 @@ decoded with cantools. Like ODrive's CANSimple, an 11-bit arbitration id is
 ``node_id << 5 | cmd_id``: the DBC's id for node 1 minus 32 is the command id, and node
 ``n`` uses ``n << 5 | cmd_id``. Node ids are 0..62 (63 is CANSimple's broadcast id, not used).
 
+The codes both ends share come from the DBC's value tables, read once at import: node
+states (:data:`STATES`), fault codes (:data:`FAULTS`), decision statuses
+(:data:`DECISIONS`) and deploy reasons (:data:`REASONS`). The modalities of ``SensorMsgs``
+(:data:`MODALITIES`) are ``contract.MODALITY_WIDTHS``, checked against the DBC's signals.
+Importing this module fails (``LookupError``, naming the value or signal) when the DBC
+lacks something the code needs.
+
 :class:`Protocol` binds the DBC to one node id. :meth:`Protocol.decode` is strict: a frame
 is valid only when its id is one of this node's, it is a classic data frame with a standard
 id, its length is the DBC's and every signal lies within the DBC's range; anything else
@@ -16,13 +23,15 @@ raises :class:`InvalidFrame` naming what is wrong (the node counts and ignores t
 from __future__ import annotations
 
 import functools
-from collections.abc import Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import can
 import cantools
+
+from contract import MODALITY_WIDTHS
 
 #: The DBC file (``importlib.resources`` would work too; the package data is installed).
 DBC_PATH = Path(__file__).with_name("robot.dbc")
@@ -31,35 +40,77 @@ DBC_NODE_ID = 1
 #: Largest usable node id (63 is CANSimple's broadcast id).
 MAX_NODE_ID = 62
 
-#: Node states (the DBC's ``Heartbeat.State`` values).
-INIT, READY, RUNNING, FAULT, ESTOP = range(5)
-STATE_NAMES = ("init", "ready", "running", "fault", "estop")
-#: Fault codes (``Heartbeat.FaultCode``).
-FAULT_NONE, FAULT_BUS, FAULT_ROBOT = range(3)
-FAULT_NAMES = ("none", "bus_error", "robot_error")
 
-#: Modalities carried by ``SensorMsgs``: (observation name, DBC signal, bits); the order is
-#: the bit order of ``SensorMsgs.Present`` and the order of a received observation's
-#: messages (the order ``SimRobot`` reports them in).
-MODALITIES: tuple[tuple[str, str, int], ...] = (
-    ("us", "Us", 4),
-    ("ir", "Ir", 4),
-    ("touch", "Touch", 4),
-    ("light", "Light", 4),
-    ("light_dist", "LightDist", 6),
-    ("light_b", "LightB", 4),
-    ("light_b_dist", "LightBDist", 6),
-    ("heat", "Heat", 4),
-    ("food", "Food", 4),
-    ("predator", "Predator", 4),
+class InvalidFrame(ValueError):
+    """A frame that is not a valid frame of this node's protocol (the node ignores it)."""
+
+
+@functools.cache
+def load_dbc() -> cantools.database.can.Database:
+    """The protocol database, loaded once (strict: overlapping signals are an error)."""
+    return cantools.database.load_file(str(DBC_PATH), strict=True)
+
+
+def value_codes(message: str, signal: str, needed: Iterable[str] = ()) -> dict[str, int]:
+    """A signal's value table in the DBC, as ``{name: code}``.
+
+    Args:
+        message: The DBC message, e.g. ``"Heartbeat"``.
+        signal: One of its signals with a value table, e.g. ``"State"``.
+        needed: Names the caller relies on.
+
+    Raises:
+        LookupError: If the DBC has no such message or signal, or its value table lacks one
+            of ``needed``.
+    """
+    try:
+        sig = load_dbc().get_message_by_name(message).get_signal_by_name(signal)
+    except KeyError:
+        raise LookupError(f"robot.dbc has no signal {message}.{signal}") from None
+    table = {str(name): int(code) for code, name in (sig.choices or {}).items()}
+    missing = [n for n in needed if n not in table]
+    if missing:
+        raise LookupError(
+            f"robot.dbc's {message}.{signal} lacks the value(s) {', '.join(missing)} "
+            f"(it has {', '.join(table) or 'no value table'})"
+        )
+    return table
+
+
+def _names(codes: dict[str, int]) -> dict[int, str]:
+    return {code: name for name, code in codes.items()}
+
+
+#: Node states (``Heartbeat.State``; ``CycleStatus.State`` has the same table): name -> code.
+STATES = value_codes("Heartbeat", "State", ("init", "ready", "running", "fault", "estop"))
+if value_codes("CycleStatus", "State") != STATES:
+    raise LookupError("robot.dbc: CycleStatus.State and Heartbeat.State differ in their values")
+INIT, READY, RUNNING, FAULT, ESTOP = (
+    STATES[n] for n in ("init", "ready", "running", "fault", "estop")
 )
-#: Sides of the raw range frames, in the order of ``Observation.raw`` (N, E, S, W).
-SIDES = ("North", "East", "South", "West")
+#: State code -> name.
+STATE_NAMES = _names(STATES)
 
-#: ``Reward.Module`` value meaning "the whole controller" (one scalar payoff).
-ALL_MODULES = 255
+#: Fault codes (``Heartbeat.FaultCode``): name -> code.
+FAULTS = value_codes("Heartbeat", "FaultCode", ("none", "bus_error", "robot_error"))
+FAULT_NONE, FAULT_BUS, FAULT_ROBOT = (FAULTS[n] for n in ("none", "bus_error", "robot_error"))
+#: Fault code -> name.
+FAULT_NAMES = _names(FAULTS)
 
-#: Deploy reasons: DBC name -> what it means (``DeployResult.Reason``).
+#: What each decision status means (``Decision.Status``), for the host's errors.
+DECISION_TEXT: dict[str, str] = {
+    "ok": "decided",
+    "no_ruleset": "no rule set deployed",
+    "onboard_off": "onboard execution is off",
+    "error": "the onboard decision failed",
+}
+#: Decision statuses (``Decision.Status``): name -> code.
+DECISIONS = value_codes("Decision", "Status", DECISION_TEXT)
+DECIDE_OK, DECIDE_NO_RULESET, DECIDE_OFF, DECIDE_ERROR = (
+    DECISIONS[n] for n in ("ok", "no_ruleset", "onboard_off", "error")
+)
+
+#: What each deploy reason means (``DeployResult.Reason``).
 REASON_TEXT: dict[str, str] = {
     "ok": "accepted",
     "truncated": "the binary is shorter than its header says (truncated transfer or file)",
@@ -75,30 +126,52 @@ REASON_TEXT: dict[str, str] = {
     "too_large": "the announced transfer is larger than the node accepts",
     "transport_error": "ISO-TP transport error",
 }
+#: Deploy reasons (``DeployResult.Reason``): name -> code.
+REASONS = value_codes("DeployResult", "Reason", REASON_TEXT)
+#: Deploy reason code -> name.
+REASON_NAMES = _names(REASONS)
 
 
-class InvalidFrame(ValueError):
-    """A frame that is not a valid frame of this node's protocol (the node ignores it)."""
+def _signal_name(modality: str) -> str:
+    """The ``SensorMsgs`` signal of a modality: ``"light_b_dist"`` -> ``"LightBDist"``."""
+    return "".join(part.capitalize() for part in modality.split("_"))
 
 
-@functools.cache
-def load_dbc() -> cantools.database.can.Database:
-    """The protocol database, loaded once (strict: overlapping signals are an error)."""
-    return cantools.database.load_file(str(DBC_PATH), strict=True)
+def _modalities() -> tuple[tuple[str, str, int], ...]:
+    sensor = {s.name: s for s in load_dbc().get_message_by_name("SensorMsgs").signals}
+    out = []
+    for name, bits in MODALITY_WIDTHS.items():
+        signal = _signal_name(name)
+        if signal not in sensor or sensor[signal].length != bits:
+            got = f"{sensor[signal].length} bits" if signal in sensor else "no such signal"
+            raise LookupError(
+                f"robot.dbc: SensorMsgs.{signal} must carry modality {name!r} in {bits} bits "
+                f"(contract.MODALITY_WIDTHS), found {got}"
+            )
+        out.append((name, signal, bits))
+    others = set(sensor) - {s for _, s, _ in out} - {"Present", "Cycle8"}
+    if others or sensor["Present"].length != len(out):
+        raise LookupError(
+            f"robot.dbc: SensorMsgs must carry exactly the {len(out)} modalities of "
+            f"contract.MODALITY_WIDTHS and a {len(out)}-bit Present (extra: {sorted(others)})"
+        )
+    return tuple(out)
 
 
-def reason_names() -> dict[int, str]:
-    """``DeployResult.Reason`` codes -> names, from the DBC's value table."""
-    sig = load_dbc().get_message_by_name("DeployResult").get_signal_by_name("Reason")
-    return {int(k): str(v) for k, v in sig.choices.items()}
+#: Modalities carried by ``SensorMsgs``: (observation name, DBC signal, bits), in the order of
+#: ``contract.MODALITY_WIDTHS``, which is the bit order of ``SensorMsgs.Present`` and the
+#: order of a received observation's messages (the order ``SimRobot`` reports them in).
+MODALITIES: tuple[tuple[str, str, int], ...] = _modalities()
+#: Sides of the raw range frames, in the order of ``Observation.raw`` (N, E, S, W).
+SIDES = ("North", "East", "South", "West")
+#: The largest distance (m) each raw range frame carries, by modality: the DBC's range.
+RAW_MAX = {
+    name: float(load_dbc().get_message_by_name(message).get_signal_by_name("North").maximum)
+    for name, message in (("us", "RawUs"), ("ir", "RawIr"))
+}
 
-
-def reason_code(name: str) -> int:
-    """The ``DeployResult.Reason`` code of a reason name (``"crc_mismatch"`` -> 5)."""
-    for code, n in reason_names().items():
-        if n == name:
-            return code
-    raise KeyError(f"no deploy reason {name!r} in robot.dbc")
+#: ``Reward.Module`` value meaning "the whole controller" (one scalar payoff).
+ALL_MODULES = 255
 
 
 @dataclass(frozen=True)
@@ -191,15 +264,6 @@ class Protocol:
             is_extended_id=False,
         )
 
-    def encode_raw(self, name: str, data: bytes) -> can.Message:
-        """A frame of this node with raw data (ISO-TP segments); the length must be the DBC's."""
-        spec = self._by_name[name]
-        if len(data) != spec.length:
-            raise ValueError(f"{name} carries {spec.length} bytes, got {len(data)}")
-        return can.Message(
-            arbitration_id=(self.node_id << 5) | spec.cmd, data=data, is_extended_id=False
-        )
-
     def is_mine(self, msg: can.Message) -> bool:
         """Whether a frame's id lies in this node's id block (``node_id << 5`` .. ``+ 31``)."""
         return (
@@ -266,15 +330,6 @@ class Protocol:
         return spec.name, values
 
 
-def is_valid_for(proto: Protocol, msg: can.Message, sender: str | None = None) -> bool:
-    """Whether :meth:`Protocol.decode` accepts the frame."""
-    try:
-        proto.decode(msg, sender)
-    except InvalidFrame:
-        return False
-    return True
-
-
 def _num(v: float) -> str:
     return str(int(v)) if float(v).is_integer() else f"{v:.10g}"
 
@@ -322,8 +377,3 @@ def protocol_table() -> str:
             f"| {sigs or '-'} | {comment} |"
         )
     return "\n".join(rows)
-
-
-def signals_of(name: str) -> Mapping[str, Any]:
-    """The DBC's signals of a message by name (for peers and tests)."""
-    return {s.name: s for s in load_dbc().get_message_by_name(name).signals}

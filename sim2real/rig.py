@@ -11,6 +11,7 @@ frames never leave the process (never ``udp_multicast``, whose traffic leaves lo
 
 from __future__ import annotations
 
+import functools
 import os
 import threading
 import time
@@ -99,18 +100,20 @@ class Rig:
             "node": dict(self.node.stats),
         }
 
-    def _teardown(self) -> None:
-        if self.closed:
-            return
-        self.closed = True
-        try:
-            self.node.stop()
-            if self.notifier is not None:
-                self.notifier.stop()  # stops its listeners too: the log file is complete
-        finally:
-            for b in (self.host_bus, self.node_bus, self.monitor):
-                if b is not None:
-                    b.shutdown()
+
+def _teardown(rig: Rig) -> None:
+    """Stop the rig's node and listeners, then shut its buses (once; closing the robot)."""
+    if rig.closed:
+        return
+    rig.closed = True
+    try:
+        rig.node.stop()
+        if rig.notifier is not None:
+            rig.notifier.stop()  # stops its listeners too: the log file is complete
+    finally:
+        for b in (rig.host_bus, rig.node_bus, rig.monitor):
+            if b is not None:
+                b.shutdown()
 
 
 def virtual_rig(
@@ -196,7 +199,7 @@ def virtual_rig(
             timeout_s=timeout_s,
             retry_s=retry_s,
             control_period=robot.control_period,
-            on_close=rig._teardown,
+            on_close=functools.partial(_teardown, rig),
         )
         if ruleset is not None:
             rig.deployed_crc = rig.robot.deploy(ruleset, timeout_s=max(timeout_s, 10.0))
@@ -204,6 +207,6 @@ def virtual_rig(
         if rig.robot is not None:
             rig.robot.close()
         else:
-            rig._teardown()
+            _teardown(rig)
         raise
     return rig

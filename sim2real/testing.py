@@ -47,9 +47,13 @@ def wait_until(cond: Callable[[], bool], timeout: float = 5.0, step: float = 0.0
 class RecordingRobot(RobotInterface):
     """Wraps a robot and records every step: ``(time.monotonic() at start, motor, x, y)``.
 
+    It has no ``set_speed``: to a node it is a robot without speed control.
+
     Args:
         inner: The robot to wrap (a ``SimRobot``: its ``robot_position`` is recorded).
-        fail: Make ``step`` raise ``RuntimeError`` while this is set (a robot fault).
+
+    Attributes:
+        fail: While set, ``step`` raises ``RuntimeError`` (a robot fault).
     """
 
     def __init__(self, inner: RobotInterface):
@@ -76,6 +80,7 @@ class RecordingRobot(RobotInterface):
         return obs
 
     def snapshot(self) -> list[tuple[float, int, float, float]]:
+        """The steps so far (a copy)."""
         with self._lock:
             return list(self.steps)
 
@@ -95,6 +100,7 @@ class FrameLog(can.Listener):
             self.frames.append((time.monotonic(), msg))
 
     def of(self, arbitration_id: int) -> list[tuple[float, can.Message]]:
+        """The frames received on one id, with their arrival times."""
         with self._lock:
             return [(t, m) for t, m in self.frames if m.arbitration_id == arbitration_id]
 

@@ -1,7 +1,8 @@
 """ISO-TP (ISO 15765-2) links for the rule-set transfer, driven by their owner's loop.
 
 Both ends use ``isotp.TransportLayerLogic`` without its threads: the owner (the node's
-thread, or :func:`sim2real.deploy`) reads the bus itself, hands the segments on the ISO-TP
+thread for its :class:`~sim2real.receiver.DeployReceiver`, or :func:`sim2real.deploy`)
+reads the bus itself, hands the segments on the ISO-TP
 ids to :meth:`IsoTpLink.feed` and calls :meth:`IsoTpLink.process`. So nothing else competes
 for ``bus.recv`` and the node keeps serving its control loop during a transfer. Segments are
 padded to 8 bytes (the DBC's length for ids 62/63); the receiver accepts up to
@@ -105,6 +106,7 @@ class IsoTpLink:
 
     @property
     def transmitting(self) -> bool:
+        """Whether a payload is still being sent."""
         return self.stack.transmitting()
 
     @property

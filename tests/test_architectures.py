@@ -5,9 +5,8 @@ import json
 import numpy as np
 import pytest
 
+from controllers import LCSConfig, ModuleSpec
 from controllers import architectures as A
-from controllers.architectures import ModuleSpec
-from controllers.lcs import LCSConfig
 
 N, NE, E, S, W, STAY = 0b0001, 0b0011, 0b0101, 0b1001, 0b1101, 0b0000
 TWO = [ModuleSpec("a", (("la", 4),), "light"), ModuleSpec("b", (("lb", 4),), "light_b")]
@@ -18,19 +17,26 @@ THREE = [
 ]
 
 
+class Fixed:
+    """A stand-in learner that always answers ``action``, backing it with ``weight``."""
+
+    def __init__(self, action, weight):
+        self.action, self.w, self.calls = action, weight, []
+
+    def step(self, msgs):
+        self.calls.append(list(msgs))
+        return self.action
+
+    def weight(self):
+        return self.w
+
+
 def fixed(arch, name, action, strength=10.0):
-    """Make one LCS of an architecture always answer ``action`` with an acting strength."""
-    lcs = arch.lcs[name]
-    calls = []
-
-    def step(msgs):
-        calls.append(list(msgs))
-        lcs._last_as = np.array([0])  # the action set the architecture reads
-        lcs.strength[0] = strength
-        return action
-
-    lcs.step = step
-    return calls
+    """Make one learner of an architecture always answer ``action`` with that weight (the
+    strength of its acting classifier); returns the messages it will be given."""
+    stand_in = Fixed(action, strength)
+    arch.learners[name] = stand_in
+    return stand_in.calls
 
 
 def build(kind, specs=TWO, **kw):
@@ -53,7 +59,7 @@ def test_inactive_module_does_not_step():
     fixed(arch, "a", N)
     calls_b = fixed(arch, "b", E)
     assert arch.act({"la": 8, "lb": 0}) == N
-    assert calls_b == [] and arch.acted == ["a"]
+    assert calls_b == [] and arch.last.acted == ("a",)
     assert arch.act({"la": 0, "lb": 0}) == STAY
 
 
@@ -64,14 +70,14 @@ def test_hierarchical_weights_by_strength_and_excitation():
     seen = fixed(arch, "coordinator", 0b1100)  # a fully excited, b at the lowest level
     assert arch.act({"la": 8, "lb": 4}) == N
     assert seen == [[(N << 4) | E]]  # the proposals, concatenated in module order
-    assert arch.excitation == {"a": 1.0, "b": 0.25}
+    assert arch.last.excitation == {"a": 1.0, "b": 0.25}
     fixed(arch, "coordinator", 0b0011)
     assert arch.act({"la": 8, "lb": 4}) == E
     fixed(arch, "coordinator", 0b1111)
     assert arch.act({"la": 8, "lb": 4}) == NE
     fixed(arch, "a", N, strength=1.0)  # now the strength tips the balance
     assert arch.act({"la": 8, "lb": 4}) == E
-    assert "coordinator" in arch.acted
+    assert "coordinator" in arch.last.acted
 
 
 def test_hierarchical_single_proposal_skips_the_coordinator():
@@ -79,7 +85,7 @@ def test_hierarchical_single_proposal_skips_the_coordinator():
     fixed(arch, "a", W)
     seen = fixed(arch, "coordinator", 0)
     assert arch.act({"la": 1, "lb": 0}) == W
-    assert seen == [] and arch.acted == ["a"]
+    assert seen == [] and arch.last.acted == ("a",)
 
 
 def test_switch_gives_control():
@@ -89,30 +95,30 @@ def test_switch_gives_control():
     fixed(arch, "predator", S, strength=2)
     seen = fixed(arch, "switch", 0b001)  # predator
     msgs = {"light": 8, "food": 4, "predator": 8}
-    assert arch.act(msgs) == S and arch.in_control == "predator"
+    assert arch.act(msgs) == S and arch.last.in_control == "predator"
     assert seen == [[0b111]]
     fixed(arch, "switch", 0b000)  # names nobody: the strongest proposal acts
-    assert arch.act(msgs) == E and arch.in_control == "food"
+    assert arch.act(msgs) == E and arch.last.in_control == "food"
     fixed(arch, "switch", 0b110)  # light or food: the stronger of the two
     assert arch.act(msgs) == E
     seen = fixed(arch, "switch", 0b001)
     assert arch.act({"light": 8, "food": 0, "predator": 0}) == N  # alone: no switch
-    assert seen == [] and arch.in_control == "light"
+    assert seen == [] and arch.last.in_control == "light"
 
 
 def test_rewards_black_box_and_per_module():
     arch = build("vectorial")
     arch.act({"la": 8, "lb": 0})  # only a acts
-    sa, sb = arch.lcs["a"].strength.copy(), arch.lcs["b"].strength.copy()
+    sa, sb = arch.learners["a"].strength.copy(), arch.learners["b"].strength.copy()
     arch.reward(1.0)
-    assert not np.array_equal(arch.lcs["a"].strength, sa)
-    assert np.array_equal(arch.lcs["b"].strength, sb)
+    assert not np.array_equal(arch.learners["a"].strength, sa)
+    assert np.array_equal(arch.learners["b"].strength, sb)
     arch.act({"la": 8, "lb": 4})
-    sa, sb = arch.lcs["a"].strength.copy(), arch.lcs["b"].strength.copy()
+    sa, sb = arch.learners["a"].strength.copy(), arch.learners["b"].strength.copy()
     arch.reward({"a": 1.0})
-    assert not np.array_equal(arch.lcs["a"].strength, sa)
-    assert np.array_equal(arch.lcs["b"].strength, sb)
-    with pytest.raises(ValueError, match="unknown LCS"):
+    assert not np.array_equal(arch.learners["a"].strength, sa)
+    assert np.array_equal(arch.learners["b"].strength, sb)
+    with pytest.raises(ValueError, match="unknown learner"):
         arch.reward({"zzz": 1.0})
 
 
@@ -120,7 +126,7 @@ def test_bit_widths_and_monolithic():
     specs = [ModuleSpec("lcs", (("light", 4), ("light_dist", 6), ("light_b", 4),
                                 ("light_b_dist", 6)), "")]  # fmt: skip
     arch = build("monolithic", specs)
-    assert arch.lcs["lcs"].config.condition_bits == 20
+    assert arch.learners["lcs"].config.condition_bits == 20
     with pytest.raises(ValueError, match="exactly one module"):
         build("monolithic", TWO)
     with pytest.raises(ValueError, match="expected a 6-bit message"):
@@ -128,9 +134,12 @@ def test_bit_widths_and_monolithic():
     with pytest.raises(ValueError, match="reads modality 'light_b'"):
         arch.act({"light": 8, "light_dist": 0})
     sw = build("switch", THREE)
-    assert (sw.lcs["switch"].config.condition_bits, sw.lcs["switch"].config.action_bits) == (3, 3)
+    assert (
+        sw.learners["switch"].config.condition_bits,
+        sw.learners["switch"].config.action_bits,
+    ) == (3, 3)
     h = build("hierarchical")
-    assert (h.lcs["coordinator"].config.condition_bits,) == (8,)
+    assert (h.learners["coordinator"].config.condition_bits,) == (8,)
 
 
 @pytest.mark.parametrize("kind", ["vectorial", "hierarchical", "switch"])
@@ -145,7 +154,7 @@ def test_rule_set_round_trip_continues_identically(kind):
         for _ in range(k):
             msgs = {n: int(rng.integers(16)) for n in names}
             acts.append(a.act(msgs))
-            a.reward({n: float(rng.normal()) for n in a.acted})
+            a.reward({n: float(rng.normal()) for n in a.last.acted})
         return acts
 
     drive(arch, 200, rng)
@@ -173,6 +182,6 @@ def test_from_dict_errors():
 def test_set_learning_freezes_named_modules():
     arch = build("switch", THREE)
     arch.set_learning(["light", "food", "predator"], False)
-    assert arch.lcs["switch"].learning and not arch.lcs["food"].learning
-    with pytest.raises(ValueError, match="no LCS 'x'"):
+    assert arch.learners["switch"].learning and not arch.learners["food"].learning
+    with pytest.raises(ValueError, match="no learner 'x'"):
         arch.set_learning(["x"], False)

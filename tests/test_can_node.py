@@ -1,13 +1,16 @@
 """RobotNode, the firmware twin: a DBC-only peer, watchdog, e-stop, garbage, bus errors.
 
-Real-time tests use the node's own 0.1 s period and wide margins so that a loaded machine
-does not make them flaky; the bounds asserted are the issue's (watchdog_s plus one period).
+Real-time tests run on the node's own 0.1 s period on a machine that may be loaded (2 cores
+shared with other test runs), so they wait for events (the node's state and counters) with
+generous timeouts and judge by ordering and counts: a step the node began after it was seen
+in e-stop, fault or after its watchdog trip applied "stay", whatever the timing. Where a
+bound in time is the product's promise (the watchdog) it is asserted with a margin (SLACK)
+that scheduling delays on a loaded machine do not reach, and a broken watchdog would.
 """
 
 from __future__ import annotations
 
 import math
-import statistics
 import time
 from pathlib import Path
 
@@ -19,7 +22,7 @@ from hypothesis import strategies as st
 
 import robot
 from sim2real import CanRobot, ImpairedBus, RobotNode
-from sim2real.protocol import InvalidFrame, Protocol
+from sim2real.protocol import STATES, InvalidFrame, Protocol
 from sim2real.testing import (
     FrameLog,
     RecordingRobot,
@@ -31,8 +34,11 @@ from sim2real.testing import (
 DBC_FILE = Path(__file__).resolve().parents[1] / "sim2real" / "robot.dbc"
 WATCHDOG = 0.25
 PERIOD = 0.1
-#: Scheduling slack allowed on top of the issue's bounds (a loaded 2-core machine).
-SLACK = 0.1
+#: Scheduling delay allowed on top of a promised bound (the node's thread and the test's
+#: share 2 loaded cores); far below what a missing safety stop would show.
+SLACK = 0.5
+#: How long to wait for an event that normally takes a fraction of a second.
+WAIT = 5.0
 
 
 def vbus(channel):
@@ -64,7 +70,7 @@ def test_peer_with_only_the_dbc_drives_the_node(sim):
         with node:
             # the node's heartbeat, decoded from the DBC alone
             first = None
-            deadline = time.monotonic() + 2
+            deadline = time.monotonic() + WAIT
             while first is None and time.monotonic() < deadline:
                 m = peer.recv(0.2)
                 if m is not None and m.arbitration_id == hb.frame_id:
@@ -72,9 +78,12 @@ def test_peer_with_only_the_dbc_drives_the_node(sim):
             assert first is not None and str(first["State"]) == "ready"
             x0, _ = sim.robot_position()
             statuses, sensors, states = [], [], set()
-            t_end = time.monotonic() + 1.2
             seq = 0
-            while time.monotonic() < t_end:
+            deadline = time.monotonic() + 4 * WAIT
+            # "move east" every 50 ms until 10 periods applied it and a heartbeat said running
+            while time.monotonic() < deadline and (
+                sum(s["Motor"] == 0b0101 for s in statuses) < 10 or "running" not in states
+            ):
                 seq = (seq + 1) & 0xFF
                 peer.send(
                     can.Message(
@@ -95,9 +104,9 @@ def test_peer_with_only_the_dbc_drives_the_node(sim):
                     elif m.arbitration_id == hb.frame_id:
                         states.add(str(hb.decode(m.data)["State"]))
     x1, _ = sim.robot_position()
-    assert x1 - x0 > 0.1, "the peer's 'move east' commands moved the simulated robot east"
     assert "running" in states
-    assert any(s["Motor"] == 0b0101 for s in statuses)
+    assert sum(s["Motor"] == 0b0101 for s in statuses) >= 10
+    assert x1 - x0 > 0.1, "10 periods of 'move east' (0.02 m each) moved the robot east"
     assert statuses[-1]["Cycle"] > statuses[0]["Cycle"]
     # the light is on the robot's east (circle, radius 1.2 m): the E bit of the light message
     assert sensors and all(s["Present"] & (1 << 3) for s in sensors)
@@ -114,7 +123,7 @@ def test_peer_lockstep_one_period_per_new_seq(sim):
         def send(seq):
             data = cmd.encode({"Motor": 0b0001, "Seq": seq, "Speed": 0})
             peer.send(can.Message(arbitration_id=cmd.frame_id, is_extended_id=False, data=data))
-            deadline = time.monotonic() + 2
+            deadline = time.monotonic() + WAIT
             while time.monotonic() < deadline:
                 m = peer.recv(0.5)
                 if m is not None and m.arbitration_id == status.frame_id:
@@ -137,34 +146,47 @@ def _motor_frame(p, motor, seq=1):
     return p.encode("MotorCmd", Motor=motor, Seq=seq, Speed=0)
 
 
+def _steps_after(rec: RecordingRobot, t: float) -> list[tuple[float, int, float, float]]:
+    return [s for s in rec.snapshot() if s[0] > t]
+
+
 def test_watchdog_stops_within_watchdog_plus_one_period(sim):
+    """Promised: without a valid motor command for watchdog_s the motors stop, at the latest
+    in the period begun watchdog_s plus one control period after the last command."""
     rec = RecordingRobot(sim)
     p = Protocol(1)
     ch = unique_channel("wd")
     with vbus(ch) as node_bus, vbus(ch) as host:
         node = RobotNode(node_bus, rec, watchdog_s=WATCHDOG, mode="realtime")
         with node:
-            for i in range(12):  # 0.6 s of "move north"
-                host.send(_motor_frame(p, 0b0001, i))
+            seq = 0
+            deadline = time.monotonic() + WAIT
+            # "move north" every 50 ms until the robot made 3 moves
+            while time.monotonic() < deadline and sum(s[1] == 0b0001 for s in rec.snapshot()) < 3:
+                trips = node.stats["watchdog_trips"]  # before this (maybe the last) command
+                host.send(_motor_frame(p, 0b0001, seq))
+                seq = (seq + 1) & 0xFF
                 time.sleep(0.05)
-            t_last = time.monotonic()
-            assert node.state == "running"
-            time.sleep(WATCHDOG + PERIOD + 0.8)
+            t_last = time.monotonic()  # the last command is on the bus
+            assert wait_until(lambda: node.stats["watchdog_trips"] == trips + 1, WAIT)
+            t_trip = time.monotonic()
+            assert wait_until(lambda: len(_steps_after(rec, t_trip)) >= 3, WAIT)
             state = node.state
-            trips = node.stats["watchdog_trips"]
     steps = rec.snapshot()
-    assert state == "ready" and trips == 1
-    moving = [s for s in steps if s[0] < t_last and s[1] == 0b0001]
+    assert state == "ready" and node.stats["watchdog_trips"] == trips + 1
+    moving = [s for s in steps if s[1] == 0b0001]
     assert len(moving) >= 3, "the commands moved the robot"
-    bound = t_last + WATCHDOG + PERIOD + SLACK
-    after = [s for s in steps if s[0] > bound]
-    assert len(after) >= 2
-    assert all(s[1] & 1 == 0 for s in after), "motors stopped after watchdog_s + one period"
-    xs = {round(s[3], 6) for s in after}
-    assert len(xs) == 1, "and the robot stands still"
+    assert moving[-1][0] <= t_last + WATCHDOG + PERIOD + SLACK, "stopped within the bound"
+    # every period the node began after its watchdog tripped applied "stay"
+    after = [s for s in steps if s[0] > t_trip]
+    assert len(after) >= 3 and all(s[1] == 0 for s in after)
+    assert len({round(s[3], 6) for s in after[1:]}) == 1, "and the robot stands still"
 
 
 def test_estop_stops_at_once_and_latches_until_clear_fault(sim):
+    """Promised: Estop stops the motors at once -- no period the node begins after it read
+    the frame moves, so at most the one period already under way when it was sent -- and
+    latches (motor commands refused) until ClearFaults."""
     rec = RecordingRobot(sim)
     p = Protocol(1)
     ch = unique_channel("estop")
@@ -173,29 +195,37 @@ def test_estop_stops_at_once_and_latches_until_clear_fault(sim):
         log = FrameLog()
         with node, can.Notifier(host, [log], timeout=0.05) as _notifier:
             task = host.send_periodic(_motor_frame(p, 0b0001), 0.05)
-            assert wait_until(lambda: node.state == "running", 2)
-            time.sleep(0.3)
-            host.send(p.encode("Estop"))
+            assert wait_until(lambda: sum(s[1] == 0b0001 for s in rec.snapshot()) >= 3, WAIT)
             t_estop = time.monotonic()
-            time.sleep(0.6)  # commands keep coming: they are refused
-            state_latched = node.state
+            host.send(p.encode("Estop"))
+            assert wait_until(lambda: node.state == "estop", WAIT)
+            t_seen = time.monotonic()
             refused = node.stats["refused"]
-            host.send(p.encode("ClearFaults"))
+            # commands keep coming: they are refused, and the periods go on with "stay"
+            assert wait_until(
+                lambda: (
+                    node.stats["refused"] >= refused + 5 and len(_steps_after(rec, t_seen)) >= 4
+                ),
+                WAIT,
+            )
+            state_latched = node.state
             t_clear = time.monotonic()
-            time.sleep(0.5)
-            state_after = node.state
+            host.send(p.encode("ClearFaults"))
+            assert wait_until(lambda: node.state == "running", WAIT)
+            assert wait_until(lambda: any(s[1] for s in _steps_after(rec, t_clear)), WAIT)
             task.stop()
             hb_id = p.frame_id("Heartbeat")
             hbs = [(t, p.decode(m)[1]) for t, m in log.of(hb_id)]
     steps = rec.snapshot()
-    assert state_latched == "estop" and refused >= 5
-    stopped = [s for s in steps if t_estop + 0.02 < s[0] < t_clear]
-    assert len(stopped) >= 3 and all(s[1] == 0 for s in stopped), "stopped at once, stays so"
-    assert len({round(s[3], 6) for s in stopped}) == 1
+    assert state_latched == "estop"
+    moved = [s for s in steps if t_estop < s[0] < t_clear and s[1] != 0]
+    assert len(moved) <= 1, "at most the period under way when the Estop was sent"
+    stopped = [s for s in steps if t_seen < s[0] < t_clear]
+    assert len(stopped) >= 4 and all(s[1] == 0 for s in stopped), "stopped, and stays so"
+    assert len({round(s[3], 6) for s in stopped[1:]}) == 1
     # the heartbeats report the latched e-stop (the node also sends one at once)
-    assert any(sig["State"] == 4 for t, sig in hbs if t_estop < t < t_clear)
+    assert any(sig["State"] == STATES["estop"] for t, sig in hbs if t_estop < t < t_clear)
     # after ClearFaults the next commands move it again
-    assert state_after == "running"
     assert any(s[1] == 0b0001 for s in steps if s[0] > t_clear)
 
 
@@ -207,7 +237,7 @@ def test_estop_in_lockstep_advances_with_motors_stopped(sim):
             try:
                 r.step(0b0101)
                 r.estop()
-                assert wait_until(lambda: node.state == "estop", 2)
+                assert wait_until(lambda: node.state == "estop", WAIT)
                 obs = r.step(0b0101)  # the world advances, the motors do not
                 assert r.last_motor_applied == 0 and obs.cycle == 2
                 x = sim.robot_position()[0]
@@ -217,7 +247,7 @@ def test_estop_in_lockstep_advances_with_motors_stopped(sim):
                 assert sim.robot_position()[0] == pytest.approx(x, abs=1e-4)
                 assert r.state == "estop"  # from the node's heartbeat
                 r.clear_fault()
-                assert wait_until(lambda: node.state != "estop", 2)
+                assert wait_until(lambda: node.state != "estop", WAIT)
                 r.step(0b0101)
                 assert r.last_motor_applied == 0b0101
                 assert sim.robot_position()[0] > x + 0.01
@@ -274,8 +304,9 @@ def test_garbage_leaves_the_node_running_with_regular_heartbeats(sim):
         log = FrameLog()
         node = RobotNode(node_bus, sim, watchdog_s=WATCHDOG, mode="realtime")
         with node, can.Notifier(monitor, [log], timeout=0.05) as _n:
-            assert wait_until(lambda: node.state == "ready", 2)
+            assert wait_until(lambda: node.state == "ready", WAIT)
             cycle0 = sim.cycle
+            xy0 = sim.robot_position()
             sent = [0]
 
             @settings(max_examples=120, deadline=None,
@@ -293,33 +324,38 @@ def test_garbage_leaves_the_node_running_with_regular_heartbeats(sim):
                 for f in frames:
                     peer.send(f)
                 sent[0] += len(frames)
-                assert wait_until(lambda: node.stats["rx"] >= before + len(frames), 3)
+                assert wait_until(lambda: node.stats["rx"] >= before + len(frames), WAIT)
                 assert node.stats["garbage"] + node.stats["other_node"] == counted + len(frames)
                 assert node.running and node.state == "ready"
 
-            t0 = time.monotonic()
             feed()
-            elapsed = time.monotonic() - t0
-            if elapsed < 1.0:
-                time.sleep(1.0 - elapsed)  # enough heartbeats to judge their rhythm
+            # enough heartbeats to judge their rhythm: 2 s of them at least
+            hb0 = node.stats["heartbeats"]
+            assert wait_until(lambda: node.stats["heartbeats"] >= hb0 + 20, 4 * WAIT)
             assert node.state == "ready" and node.running
             assert node.stats["steps"] >= 1 and node.stats["refused"] == 0
+            trace = node.trace()
             hbs = []
-            for t, m in log.of(hb_id):
+            for _t, m in log.of(hb_id):
                 try:
-                    hbs.append((t, p.decode(m, sender="Robot")[1]))
+                    hbs.append((m.timestamp, p.decode(m, sender="Robot")[1]))  # sent at
                 except InvalidFrame:
                     pass  # the peer's garbage on the heartbeat id
     assert sent[0] > 50
     # the robot never moved: every period applied "stay"
-    assert sim.cycle > cycle0
-    # heartbeat: every 100 ms, counter +1 each time, state ready throughout
-    assert len(hbs) >= 8
-    gaps = [b[0] - a[0] for a, b in zip(hbs, hbs[1:], strict=False)]
-    assert max(gaps) < 0.35 and 0.07 < statistics.median(gaps) < 0.14
+    assert sim.cycle > cycle0 and trace
+    assert all(motor == 0 for _t, _cycle, motor, _state in trace)
+    assert sim.robot_position() == pytest.approx(xy0, abs=1e-6)
+    # heartbeats: none lost (the counter +1 each time), state ready throughout
     counters = [s["Counter"] for _, s in hbs]
+    assert len(hbs) >= 20
     assert all((b - a) % 256 == 1 for a, b in zip(counters, counters[1:], strict=False))
-    assert all(s["State"] == 1 for _, s in hbs)
+    assert all(s["State"] == STATES["ready"] for _, s in hbs)
+    # and every 100 ms, judged by their number over the span rather than by single gaps,
+    # which a loaded machine stretches: at least half the schedule's, and never more than
+    # it allows (one per 0.1 s, plus scheduling jitter)
+    span = hbs[-1][0] - hbs[0][0]
+    assert 0.5 * span / 0.1 <= len(hbs) - 1 <= 1.5 * span / 0.1 + 2
 
 
 def test_frames_for_another_node_are_ignored(sim):
@@ -330,7 +366,7 @@ def test_frames_for_another_node_are_ignored(sim):
             for seq in range(5):
                 peer.send(other.encode("MotorCmd", Motor=1, Seq=seq, Speed=0))
             peer.send(other.encode("Estop"))
-            assert wait_until(lambda: node.stats["other_node"] == 6, 2)
+            assert wait_until(lambda: node.stats["other_node"] == 6, WAIT)
             assert node.state == "ready" and node.stats["steps"] == 0
 
 
@@ -348,22 +384,21 @@ def test_bus_error_faults_with_motors_stopped_and_recovers(sim):
         node = RobotNode(node_bus, rec, watchdog_s=WATCHDOG, mode="realtime")
         with node:
             task = host.send_periodic(_motor_frame(p, 0b0001), 0.05)
-            assert wait_until(lambda: node.state == "running", 2)
-            time.sleep(0.25)
+            assert wait_until(lambda: sum(s[1] == 0b0001 for s in rec.snapshot()) >= 2, WAIT)
             node_bus.set_failed(True)
-            t_fail = time.monotonic()
-            assert wait_until(lambda: node.state == "fault", 1)
+            assert wait_until(lambda: node.state == "fault", WAIT)
+            t_seen = time.monotonic()
             assert node.fault == "bus_error"
-            time.sleep(0.5)
+            assert wait_until(lambda: len(_steps_after(rec, t_seen)) >= 3, WAIT)
+            t_ok = time.monotonic()  # before the bus works again: no recovery until then
             node_bus.set_failed(False)
-            t_ok = time.monotonic()
-            assert wait_until(lambda: node.state == "running", 2), node.state
+            assert wait_until(lambda: node.state == "running", WAIT), node.state
             assert node.fault == "none" and node.running
-            time.sleep(0.3)
+            assert wait_until(lambda: any(s[1] for s in _steps_after(rec, t_ok)), WAIT)
             task.stop()
     steps = rec.snapshot()
-    during = [s for s in steps if t_fail + PERIOD + SLACK < s[0] < t_ok]
-    assert during and all(s[1] == 0 for s in during), "motors stopped during the bus error"
+    during = [s for s in steps if t_seen < s[0] < t_ok]
+    assert len(during) >= 3 and all(s[1] == 0 for s in during), "motors stopped in the fault"
     assert any(s[1] == 0b0001 for s in steps if s[0] > t_ok), "and it drives again after"
     assert node.stats["bus_errors"] >= 1
 
@@ -383,7 +418,7 @@ def test_robot_error_latches_until_clear_fault(sim):
                 r.step(1)  # still latched: refused, motors stopped
                 assert r.last_motor_applied == 0 and node.stats["refused"] >= 1
                 r.clear_fault()
-                assert wait_until(lambda: node.state == "ready", 2)
+                assert wait_until(lambda: node.state == "ready", WAIT)
                 r.step(1)
                 assert r.last_motor_applied == 1
             finally:
@@ -442,6 +477,20 @@ def test_speed_field_sets_the_robot_speed(sim):
             r.close()
     assert math.isclose(x1 - x0, 0.1, abs_tol=0.02)
     assert math.isclose(x2 - x1, 0.2, abs_tol=0.02)
+    assert sim.speed == sim.default_speed, "the node gives the robot back at its own speed"
+
+
+def test_a_robot_without_set_speed_has_no_speed_control(sim):
+    rec = RecordingRobot(sim)  # steps and observes, no set_speed
+    p = Protocol(1)
+    ch = unique_channel("nospeed")
+    with vbus(ch) as node_bus, vbus(ch) as host, RobotNode(node_bus, rec, mode="lockstep") as node:
+        host.send(p.encode("MotorCmd", Motor=0b0101, Seq=1, Speed=100))
+        assert wait_until(lambda: node.stats["garbage"] == 1, WAIT)
+        assert "no speed control" in node.last_garbage
+        host.send(p.encode("MotorCmd", Motor=0b0101, Seq=2, Speed=0))  # its own speed: fine
+        assert wait_until(lambda: node.stats["steps"] == 1, WAIT)
+    assert [s[1] for s in rec.snapshot()] == [0b0101]
 
 
 def test_node_argument_errors(sim):

@@ -7,15 +7,23 @@ import can
 import cantools
 import pytest
 
+from contract import MODALITY_WIDTHS
 from sim2real.protocol import (
     DBC_PATH,
+    DECISION_TEXT,
+    DECISIONS,
+    FAULT_NAMES,
     MODALITIES,
+    REASON_NAMES,
     REASON_TEXT,
+    REASONS,
+    STATE_NAMES,
+    STATES,
     InvalidFrame,
     Protocol,
     load_dbc,
     protocol_table,
-    reason_names,
+    value_codes,
 )
 from sim2real.testing import no_open_buses  # noqa: F401 - autouse fixture
 
@@ -72,17 +80,47 @@ def test_node_id_range(bad):
         Protocol("1")
 
 
-def test_modalities_match_the_sensor_frame():
-    sigs = {s.name: s for s in load_dbc().get_message_by_name("SensorMsgs").signals}
+def test_modalities_are_the_contracts_and_match_the_sensor_frame():
+    assert {name: bits for name, _signal, bits in MODALITIES} == MODALITY_WIDTHS
+    assert [name for name, _s, _b in MODALITIES] == list(MODALITY_WIDTHS)
+    msg = load_dbc().get_message_by_name("SensorMsgs")
+    sigs = {s.name: s for s in msg.signals}
     for _name, signal, bits in MODALITIES:
         assert sigs[signal].length == bits
     assert sigs["Present"].length == len(MODALITIES)
+    # Present's bit order is the one the DBC's comment documents for peers
+    documented = re.search(r"\(([^)]*)\)", msg.comment).group(1).split(", ")
+    assert documented == [signal for _name, signal, _bits in MODALITIES]
 
 
-def test_every_deploy_reason_has_a_text():
-    names = reason_names()
-    assert names[0] == "ok"
-    assert set(names.values()) == set(REASON_TEXT)
+def test_codes_are_the_dbcs_value_tables():
+    db = load_dbc()
+
+    def table(message, signal):
+        sig = db.get_message_by_name(message).get_signal_by_name(signal)
+        return {str(v): int(k) for k, v in sig.choices.items()}
+
+    assert STATES == table("Heartbeat", "State") == table("CycleStatus", "State")
+    assert STATE_NAMES == {code: name for name, code in STATES.items()}
+    assert FAULT_NAMES == {v: k for k, v in table("Heartbeat", "FaultCode").items()}
+    assert DECISIONS == table("Decision", "Status")
+    assert REASONS == table("DeployResult", "Reason")
+    assert REASON_NAMES[REASONS["crc_mismatch"]] == "crc_mismatch"
+
+
+def test_every_code_has_a_text_for_people():
+    assert REASON_NAMES[0] == "ok"
+    assert set(REASONS) == set(REASON_TEXT)
+    assert set(DECISIONS) == set(DECISION_TEXT)
+
+
+def test_a_code_the_dbc_lacks_fails_loudly():
+    with pytest.raises(LookupError, match=r"Heartbeat.State lacks the value\(s\) warp"):
+        value_codes("Heartbeat", "State", ("ready", "warp"))
+    with pytest.raises(LookupError, match="no value table"):
+        value_codes("MotorCmd", "Seq", ("ok",))
+    with pytest.raises(LookupError, match="no signal"):
+        value_codes("Heartbeat", "Nope")
 
 
 def _m(arb, data=b"", **kw):

@@ -7,6 +7,7 @@ import pytest
 import robot
 from animat.presets import PRESETS
 from animat.runner import run_episode
+from controllers import Controller, Decision
 from robot.worlds import WORLDS
 
 OBJECTS = [
@@ -78,14 +79,17 @@ def test_every_preset_runs_and_repeats(tmp_path, preset, controller):
     ma, mb = dict(a.metrics), dict(b.metrics)
     ma.pop("timing"), mb.pop("timing")
     assert ma == mb
-    assert 0.0 <= a.metrics["performance"] <= 1.0
+    ceiling = a.metrics["ceiling"]
+    assert ceiling is not None and 0.0 < ceiling <= 1.0
+    if controller == "oracle":  # a fixed message-only policy cannot beat the best one
+        assert a.metrics["performance"] <= ceiling + 0.02
     if controller == "lcs":
         assert (tmp_path / "a/ruleset.json").read_bytes() == (
             tmp_path / "b/ruleset.json"
         ).read_bytes()
 
 
-class Boom:
+class Boom(Controller):
     """A controller that fails at a given cycle."""
 
     name = "boom"
@@ -93,26 +97,17 @@ class Boom:
     def __init__(self, at, exc):
         self.at, self.exc, self.n = at, exc, 0
 
-    def act(self, messages):
+    def decide(self, messages):
         self.n += 1
         if self.n == self.at:
             raise self.exc
-        return 0b0101
-
-    def reward(self, payoff):
-        pass
-
-    def to_dict(self):
-        return None
+        return Decision(0b0101)
 
 
 @pytest.mark.parametrize("exc", [KeyboardInterrupt(), RuntimeError("sensor fell off")])
 def test_interrupted_run_keeps_consistent_files(tmp_path, exc):
     import json
 
-    from controllers import Controller
-
-    Controller.register(Boom)
     with pytest.raises(type(exc)):
         run_episode("light-circle", cycles=100, controller=Boom(31, exc), out_dir=str(tmp_path))
     rows = (tmp_path / "episode.csv").read_text().splitlines()

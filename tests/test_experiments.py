@@ -8,8 +8,17 @@ import json
 import numpy as np
 import pytest
 
+from animat.episode import Hook
 from animat.presets import PRESETS
-from animat.reproduce import EXPERIMENTS, ci95, reproduce
+from animat.reproduce import (
+    EXPERIMENTS,
+    bootstrap,
+    ci95,
+    equivalent,
+    higher,
+    reproduce,
+    with_companions,
+)
 from animat.runner import run_episode
 
 CONTRACT = [
@@ -32,7 +41,10 @@ def test_monolithic_bit_widths():
 
     assert module_specs(PRESETS["two-lights-monolithic"].config(), "monolithic")[0].bits == 20
     assert module_specs(PRESETS["three-monolithic"].config(), "monolithic")[0].bits == 12
-    assert [s.bits for s in module_specs(PRESETS["two-lights-vectorial"].config(), "v")] == [10, 10]
+    two = PRESETS["two-lights-vectorial"].config()
+    assert [s.bits for s in module_specs(two, "vectorial")] == [10, 10]
+    with pytest.raises(ValueError, match="arch.name must be one of"):
+        module_specs(PRESETS["two-lights-vectorial"].config(), "v")
 
 
 def test_light_circle_learns(tmp_path):
@@ -54,24 +66,27 @@ def test_freeze_at_stops_learning():
     assert cont.ruleset["modules"]["lcs"]["classifiers"] != a
 
 
-def test_per_module_rewards_heat_light():
-    res = run_episode("heat-light", cycles=400, seed=2)
-    assert set(res.metrics["modules"]) == {"light", "danger"}
-    assert "danger_rate" in res.metrics and 0 <= res.metrics["danger_rate"] <= 1
+def test_per_module_rewards_heat_light(tmp_path):
+    res = run_episode("heat-light", cycles=400, seed=2, out_dir=str(tmp_path))
+    m = res.metrics
+    assert set(m["modules"]) == {"light", "danger"}
+    # the danger rate is the share of evaluation-window cycles inside the danger radius
+    rows = [r.split(",") for r in (tmp_path / "episode.csv").read_text().splitlines()]
+    col = rows[0].index("dist_heat")
+    a, b = m["eval_window"]
+    inside = [float(r[col]) < 0.35 for r in rows[a : b + 1]]
+    assert m["danger_rate"] == pytest.approx(sum(inside) / len(inside))
 
 
-class Snapshot:
+class Snapshot(Hook):
     """A hook keeping the modules' rules at the start of the full-world phase."""
 
-    def on_start(self, robot, ctrl, task, cfg):
-        self.ctrl = ctrl
-        self.start = {n: ctrl.lcs[n].to_dict()["classifiers"] for n in ctrl.lcs}
-
-    def on_cycle(self, *args):
-        pass
+    def on_start(self, info):
+        self.ctrl = info.controller
+        self.start = {n: lr.to_dict()["classifiers"] for n, lr in self.ctrl.learners.items()}
 
     def close(self):
-        self.end = {n: self.ctrl.lcs[n].to_dict()["classifiers"] for n in self.ctrl.lcs}
+        self.end = {n: lr.to_dict()["classifiers"] for n, lr in self.ctrl.learners.items()}
 
 
 def test_two_phase_trains_modules_first_then_only_the_switch(tmp_path):
@@ -82,10 +97,12 @@ def test_two_phase_trains_modules_first_then_only_the_switch(tmp_path):
     )  # fmt: skip
     m = res.metrics
     assert set(m["phase1"]) == {"light", "food", "predator"}
-    assert all(v["performance"] is None or 0 <= v["performance"] <= 1 for v in m["phase1"].values())
-    assert m["phase1"]["light"]["performance"] is not None
     for name in ("light", "food", "predator"):
-        assert (tmp_path / f"phase1_{name}.csv").exists()
+        rows = (tmp_path / f"phase1_{name}.csv").read_text().splitlines()[1:]
+        assert len(rows) == 600
+        correct = [r.split(",")[4] == "1" for r in rows[480:] if r.split(",")[6]]
+        assert m["phase1"][name]["performance"] == pytest.approx(np.mean(correct))
+        assert 0 < m["phase1"][name]["ceiling"] <= 1
         assert snap.start[name] == snap.end[name]  # frozen during phase 2
     assert snap.start["switch"] != snap.end["switch"]  # the switch learned
     rows = (tmp_path / "episode.csv").read_text().splitlines()
@@ -93,9 +110,38 @@ def test_two_phase_trains_modules_first_then_only_the_switch(tmp_path):
     assert m["cycles"] == 900 and m["eval_window"] == [841, 900]
 
 
-def test_ci95():
+def test_phase_one_food_world_is_hungry_from_the_first_cycle(tmp_path):
+    run_episode("three-switch-two-phase", cycles=60, seed=1, out_dir=str(tmp_path),
+                overrides=["training.phase1_cycles=30"])  # fmt: skip
+    first = (tmp_path / "phase1_food.csv").read_text().splitlines()[1].split(",")
+    assert first[6] == "food"  # hunger_threshold 0: hungry at once, so food governs cycle 1
+
+
+def test_ci95_and_bounded_intervals():
     mean, half = ci95([1.0, 2.0, 3.0])
     assert mean == 2.0 and half == pytest.approx(4.303 * 1.0 / 3**0.5, rel=1e-3)
+    perf = [1.0, 1.0, 1.0, 0.9, 1.0]
+    assert ci95(perf)[0] + ci95(perf)[1] > 1.0  # a t interval leaves [0, 1]
+    mean, lo, hi = bootstrap(perf)
+    assert mean == pytest.approx(0.98) and 0.9 <= lo <= mean <= hi <= 1.0
+    assert bootstrap(perf) == bootstrap(perf)  # seeded
+
+
+def test_verdicts_need_evidence_not_a_tie():
+    assert higher(np.array([0.0, 0.0, 0.0, 0.0, 0.0])) == "no"  # a tie is not "higher"
+    assert higher(np.array([0.10, 0.12, 0.09, 0.11, 0.10])) == "yes"
+    assert higher(np.array([0.3, -0.2, 0.25, -0.1, 0.2])) == "inconclusive"  # too wide
+    assert equivalent(np.array([0.0, 0.01, -0.01, 0.0, 0.005])) == "yes"
+    assert equivalent(np.array([0.0, 0.0, 0.0, 0.0, -0.5])) == "inconclusive"  # wide: not "yes"
+    assert equivalent(np.array([0.2, 0.21, 0.19, 0.2, 0.2])) == "no"
+
+
+def test_only_adds_the_companions_a_claim_needs():
+    keys, added = with_companions(["light-circle", "three-switch-two-phase"])
+    assert {"light-random", "three-switch", "three-switch-two-phase-short"} <= set(keys)
+    assert "circle-vs-random" in added["light-random"]
+    with pytest.raises(ValueError, match="unknown experiment"):
+        with_companions(["nope"])
 
 
 def test_reproduce_pipeline_small(tmp_path):
@@ -104,7 +150,12 @@ def test_reproduce_pipeline_small(tmp_path):
     report = (tmp_path / "report.md").read_text()
     assert "| circle-vs-random |" in report and "| two-phase-level |" in report
     data = json.loads((tmp_path / "results.json").read_text())
-    assert set(data["runs"]) == set(keys) and len(data["runs"]["light-circle"]) == 2
+    a, b = data["runs"]["light-circle"][0]["eval_window"]
+    assert (a, b) == (41, 50)  # 50 cycles at this scale
+    assert f"over cycles {a}-{b}" in report  # the window of the scaled runs, not 800-1000
+    assert set(data["runs"]) == set(keys) | {"three-switch-two-phase-short", "three-monolithic"}
+    assert len(data["runs"]["light-circle"]) == 2
+    assert all(r["ceiling"] is not None for rs in data["runs"].values() for r in rs)
     for fig in ("fig11.png", "fig13.png", "fig21.png", "fig22.png"):
         assert (tmp_path / fig).read_bytes()[:4] == b"\x89PNG"
     ids = {c["id"] for c in res["claims"]}
@@ -141,15 +192,18 @@ def test_full_heat_light_over_seeds():
 
 @pytest.mark.slow
 @pytest.mark.parametrize("preset", CONTRACT)
-def test_full_length_preset_runs(preset):
+def test_full_length_preset_learns(preset):
     res = run_episode(preset, seed=SEEDS[0])
     assert res.metrics["cycles"] == PRESETS[preset].cycles
-    assert res.metrics["performance"] is not None
+    n = PRESETS[preset].cycles - PRESETS[preset].config().training.phase1_cycles
+    chance = run_episode(preset, seed=SEEDS[0], controller="random", cycles=min(n, 5000))
+    assert res.metrics["performance"] > chance.metrics["performance"] + 0.1
 
 
 @pytest.mark.slow
 def test_full_reproduction_claims(tmp_path):
     res = reproduce(seeds=5, out_dir=str(tmp_path), jobs=2, log=None)
     verdict = {c["id"]: c["reproduces"] for c in res["claims"]}
-    for cid in ("light-circle", "heat-light", "two-lights-monolithic", "circle-vs-random"):
+    for cid in ("light-circle", "light-fast", "heat-light", "two-lights-monolithic-sum",
+                "two-lights-early-sum", "three-monolithic-order", "two-phase-level"):  # fmt: skip
         assert verdict[cid], (cid, [c for c in res["claims"] if c["id"] == cid])

@@ -2,29 +2,61 @@
 
 from __future__ import annotations
 
+import base64
 import json
 import shutil
 import struct
 import subprocess
+import zlib
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import controllers
 from animat.cli import main
-from controllers import LCSConfig, LCSController, Rule, ruleset_from_dict
+from controllers import LCSConfig, ModuleSpec, Rule, from_dict, ruleset_from_dict
 from sim2real import STRENGTH_STEP, PackError, load_ruleset, pack_ruleset, ruleset_to_c
 from sim2real import unpack_ruleset as unpack
-from sim2real.packing import check_header, strength_to_fixed
+from sim2real.packing import (
+    DESCRIPTOR_SIZE,
+    FORMAT_VERSION,
+    HEADER_SIZE,
+    binary_crc,
+    check_header,
+    header_crc,
+    strength_to_fixed,
+)
 
 HALF_STEP = STRENGTH_STEP / 2
+DATA = Path(__file__).resolve().parent / "data" / "rulesets_v1"
 
 
 def lcs_ruleset(seed=0, population=300, **cfg):
+    """A fresh monolithic light rule set, as ``ruleset_to_dict`` writes it."""
     cfg.setdefault("ga_replace", min(10, population))
-    config = LCSConfig(condition_bits=4, action_bits=4, population_size=population, **cfg)
-    return LCSController(("light",), rng=np.random.default_rng(seed), config=config).to_dict()
+    config = LCSConfig(population_size=population, **cfg)
+    spec = ModuleSpec("lcs", (("light", 4),), "")
+    return controllers.build("monolithic", [spec], config, np.random.default_rng(seed)).to_dict()
+
+
+def quantised(rs):
+    """What a binary gives back of ``rs``: every module with its kind, without its state,
+    strengths on the fixed-point grid and clamped into the module's bounds."""
+    modules = {}
+    for name, mod in rs["modules"].items():
+        lo, hi = mod["config"]["min_strength"], mod["config"]["max_strength"]
+
+        def grid(s, lo=lo, hi=hi):
+            return min(max(strength_to_fixed(s) * STRENGTH_STEP, lo), hi)
+
+        classifiers = [{"rule": c["rule"], "strength": grid(c["strength"])}
+                       for c in mod["classifiers"]]  # fmt: skip
+        modules[name] = {"kind": mod.get("kind", "strength"), "config": mod["config"],
+                         "classifiers": classifiers}  # fmt: skip
+    return {**rs, "modules": modules}
 
 
 @st.composite
@@ -51,7 +83,10 @@ def rulesets(draw):
             rule = Rule(tuple(conds), action, neg, internal and draw(st.booleans()), src)
             s = draw(st.floats(cfg.min_strength, cfg.max_strength, allow_nan=False))
             classifiers.append({"rule": str(rule), "strength": s})
-        modules[f"m{k}"] = {"config": cfg.to_dict(), "classifiers": classifiers}
+        module = {"config": cfg.to_dict(), "classifiers": classifiers}
+        if draw(st.booleans()):  # a module written before kinds existed has none
+            module = {"kind": "strength", **module}
+        modules[f"m{k}"] = module
     extra = {"layout": {"note": draw(st.text(max_size=10)), "n": draw(st.integers(0, 9))}}
     return {"format": "animat-ruleset", "version": 1, "architecture": "test", "modules": modules,
             **extra}  # fmt: skip
@@ -64,6 +99,7 @@ def assert_same_up_to_precision(a, b):
     assert list(a["modules"]) == list(b["modules"])
     for name, ma in a["modules"].items():
         mb = b["modules"][name]
+        assert ma.get("kind", "strength") == mb["kind"] == "strength"
         assert ma["config"] == mb["config"]
         assert len(ma["classifiers"]) == len(mb["classifiers"])
         for ca, cb in zip(ma["classifiers"], mb["classifiers"], strict=True):
@@ -82,13 +118,72 @@ def test_json_bin_json_is_lossless_up_to_the_fixed_point_precision(rs):
     assert pack_ruleset(json.loads(json.dumps(back))) == blob
 
 
-def test_a_trained_rule_set_round_trips_and_loads():
+def test_json_bin_json_gives_back_what_ruleset_to_dict_wrote():
+    """Exactly, state aside and strengths on the fixed-point grid: kinds included."""
     rs = lcs_ruleset(5)
+    rs["modules"]["lcs"]["classifiers"][0]["strength"] = 12.3456789  # off the grid
+    assert rs["modules"]["lcs"]["kind"] == "strength" and "state" in rs["modules"]["lcs"]
     back = unpack(pack_ruleset(rs))
-    assert_same_up_to_precision({**rs, "modules": {"lcs": {
-        k: v for k, v in rs["modules"]["lcs"].items() if k != "state"}}}, back)  # fmt: skip
-    ctrl = LCSController.from_dict(back, np.random.default_rng(0))
-    assert ctrl.lcs.config.population_size == 300
+    assert back == quantised(rs)
+    assert list(back["modules"]["lcs"]) == ["kind", "config", "classifiers"]
+    assert back["modules"]["lcs"]["classifiers"][0]["strength"] != 12.3456789
+    ctrl = from_dict(back, np.random.default_rng(0))
+    assert ctrl.learners["lcs"].config.population_size == 300
+
+
+@pytest.mark.parametrize(
+    "name,architecture",
+    [
+        ("light-circle", "Monolithic"),
+        ("lcs-controller", "Monolithic"),
+        ("two-lights-vectorial", "Vectorial"),
+        ("three-switch-two-phase", "Switch"),
+    ],
+)
+def test_rule_sets_written_before_kinds_pack_and_load(name, architecture):
+    """Version-1 envelopes from earlier runs (no ``kind``, some with ``inputs``)."""
+    rs = json.loads((DATA / f"{name}.json").read_text(encoding="utf-8"))
+    assert all("kind" not in m for m in rs["modules"].values())
+    back = unpack(pack_ruleset(rs))
+    assert back == quantised(rs)
+    assert type(from_dict(back, np.random.default_rng(0))).__name__ == architecture
+
+
+#: A version-1 binary (32-byte descriptors, no kinds), written by the packer before
+#: version 2: a vectorial rule set of two 3-classifier modules (zlib, base64).
+V1_BINARY = zlib.decompress(
+    base64.b64decode("""
+eNrtlL2OEzEQx51wIAoQdx0lcgPFCuXIRUKpQKK+AoSEFEXW7K53dySvbWxvciE6dG9AyzPwTrwD9YmvsTeJcgol
+5bla/+b779G+Pn/7bsCesYf3GPtl5u8XsgjGISjWnyE7Zt1dxhTWTRDAtucOGx4dDQb3G/p+zLb2/MB+tbGfHP8c
+fBky9u3kD/v84QH7Wv4esqtHTxf8B1kH7Pub6yF7cs0+vqI7Ba15YXSFtefT2ZpDEdBokWOg+1nGcyxFYWRVYYFS
+Bz4dPT/tqTboZbyPJj3wVhYY/cIq4Z4GuEg3iqI6Jd5MX5iFdCI0TvrGqDJ6TrZ0iaoswCU4HhN1ZlmirkUFUTnC
+e8x3uTWWTymamk3SiqIxWFCLvKUeiOsFIUDNpxUoLzNeg7DSoaESk1G6OmkVxBiqh5qaBSV8cFLXoeHT0zQV6iCd
+JkMrvYda0iTBdZROYSV382ax6o1YOgn3UUKhD8LjJypG2rSo95x7vbTYKUY1XmTcVJW3Lo2750ojW0FCeB9li+Rl
+JNs2dy5tFyDm2qa3Qst6R5LLvuQRgPfxcUxXNzvRLKzatAl8iVpTQULGdipl2gw0vsxuV+l2lf7PKs1J74vggE/X
+XMHKdCF+FcY4ei5Iz6c7pWhwU3ZK9v+xXDawQNORkW/+qDzqbbu4LrNZD3l2Nqf0Glq55xeX9zA+/0d8hIcZch57
+tuCg9bFVH2AlcqnMMolxSecvEXH1uA==
+""")
+)
+
+
+def test_version_1_binaries_still_unpack_as_strength_modules():
+    assert struct.unpack_from("<H", V1_BINARY, 4) == (1,)
+    back = unpack(V1_BINARY)
+    assert back["architecture"] == "vectorial" and list(back["modules"]) == ["light_a", "light_b"]
+    got = {n: [(c["rule"], c["strength"]) for c in m["classifiers"]]
+           for n, m in back["modules"].items()}  # fmt: skip
+    assert got == {
+        "light_a": [("~***1;***0 -> 1100", 0.01), ("1*1*;***1 -> 1111", 12.345672607421875),
+                    ("1**0;~*10* -> 1110", 9999.5)],
+        "light_b": [("*110;**1* -> 0000", 1.0), ("11*1;~*1** -> 1010", 250.125),
+                    ("*001;*0** -> 0000", 0.5)],
+    }  # fmt: skip
+    assert all(m["kind"] == "strength" for m in back["modules"].values())
+    assert back["layout"]["modules"][1]["inputs"] == [["light_b", 4]]
+    assert type(from_dict(back, np.random.default_rng(0))).__name__ == "Vectorial"
+    # repacked, it is a version-2 binary with the same content
+    again = pack_ruleset(back)
+    assert struct.unpack_from("<H", again, 4) == (FORMAT_VERSION,) and unpack(again) == back
 
 
 def test_fixed_point_strengths():
@@ -113,12 +208,44 @@ def test_binary_is_compact_with_the_header_fields():
     rs = lcs_ruleset(2)
     blob = pack_ruleset(rs)
     magic, version, hsize, total = struct.unpack_from("<4sHHI", blob)
-    assert (magic, version, hsize, total) == (b"ANRS", 1, 40, len(blob))
+    assert (magic, version, hsize, total) == (b"ANRS", 2, 40, len(blob))
+    assert header_crc(blob) == binary_crc(blob)
     assert blob[16:32].rstrip(b"\0") == b"monolithic"
-    # 300 rules x (2 conditions of 1 byte + 1 action byte + 1 flag byte + 4 strength bytes)
     (meta,) = struct.unpack_from("<I", blob, 36)
-    assert len(blob) - meta - 40 - 32 == 300 * 8
-    assert check_header(blob) == (1, meta)
+    assert check_header(blob) == (2, 1, meta)
+    # the module descriptor: name, kind 0 (strength), record size, population, shape, table
+    name, kind, reserved, record, pop, shape, offset, size = struct.unpack_from(
+        "<16sBBHI8sII", blob, HEADER_SIZE
+    )
+    assert (name.rstrip(b"\0"), kind, reserved) == (b"lcs", 0, 0)
+    # 2 conditions of 1 byte + 1 action byte + 1 flag byte + 4 strength bytes
+    assert (record, pop, shape) == (8, 300, bytes([2, 4, 4, 1, 1, 1, 0, 0]))
+    assert (offset, size) == (HEADER_SIZE + DESCRIPTOR_SIZE, 300 * 8)
+    assert len(blob) == HEADER_SIZE + DESCRIPTOR_SIZE + 300 * 8 + meta
+
+
+def _recrc(blob: bytearray) -> bytes:
+    struct.pack_into("<I", blob, 12, binary_crc(bytes(blob)))
+    return bytes(blob)
+
+
+def test_an_unknown_learner_kind_is_refused_by_name():
+    blob = bytearray(pack_ruleset(lcs_ruleset(1, population=2)))
+    blob[HEADER_SIZE + 16] = 1  # the kind code reserved for accuracy
+    with pytest.raises(PackError, match="kind code 1") as err:
+        unpack(_recrc(blob))
+    assert err.value.reason == "bad_layout"
+
+
+def test_only_strength_modules_pack():
+    """An accuracy (XCS) module is a valid rule set the binary does not carry yet."""
+    xcs = pytest.importorskip("controllers.xcs_config")
+    spec = ModuleSpec("lcs", (("light", 4),), "")
+    cfg = xcs.XCSConfig(population_size=20)
+    rs = controllers.build("monolithic", [spec], cfg, np.random.default_rng(0)).to_dict()
+    assert rs["modules"]["lcs"]["kind"] == "accuracy"
+    with pytest.raises(ValueError, match="'accuracy' module does not fit the binary yet"):
+        pack_ruleset(rs)
 
 
 @pytest.mark.parametrize(
@@ -218,7 +345,7 @@ def test_c_header_compiles_and_its_tables_match(tmp_path):
     out = subprocess.run([str(tmp_path / "check")], capture_output=True, text=True, check=True)
     lines = out.stdout.strip().splitlines()
     assert lines[:16] == _python_matches(unpack(blob))
-    assert lines[16] == f"crc {struct.unpack_from('<I', blob, 12)[0]:08x} 1"
+    assert lines[16] == f"crc {header_crc(blob):08x} {FORMAT_VERSION}"
 
 
 def test_c_header_needs_an_identifier_prefix():
@@ -239,7 +366,8 @@ def test_cli_export_json_bin_c_round_trip(tmp_path, capsys):
     assert main(["export", str(tmp_path / "rs.bin"), "-o", str(tmp_path / "back.json")]) == 0
     assert main(["export", str(src), "-o", str(tmp_path / "rs.h")]) == 0
     out = capsys.readouterr().out
-    assert "bin, 3" in out and "CRC-32 0x" in out
+    blob = pack_ruleset(rs)
+    assert f"(bin, {len(blob)} bytes)" in out and f"CRC-32 0x{header_crc(blob):08x}" in out
     back = json.loads((tmp_path / "back.json").read_text())
     assert_same_up_to_precision(unpack(pack_ruleset(rs)), back)
     assert (tmp_path / "rs.bin").read_bytes() == pack_ruleset(rs)

@@ -117,10 +117,6 @@ def test_realtime_hil_completes(tmp_path):
 def test_onboard_trained_rule_set_performs(tmp_path, capsys):
     """Train with `animat run light-circle` (1,000 cycles), deploy over CAN, run it onboard with
     learning frozen: performance >= 0.8 on light-circle."""
-    try:
-        from controllers import LCSController  # noqa: F401
-    except ImportError:  # pragma: no cover - the LCS landed with issue 3
-        pytest.skip("controllers.LCSController is not importable yet (the LCS issue)")
     run_dir, hil_dir = tmp_path / "train", tmp_path / "onboard"
     assert main(["run", "light-circle", "--controller", "lcs", "--cycles", "1000",
                  "--out", str(run_dir), "-q", "--no-record"]) == 0  # fmt: skip
@@ -161,11 +157,12 @@ def test_onboard_learning_on_receives_the_rewards(tmp_path):
 def test_cli_hil_mistakes_exit_2_with_one_line(tmp_path, monkeypatch, capsys, args, msg):
     import numpy as np
 
-    from controllers import LCSController
+    from controllers import LCSConfig, ModuleSpec, build
     from sim2real import pack_ruleset
 
     monkeypatch.chdir(tmp_path)
-    rs = LCSController(("light",), rng=np.random.default_rng(0)).to_dict()
+    light = ModuleSpec("lcs", (("light", 4),))
+    rs = build("monolithic", [light], LCSConfig(), np.random.default_rng(0)).to_dict()
     (tmp_path / "r.json").write_text(json.dumps(rs))
     blob = bytearray(pack_ruleset(rs))
     blob[200] ^= 0xFF

@@ -14,11 +14,13 @@ from controllers import (
     ClassifierSystem,
     Controller,
     LCSConfig,
-    LCSController,
+    ModuleSpec,
+    architectures,
     ruleset_from_dict,
     ruleset_to_dict,
 )
 from controllers import _kernels as K
+from controllers.architectures import Monolithic
 
 MUX = dict(condition_bits=6, action_bits=1, population_size=400, message_list_size=1)
 CHAIN8 = dict(condition_bits=4, action_bits=4, population_size=300, message_list_size=8)
@@ -445,7 +447,9 @@ def test_to_dict_is_the_rule_set_contract():
     assert len(d["classifiers"]) == 300
     assert set(d["classifiers"][0]) == {"rule", "strength"}
     assert isinstance(d["classifiers"][0]["strength"], float)
-    assert set(d["state"]) == {"cycle", "ga_clock", "learning", "pending", "action_set"}
+    assert set(d["state"]) == {
+        "cycle", "ga_clock", "learning", "pending", "action_set", "experience"
+    }  # fmt: skip
     bare = {"config": d["config"], "classifiers": d["classifiers"]}  # no state: fresh episode
     fresh = ClassifierSystem.from_dict(bare, rng())
     assert (
@@ -693,57 +697,109 @@ def test_importing_controllers_does_not_import_numba():
     subprocess.run([sys.executable, "-c", code], check=True)
 
 
-# ------------------------------------------------------------------ the robot controller
+# ------------------------------------------------------------------ the learner contract
 
 
-def test_lcs_controller_concatenates_modalities_msb_first():
+def test_monolithic_concatenates_modalities_msb_first():
     lcs = from_rules(
         ["11000001;******** -> 0101", "00011100;******** -> 1010"],
         condition_bits=8,
         action_bits=4,
         bid_noise=0.0,
     )
-    ctl = LCSController(("light", "heat"), lcs=lcs)
+    ctl = Monolithic([ModuleSpec("lcs", (("light", 4), ("heat", 4)))], {"lcs": lcs})
     assert isinstance(ctl, Controller) and ctl.name == "lcs"
     assert ctl.act({"light": 0b1100, "heat": 0b0001, "food": 3}) == 0b0101
-    assert ctl.act({"heat": 0b1100, "light": 0b0001}) == 0b1010
+    d = ctl.decide({"heat": 0b1100, "light": 0b0001})
+    assert d.motor == 0b1010 and d.acted == ("lcs",) and d.proposals["lcs"].motor == 0b1010
     with pytest.raises(ValueError, match="heat"):
         ctl.act({"light": 1})
     with pytest.raises(ValueError, match="4-bit"):
         ctl.act({"light": 16, "heat": 0})
 
 
-def test_lcs_controller_forwards_learning_reward_and_serialises():
-    ctl = LCSController.for_inputs(["light"], rng=rng(), population_size=50)
-    assert ctl.lcs.config.condition_bits == 4 and ctl.lcs.config.population_size == 50
-    a = ctl.act({"light": 0b1000})
-    assert 0 <= a < 16
-    s0 = ctl.lcs.strength.copy()
+def test_monolithic_forwards_learning_reward_and_serialises():
+    spec = ModuleSpec("lcs", (("light", 4),))
+    ctl = architectures.build("monolithic", [spec], LCSConfig(population_size=50), rng())
+    lcs = ctl.learners["lcs"]
+    assert lcs.config.condition_bits == 4 and lcs.config.population_size == 50
+    assert 0 <= ctl.act({"light": 0b1000}) < 16
+    s0 = lcs.strength.copy()
     ctl.reward({"lcs": 1.0})
-    assert not np.array_equal(s0, ctl.lcs.strength)
-    with pytest.raises(ValueError, match="'lcs'"):
+    assert not np.array_equal(s0, lcs.strength)
+    with pytest.raises(ValueError, match="unknown learner"):
         ctl.reward({"light": 1.0})
     ctl.learning = False
-    assert ctl.lcs.learning is False and ctl.learning is False
+    assert lcs.learning is False and ctl.learning is False
     ctl.learning = True
     ctl.reset()
-    assert ctl.lcs.action_set.size == 0
+    assert lcs.action_set.size == 0
     d = json.loads(json.dumps(ctl.to_dict()))
     assert d["format"] == "animat-ruleset" and d["architecture"] == "monolithic"
-    assert list(d["modules"]) == ["lcs"] and d["inputs"] == [["light", 4]]
-    back = LCSController.from_dict(d, rng())
-    assert back.modalities == ("light",) and back.lcs.to_dict() == ctl.lcs.to_dict()
-    with pytest.raises(ValueError, match="monolithic"):
-        LCSController.from_dict(dict(d, architecture="vectorial"), rng())
-    with pytest.raises(ValueError, match="inputs"):
-        LCSController.from_dict(dict(d, inputs=[["light", 5]]), rng())
-    with pytest.raises(ValueError, match="condition_bits=8"):
-        LCSController(("light", "heat"), rng=rng(), config=LCSConfig())
-    with pytest.raises(ValueError, match="modalities"):
-        LCSController([], rng=rng())
-    wide = LCSController([("light", 4), ("light_dist", 6)], rng=rng())
-    assert wide.lcs.config.condition_bits == 10
-    assert 0 <= wide.act({"light": 0b0110, "light_dist": 63}) < 16
+    assert list(d["modules"]) == ["lcs"] and d["modules"]["lcs"]["kind"] == "strength"
+    assert d["layout"]["modules"] == [{"name": "lcs", "inputs": [["light", 4]], "behaviour": ""}]
+    back = architectures.from_dict(d, rng())
+    assert back.specs == ctl.specs and back.learners["lcs"].to_dict() == lcs.to_dict()
+    with pytest.raises(ValueError, match="exactly one module"):
+        architectures.build("monolithic", [spec, spec], LCSConfig(), rng())
+
+
+def test_a_module_without_kind_loads_as_strength():
+    lcs = ClassifierSystem(LCSConfig(population_size=20), rng(1))
+    env = ruleset_to_dict({"m": lcs}, "monolithic")
+    assert env["modules"]["m"]["kind"] == "strength"
+    del env["modules"]["m"]["kind"]
+    assert ruleset_from_dict(env, rng()).modules["m"].to_dict() == lcs.to_dict()
+    env["modules"]["m"]["kind"] = "neural"
+    with pytest.raises(ValueError, match=r"modules\.m: unknown learner kind 'neural'"):
+        ruleset_from_dict(env, rng())
+
+
+def test_weight_is_the_strongest_acting_strength_and_telemetry_ranks_rules_that_acted():
+    lcs = from_rules(
+        ["1***;**** -> 0101", "1***;**** -> 0101", "0***;**** -> 1000", "0000;0000 -> 0001"],
+        strengths=[5.0, 7.0, 3.0, 9.0],
+        bid_noise=0.0,
+        payment="action_set",
+    )
+    assert lcs.weight() == 0.0 and lcs.telemetry()["top_rules"] == []
+    assert lcs.step([0b1000]) == 0b0101
+    assert lcs.weight() == pytest.approx(max(lcs.strength[[0, 1]]))
+    t = lcs.telemetry()
+    assert t["matched"] == 2 and t["winner"] == "1***;**** -> 0101"
+    # only the two classifiers that acted are ranked, although the strongest (9) never did
+    assert [r for r, _ in t["top_rules"]] == ["1***;**** -> 0101", "1***;**** -> 0101"]
+    assert lcs.experience.tolist() == [1, 1, 0, 0]
+    rows = lcs.rule_table()
+    assert rows[3] == {"rule": "0000;0000 -> 0001", "strength": 9.0, "experience": 0}
+    back = ClassifierSystem.from_dict(json.loads(json.dumps(lcs.to_dict())), rng())
+    assert back.experience.tolist() == [1, 1, 0, 0]
+
+
+def test_rule_sets_saved_before_kinds_still_load_and_decide_identically():
+    """Rule sets written at af4333a (no kind, and the single-LCS ``inputs`` envelope) give the
+    decisions recorded then, frozen and learning (tests/data/rulesets_v1, made by that code)."""
+    import hashlib
+    import pathlib
+
+    data = pathlib.Path(__file__).parent / "data" / "rulesets_v1"
+    cases = json.loads((data / "decisions.json").read_text())
+    for name, case in cases.items():
+        rs = json.loads((data / case["ruleset"]).read_text())
+        if "env_seed" in case:  # learning on: decisions and the strengths after
+            ctrl = architectures.from_dict(rs, np.random.default_rng(case["rng_seed"]))
+            env = np.random.default_rng(case["env_seed"])
+            acts = []
+            for _ in range(len(case["actions"])):
+                a = ctrl.act({"light": int(env.integers(16))})
+                acts.append(a)
+                ctrl.reward(1.0 if a & 1 else -2.0)
+            digest = hashlib.sha256(ctrl.learners["lcs"].strength.tobytes()).hexdigest()
+            assert acts == case["actions"] and digest == case["strength_sha256"], name
+            continue
+        ctrl = architectures.from_dict(rs, np.random.default_rng(7))
+        ctrl.learning = False
+        assert [ctrl.act(m) for m in case["messages"]] == case["actions"], name
 
 
 def test_config_is_immutable():

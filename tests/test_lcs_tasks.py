@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from animat.bench_lcs import MUX_CONFIG, learning_curve, multiplexer6
-from controllers import ClassifierSystem, LCSConfig, LCSController
+from contract import DIRECTION_VECTORS, decode_motor
+from controllers import ClassifierSystem, LCSConfig, ModuleSpec, build
 
 
 def test_multiplexer_function():
@@ -156,24 +157,17 @@ def test_stage_setting_is_learned_from_scratch_only_with_the_chain():
 
 # ----------------------------------------------------------------- light following
 
-DIRS = [
-    (0.0, 1.0),
-    (0.7071, 0.7071),
-    (1.0, 0.0),
-    (0.7071, -0.7071),
-    (0.0, -1.0),
-    (-0.7071, -0.7071),
-    (-1.0, 0.0),
-    (-0.7071, 0.7071),
-]
+DIRS = DIRECTION_VECTORS
 
 
 def light_world(seed: int, cycles: int, light_speed: float, wrong: float = -1.0) -> np.ndarray:
-    """A kinematic stand-in for the robot's light-circle world (ARCHITECTURE.md's
-    conventions): light on a 1.2 m circle, robot 0.02 m per cycle, half-plane message N E S W
-    with a 0.02 m dead band, correct = moving within 45 degrees of the bearing (inside the
-    0.1 m capture radius: ending the cycle inside). +1 for correct, ``wrong`` otherwise."""
-    ctl = LCSController(("light",), rng=np.random.default_rng(seed))  # the default config
+    """A kinematic stand-in for the robot's light-circle world (the message and motor
+    conventions of docs/architecture.md): light on a 1.2 m circle, robot 0.02 m per cycle,
+    half-plane message N E S W with a 0.02 m dead band, correct = moving within 45 degrees
+    of the bearing (inside the 0.1 m capture radius: ending the cycle inside). +1 for
+    correct, ``wrong`` otherwise."""
+    light = ModuleSpec("lcs", (("light", 4),))
+    ctl = build("monolithic", [light], LCSConfig(), np.random.default_rng(seed))  # the defaults
     rx = ry = ang = 0.0
     radius, step = 1.2, 0.02
     omega = light_speed * step / radius
@@ -184,7 +178,7 @@ def light_world(seed: int, cycles: int, light_speed: float, wrong: float = -1.0)
         band = 0.02
         msg = (dy > band) << 3 | (dx > band) << 2 | (dy < -band) << 1 | (dx < -band)
         a = ctl.act({"light": msg})
-        d, move = a >> 1, a & 1
+        d, move = decode_motor(a)
         inside = math.hypot(dx, dy) <= 0.1
         if move:
             rx += DIRS[d][0] * step

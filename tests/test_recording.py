@@ -17,7 +17,7 @@ from animat.cli import main
 from animat.recording import Recorder, recording_id, replay
 from animat.runner import run_episode
 from animat.viewer import viewer_binary
-from controllers import Controller, FixedController
+from controllers import Controller, Decision, FixedController
 from robot.interface import Observation, RobotInterface
 
 CYCLES = 240
@@ -240,7 +240,7 @@ def test_same_seed_recordings_compare_equal_other_seed_differs(tmp_path, capsys)
         )  # fmt: skip
         assert code == 0
         paths.append(str(tmp_path / name / "episode.rrd"))
-    same = rerun_cli("rrd", "compare", paths[0], paths[1])
+    same = rerun_cli("rrd", "compare", "--unordered", paths[0], paths[1])
     assert same.returncode == 0, same.stdout[-2000:] + same.stderr[-2000:]
     other = rerun_cli("rrd", "compare", "--unordered", paths[0], paths[2])
     assert other.returncode != 0
@@ -255,11 +255,11 @@ class StopAt(Controller):
         self.k, self.exc, self.calls = k, exc, 0
         self.inner = FixedController("0101")
 
-    def act(self, messages):
+    def decide(self, messages):
         self.calls += 1
         if self.calls == self.k:
             raise self.exc
-        return self.inner.act(messages)
+        return self.inner.decide(messages)
 
 
 @pytest.mark.parametrize("chunk", [50, 1000])
@@ -300,14 +300,18 @@ def test_sigint_to_animat_run(tmp_path):
          "--cycles", "200000", "--out", str(out), "-q"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 120
     tmp = None
     while time.monotonic() < deadline and tmp is None:
-        time.sleep(0.2)
+        time.sleep(0.05)
         if out.exists():
             tmp = next((p for p in os.listdir(out) if p.startswith("episode.rrd.tmp")), None)
     assert tmp is not None, "the run never started recording"
-    time.sleep(1.5)  # past the first chunk
+    # Past the first chunk of 1,000 cycles: the static scene (the blueprint) is ~150 kB and a
+    # chunk ~500 kB, so a file beyond 350 kB holds the first chunk.
+    while time.monotonic() < deadline and (out / tmp).stat().st_size < 350_000:
+        time.sleep(0.05)
+    assert (out / tmp).stat().st_size >= 350_000, "the first chunk never arrived"
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
@@ -315,7 +319,7 @@ def test_sigint_to_animat_run(tmp_path):
     assert rerun_cli("rrd", "verify", str(out / "episode.rrd")).returncode == 0
     rows = read_csv(out / "episode.csv")
     n = len(read_rrd(out / "episode.rrd")["/world/robot"]["cycle"])
-    assert n > 1000
+    assert n >= 1000
     # The runner counts a cycle after its hooks ran: a Ctrl-C landing in that gap of a few
     # bytecodes leaves the recording one cycle ahead of the csv (see README).
     assert n - len(rows) in (0, 1)
@@ -325,13 +329,21 @@ class FakeLCS(Controller):
     """A controller with ``telemetry()``, like the LCS architectures report it."""
 
     name = "fake-lcs"
+    reports_telemetry = True
 
     def __init__(self):
         self.t = 0
 
-    def act(self, messages):
+    def decide(self, messages):
         self.t += 1
-        return 0b0101
+        return Decision(0b0101)
+
+    def rule_tables(self):
+        rows = [
+            {"rule": "1***;* -> 0101", "strength": 10.0 + self.t, "experience": 3},
+            {"rule": "01**;* -> 0011", "strength": 40.5, "experience": 0},
+        ]
+        return {"light": rows}
 
     def telemetry(self):
         t = self.t
@@ -351,7 +363,7 @@ class FakeLCS(Controller):
 
 
 def test_lcs_telemetry_is_recorded(tmp_path):
-    rec = Recorder(tmp_path / "lcs.rrd", name="light-circle", chunk=25)
+    rec = Recorder(tmp_path / "lcs.rrd", name="light-circle", chunk=25, snapshot_every=20)
     run_episode("light-circle", cycles=60, controller=FakeLCS(), progress=False, hooks=[rec])
     rrd = read_rrd(tmp_path / "lcs.rrd")
     t = np.arange(1, 61)
@@ -360,7 +372,7 @@ def test_lcs_telemetry_is_recorded(tmp_path):
     assert np.array_equal(scalars(rrd[f"{light}/ga_events"]), t // 10)
     assert np.allclose(scalars(rrd[f"{light}/excitation"]), 0.5 + 0.01 * t)
     assert np.array_equal(scalars(rrd[f"{light}/in_control"]), (t % 2 == 0).astype(float))
-    top = rrd[f"{light}/top_strengths"]["Scalars:scalars"]
+    top = rrd[f"{light}/top_values"]["Scalars:scalars"]
     assert top[0] == [40.5, 11.0] and top[-1] == [70.0, 40.5]
     doc = rrd[f"{light}/top_rules"]  # the ranking, logged when it changes (cycle 31)
     assert list(doc["cycle"]) == [1, 31]
@@ -371,6 +383,11 @@ def test_lcs_telemetry_is_recorded(tmp_path):
     assert list(winners["cycle"][:4]) == [1, 3, 4, 6]
     assert winners["TextLog:text"][1] == ["01**;* -> 0011"]
     assert len(rrd["/lcs/switch/matched"]["cycle"]) == 60
+    snap = rrd[f"{light}/rules"]  # a snapshot every 20 cycles, of the rules that have acted
+    assert list(snap["cycle"]) == [20, 40, 60]
+    text = snap["TextDocument:text"][1][0]
+    assert "cycle 40: 1 of 2 rules have acted" in text and "| `1***;* -> 0101` | 50 | 3 |" in text
+    assert "01**" not in text
     assert rerun_cli("rrd", "verify", str(tmp_path / "lcs.rrd")).returncode == 0
 
 

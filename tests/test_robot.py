@@ -172,9 +172,21 @@ def test_config_round_trip():
     assert from_dict(WorldConfig, to_dict(cfg)) == cfg
 
 
-def test_motor_layer_and_controllers_share_the_directions():
-    # robot/ may not import controllers/ (layering): the two tables must agree instead.
-    from controllers import DIRECTION_VECTORS
-    from robot.sim import DIRECTIONS
+def test_motor_layer_moves_along_the_contract_directions():
+    import math
 
-    assert DIRECTIONS == DIRECTION_VECTORS
+    from contract import DIRECTION_VECTORS
+
+    for m in range(16):
+        vx, vy = robot.motor_velocity(m, 0.2)
+        if m & 1:
+            ux, uy = DIRECTION_VECTORS[m >> 1]
+            assert (vx, vy) == (0.2 * ux, 0.2 * uy)
+            assert math.hypot(vx, vy) == pytest.approx(0.2)
+        else:
+            assert (vx, vy) == (0.0, 0.0)
+    with robot.make("light-circle") as r:  # east, one cycle: 0.02 m along +x
+        x0, y0 = r.get_position("robot")
+        r.step(0b0101)
+        x1, y1 = r.get_position("robot")
+        assert 0.015 < x1 - x0 <= 0.0201 and abs(y1 - y0) < 1e-3  # velocity servo: ~0.018

@@ -12,17 +12,30 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+import controllers
 import robot
-from controllers import LCSConfig, LCSController
-from sim2real import CanRobot, DeployError, RobotNode, deploy, pack_ruleset, unpack_ruleset
-from sim2real.packing import binary_crc
-from sim2real.protocol import Protocol
+from controllers import LCSConfig, ModuleSpec, from_dict
+from sim2real import (
+    CanRobot,
+    DeployError,
+    NodeError,
+    OnboardController,
+    RobotNode,
+    deploy,
+    pack_ruleset,
+    unpack_ruleset,
+)
+from sim2real.onboard import OnboardRuntime, RewardOutcome, RewardRefused
+from sim2real.packing import HEADER_SIZE, binary_crc
+from sim2real.protocol import ALL_MODULES, REASONS, Protocol
 from sim2real.testing import no_open_buses, unique_channel, wait_until  # noqa: F401
 
 
 def lcs_ruleset(seed: int, population: int = 300) -> dict:
-    cfg = LCSConfig(condition_bits=4, action_bits=4, population_size=population)
-    return LCSController(("light",), rng=np.random.default_rng(seed), config=cfg).to_dict()
+    """A fresh monolithic light rule set."""
+    spec = ModuleSpec("lcs", (("light", 4),), "")
+    cfg = LCSConfig(population_size=population)
+    return controllers.build("monolithic", [spec], cfg, np.random.default_rng(seed)).to_dict()
 
 
 RS_A = lcs_ruleset(1)
@@ -112,10 +125,10 @@ def test_truncated_binary_is_rejected(rig, keep):
 def test_wrong_version_is_rejected_with_the_version(rig):
     node, host = rig
     bad = bytearray(BIN_B)
-    struct.pack_into("<H", bad, 4, 2)
-    with pytest.raises(DeployError, match="version 2") as err:
+    struct.pack_into("<H", bad, 4, 3)
+    with pytest.raises(DeployError, match="version 3") as err:
         deploy(_with_crc(bad), host)
-    assert err.value.reason == "unsupported_version" and err.value.detail == 2
+    assert err.value.reason == "unsupported_version" and err.value.detail == 3
     assert node.active_crc == zlib.crc32(BIN_A)
 
 
@@ -123,7 +136,8 @@ def test_inconsistent_content_with_a_good_crc_is_rejected(rig):
     node, host = rig
     bad = bytearray(BIN_B)
     # module descriptor: population 300 -> 299 (the table no longer fits its size)
-    struct.pack_into("<H", bad, 40 + 16, 299)
+    assert struct.unpack_from("<I", bad, HEADER_SIZE + 20) == (300,)
+    struct.pack_into("<I", bad, HEADER_SIZE + 20, 299)
     with pytest.raises(DeployError) as err:
         deploy(_with_crc(bad), host)
     assert err.value.reason == "bad_layout"
@@ -131,15 +145,25 @@ def test_inconsistent_content_with_a_good_crc_is_rejected(rig):
 
 
 def test_unknown_architecture_is_rejected(rig):
+    """A valid envelope (the packer takes it) of an architecture the node does not run."""
     node, host = rig
-    rs = dict(RS_B)
-    rs.pop("inputs", None)
-    rs.pop("layout", None)
-    rs.pop("modalities", None)
+    rs = {**RS_B, "architecture": "subsumption"}
     with pytest.raises(DeployError) as err:
         deploy(rs, host)
     assert err.value.reason == "unsupported_architecture"
+    assert "subsumption" in node.last_deploy_error
     assert node.active_crc == zlib.crc32(BIN_A)
+
+
+def test_a_rule_set_that_does_not_describe_its_architecture_is_invalid(rig):
+    """Monolithic, but neither a layout nor the older inputs: no controller to build."""
+    node, host = rig
+    rs = {k: v for k, v in RS_B.items() if k != "layout"}
+    with pytest.raises(DeployError) as err:
+        deploy(rs, host)
+    assert err.value.reason == "invalid_ruleset"
+    assert "layout" in node.last_deploy_error
+    assert node.active_crc == zlib.crc32(BIN_A) and node.stats["deploys_rejected"] == 1
 
 
 def test_interrupted_transfer_times_out(rig):
@@ -167,7 +191,7 @@ def test_interrupted_transfer_times_out(rig):
         if m is not None and m.arbitration_id == result_id:
             verdict = p.decode(m)[1]
     assert verdict is not None and verdict["Accepted"] == 0
-    assert verdict["Reason"] == 9  # transfer_timeout
+    assert verdict["Reason"] == REASONS["transfer_timeout"]
     assert verdict["Detail"] == 27  # bytes received before the silence
     assert node.active_crc == zlib.crc32(BIN_A)
 
@@ -209,11 +233,21 @@ def test_deploy_without_a_node_says_so():
 # ----------------------------------------------------------------------------------------
 
 
+def _local(blob: bytes, seed: int, learning: bool):
+    """The rule set of ``blob`` run here, as the node runs it (seeded the same way)."""
+    ctrl = from_dict(unpack_ruleset(blob), np.random.default_rng(seed))
+    ctrl.learning = learning
+    return ctrl
+
+
+def _strengths(ctrl) -> np.ndarray:
+    return ctrl.learners["lcs"].strength.copy()
+
+
 def test_onboard_decisions_are_the_rule_sets(sim):
     """Frozen onboard rule set == the same rule set run locally, decision by decision."""
     ch = unique_channel("onboard")
-    local = LCSController.from_dict(unpack_ruleset(BIN_A), np.random.default_rng(7))
-    local.learning = False
+    local = _local(BIN_A, 7, learning=False)
     with (
         can.Bus(interface="virtual", channel=ch) as nb,
         can.Bus(interface="virtual", channel=ch) as hb,
@@ -224,20 +258,28 @@ def test_onboard_decisions_are_the_rule_sets(sim):
                 r.deploy(BIN_A)
                 r.set_onboard(True, learning=False, seed=7)
                 obs = r.observe()
+                motors = []
                 for _ in range(40):
                     motor = r.decide()
                     assert motor == local.act(obs.messages)
+                    motors.append(motor)
                     obs = r.step(motor)
                 strengths = [
                     c["strength"] for c in node.active_ruleset["modules"]["lcs"]["classifiers"]
                 ]
-                assert np.allclose(node.controller.lcs.strength, strengths), "frozen: no learning"
+                assert np.allclose(_strengths(node.controller), strengths), "frozen: no learning"
+                assert node.stats["decisions"] == 40
             finally:
                 r.close()
+    assert len(set(motors)) > 1, "the comparison saw more than one move"
 
 
 def test_onboard_learning_uses_the_rewards(sim):
+    """Learning onboard == learning locally from the same rewards; and the rewards count
+    (learning alone changes strengths too, through the bid tax)."""
     ch = unique_channel("learn")
+    local = _local(BIN_A, 1, learning=True)
+    unrewarded = _local(BIN_A, 1, learning=True)
     with (
         can.Bus(interface="virtual", channel=ch) as nb,
         can.Bus(interface="virtual", channel=ch) as hb,
@@ -247,31 +289,120 @@ def test_onboard_learning_uses_the_rewards(sim):
             try:
                 r.deploy(BIN_A)
                 r.set_onboard(True, learning=True, seed=1)
-                before = None
+                obs = r.observe()
                 for _ in range(20):
                     motor = r.decide()
-                    if before is None:
-                        before = node.controller.lcs.strength.copy()
-                    r.step(motor)
+                    assert motor == local.act(obs.messages)
+                    unrewarded.act(obs.messages)
+                    obs = r.step(motor)
                     r.send_reward(1.0)
-                assert wait_until(lambda: node.stats["rewards"] == 20, 2)
-                assert not np.allclose(node.controller.lcs.strength, before)
+                    local.reward(1.0)
+                assert wait_until(lambda: node.stats["rewards"] == 20, 5)
+                onboard = _strengths(node.controller)
             finally:
                 r.close()
+    assert np.allclose(onboard, _strengths(local))
+    assert not np.allclose(onboard, _strengths(unrewarded))
 
 
-def test_decide_without_a_rule_set_is_a_clear_error(sim):
-    from sim2real import NodeError
-
+def test_decide_without_a_rule_set_or_onboard_off_is_a_clear_error(sim):
     ch = unique_channel("norules")
     with (
         can.Bus(interface="virtual", channel=ch) as nb,
         can.Bus(interface="virtual", channel=ch) as hb,
     ):
-        with RobotNode(nb, sim, mode="lockstep"):
+        with RobotNode(nb, sim, mode="lockstep") as node:
             r = CanRobot(hb, 1)
             try:
                 with pytest.raises(NodeError, match="no rule set"):
                     r.decide()
+                r.deploy(BIN_A)
+                with pytest.raises(NodeError, match="onboard execution is off"):
+                    r.decide()
+                r.send_reward(1.0)  # nothing runs onboard: garbage to the node
+                assert wait_until(lambda: "onboard execution is off" in node.last_garbage, 5)
+                assert node.stats["decisions"] == node.stats["rewards"] == 0
             finally:
                 r.close()
+
+
+# ----------------------------------------------------------------------------------------
+# the onboard runtime alone: rewards of several frames
+# ----------------------------------------------------------------------------------------
+
+
+class _Recorder(controllers.Controller):
+    """Records the payoffs it gets."""
+
+    def __init__(self) -> None:
+        self.payoffs: list = []
+
+    def decide(self, messages):
+        return controllers.Decision(0)
+
+    def reward(self, payoff) -> None:
+        self.payoffs.append(payoff)
+
+
+def two_lights_ruleset(population: int) -> dict:
+    """A fresh vectorial rule set of two modules, ``light_a`` and ``light_b``."""
+    specs = [
+        ModuleSpec("light_a", (("light", 4),), "light_a"),
+        ModuleSpec("light_b", (("light_b", 4),), "light_b"),
+    ]
+    cfg = LCSConfig(population_size=population, ga_replace=min(10, population))
+    return controllers.build("vectorial", specs, cfg, np.random.default_rng(0)).to_dict()
+
+
+def _runtime_with_two_modules() -> tuple[OnboardRuntime, _Recorder]:
+    rt = OnboardRuntime()
+    rt.control(enable=True, learning=True, seed=0)
+    rec = _Recorder()
+    rt.install(unpack_ruleset(pack_ruleset(two_lights_ruleset(4))), rec, 0x1234)
+    return rt, rec
+
+
+def test_reward_frames_of_one_cycle_make_one_payoff():
+    rt, rec = _runtime_with_two_modules()
+    assert rt.module_names == ["light_a", "light_b"]
+    assert rt.reward(5, 1, 2, -1.0) is RewardOutcome.PENDING
+    assert rec.payoffs == []
+    assert rt.reward(5, 0, 2, 0.5) is RewardOutcome.GIVEN
+    assert rec.payoffs == [{"light_b": -1.0, "light_a": 0.5}]
+    assert rt.reward(5, 0, 2, 0.5) is RewardOutcome.REPEATED, "a retransmitted frame"
+    assert rt.reward(6, ALL_MODULES, 1, 2.0) is RewardOutcome.GIVEN
+    assert rec.payoffs[-1] == 2.0
+    with pytest.raises(RewardRefused, match="2 modules"):
+        rt.reward(7, 2, 1, 1.0)
+    # a cycle whose frames never all came is dropped when a later one completes
+    assert rt.reward(8, 0, 2, 1.0) is RewardOutcome.PENDING
+    assert rt.reward(9, ALL_MODULES, 1, 3.0) is RewardOutcome.GIVEN
+    assert rt.reward(8, 1, 2, 1.0) is RewardOutcome.PENDING
+    assert rec.payoffs[-1] == 3.0 and len(rec.payoffs) == 3
+    rt.control(enable=False, learning=False, seed=0)
+    with pytest.raises(RewardRefused, match="off"):
+        rt.reward(10, ALL_MODULES, 1, 1.0)
+
+
+def test_per_module_rewards_over_can():
+    rs = two_lights_ruleset(20)
+    ch = unique_channel("permodule")
+    with (
+        robot.make("two-lights", seed=0) as sim,
+        can.Bus(interface="virtual", channel=ch) as nb,
+        can.Bus(interface="virtual", channel=ch) as hb,
+        RobotNode(nb, sim, mode="lockstep") as node,
+    ):
+        r = CanRobot(hb, 1)
+        try:
+            r.deploy(rs)
+            ctrl = OnboardController(r, learning=True, modules=list(rs["modules"]))
+            decision = ctrl.decide(r.observe().messages)
+            assert isinstance(decision, controllers.Decision)
+            r.step(decision.motor)
+            ctrl.reward({"light_b": 1.0, "light_a": -1.0})
+            assert wait_until(lambda: node.stats["rewards"] == 1, 5)
+            with pytest.raises(ValueError, match="unknown module"):
+                ctrl.reward({"food": 1.0})
+        finally:
+            r.close()

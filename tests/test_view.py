@@ -137,14 +137,18 @@ def test_web_viewer_serves_on_loopback_and_stops_cleanly(rrd, stop):
         out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     assert "stopped" in out
-    time.sleep(0.2)
-    assert not [k for k in kids if os.path.exists(f"/proc/{k}") and _alive(k)]
+    deadline = time.monotonic() + 10  # the children exit with their parent: wait for it
+    while time.monotonic() < deadline and [k for k in kids if _alive(k)]:
+        time.sleep(0.05)
+    assert not [k for k in kids if _alive(k)]
     for p in (port, grpc):
         with socket.socket() as s:
             assert s.connect_ex(("127.0.0.1", p)) != 0
 
 
 def _alive(pid):
+    if not os.path.exists(f"/proc/{pid}"):
+        return False
     try:
         with open(f"/proc/{pid}/stat") as fh:
             return fh.read().rsplit(")", 1)[1].split()[0] != "Z"

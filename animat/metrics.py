@@ -1,0 +1,169 @@
+"""An episode's numbers: performance over the evaluation window, per behaviour, per module,
+the ceiling, distances and danger, collected by a hook.
+
+- **performance**: the proportion of correct moves among the governed cycles of the
+  evaluation window (the last ``task.eval_fraction`` of the cycles); a behaviour's
+  performance counts the cycles it governs; a module's (per-module rewards) the cycles in
+  which it proposed, judged by its own behaviour.
+- **ceiling**: the performance of the best policy that sees only the messages, on the same
+  window of the same trajectory. Every window cycle the task judges all 16 motor messages
+  counterfactually (:meth:`animat.tasks.Task.correct_moves`); for each distinct tuple of
+  the messages the preset's controllers read, the best single motor message's count of
+  correct judgements is summed, and the sum is divided by the window's governed cycles.
+  ``performance / ceiling`` is how close a learner came to what its inputs allow.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from animat.episode import CycleRecord, EpisodeInfo, Hook
+from robot.config import to_dict
+
+#: Cycles at each end of the episode over which the mean distance is reported.
+DISTANCE_CYCLES = 100
+
+
+def eval_start(n: int, fraction: float) -> int:
+    """Index of the first cycle of the evaluation window of ``n`` cycles."""
+    return n - max(1, int(math.ceil(fraction * n))) if n else 0
+
+
+def window_performance(
+    correct: np.ndarray, governed: Sequence[str], start: int, name: str | None
+) -> float | None:
+    """Proportion of correct moves over ``[start:]`` among cycles governed by ``name``
+    (any behaviour when None); None when there are no such cycles."""
+    sel = [
+        i
+        for i in range(start, len(correct))
+        if governed[i] and (name is None or governed[i] == name)
+    ]
+    if not sel:
+        return None
+    return round(float(np.mean(correct[sel])), 6)
+
+
+def ceiling(tuples: Sequence[tuple[int, ...]], masks: Sequence[int]) -> float | None:
+    """The best message-only policy's performance: for each distinct message tuple, the
+    count of its cycles on which its best motor message was correct; summed, over cycles.
+
+    Args:
+        tuples: per cycle, the messages the controllers read.
+        masks: per cycle, the 16-bit mask of the correct motor messages.
+    """
+    if not masks:
+        return None
+    counts: dict[tuple[int, ...], np.ndarray] = {}
+    bits = np.arange(16)
+    for key, mask in zip(tuples, masks, strict=True):
+        c = counts.get(key)
+        if c is None:
+            c = counts[key] = np.zeros(16, np.int64)
+        c += (mask >> bits) & 1
+    best = sum(int(c.max()) for c in counts.values())
+    return round(best / len(masks), 6)
+
+
+class EpisodeMetrics(Hook):
+    """Collects the per-cycle judgements and computes the run's metrics.
+
+    Args:
+        cycles: the planned number of cycles (the counterfactual judgements of the
+            ceiling are computed for the planned evaluation window only).
+        reads: the modalities whose messages the preset's controllers read (the ceiling's
+            message tuples).
+    """
+
+    def __init__(self, cycles: int, reads: Sequence[str]):
+        self.n = cycles
+        self.reads = tuple(reads)
+        self.correct = np.zeros(cycles, dtype=bool)
+        self.governed = [""] * cycles
+        self.distance = np.full(cycles, np.nan)
+        self.danger = np.zeros(cycles, dtype=bool)
+        self.modules: dict[str, list[tuple[int, bool]]] = {}
+        self.tuples: list[tuple[int, ...]] = []
+        self.masks: list[int] = []
+        self.done = 0
+
+    def on_start(self, info: EpisodeInfo) -> None:
+        self.info = info
+        cfg = info.cfg
+        sources = info.sources
+        self.target = "light" if "light" in sources else (sources[0] if sources else "")
+        self.danger_r = cfg.heat.danger_radius if cfg.heat.enabled else None
+        self.start = eval_start(self.n, cfg.task.eval_fraction)
+        self.task = info.task
+        for m in info.controller.modules:
+            if m.behaviour:
+                self.modules[m.name] = []
+
+    def on_cycle(self, record: CycleRecord) -> None:
+        t = record.index
+        j = record.judgement
+        self.correct[t] = j.correct
+        self.governed[t] = j.behaviour
+        scene = record.scene
+        rx, ry = scene.robot_after
+        after = scene.sources_after
+        if self.target:
+            sx, sy = after[self.target]
+            self.distance[t] = math.hypot(sx - rx, sy - ry)
+        if self.danger_r is not None:
+            hx, hy = after["heat"]
+            self.danger[t] = math.hypot(hx - rx, hy - ry) < self.danger_r
+        for name, ok in j.modules.items():
+            self.modules[name].append((t, ok))
+        if t >= self.start and j.behaviour:
+            seen = record.seen
+            self.tuples.append(tuple(seen[m] for m in self.reads))
+            self.masks.append(self.task.correct_moves(scene))
+        self.done = t + 1
+
+    def result(self) -> dict[str, Any]:
+        """The metrics of the cycles done (all of them, or those before an interruption)."""
+        info, n = self.info, self.done
+        cfg = info.cfg
+        correct, governed = self.correct[:n], self.governed[:n]
+        start = eval_start(n, cfg.task.eval_fraction)
+        complete = n == self.n  # the counterfactuals cover the planned window only
+        m: dict[str, Any] = {
+            "preset": info.name,
+            "seed": info.seed,
+            "cycles": n,
+            "controller": info.controller.name,
+            "config": to_dict(cfg),
+            "performance": window_performance(correct, governed, start, None),
+            "ceiling": ceiling(self.tuples, self.masks) if complete else None,
+            "behaviours": {
+                b: window_performance(correct, governed, start, b) for b in info.task.names
+            },
+            "eval_window": [info.offset + start + 1, info.offset + n],
+            "model": info.robot.model_path,
+            "control_period_s": info.robot.control_period,
+            "physics_timestep_s": info.robot.timestep,
+        }
+        distance = self.distance[:n]
+        if n and not np.all(np.isnan(distance)):
+            k = min(DISTANCE_CYCLES, n)
+            m["mean_distance_first_100"] = round(float(np.nanmean(distance[:k])), 6)
+            m["mean_distance_last_100"] = round(float(np.nanmean(distance[-k:])), 6)
+        if cfg.heat.enabled and n:
+            m["danger_rate"] = round(float(np.mean(self.danger[start:n])), 6)
+        if cfg.food.enabled:
+            m["meals"] = info.robot.meals
+        if self.modules and cfg.training.rewards == "modules":
+            m["modules"] = {
+                name: (
+                    round(float(np.mean([ok for t, ok in log if t >= start])), 6)
+                    if any(t >= start for t, _ in log)
+                    else None
+                )
+                for name, log in self.modules.items()
+            }
+        return m

@@ -1,0 +1,99 @@
+"""Validation helpers shared by the learners' frozen configs and rule-set loaders."""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+
+
+def coerce_fields(cfg: Any) -> None:
+    """Type-check every field of a frozen config dataclass in place (``__post_init__``).
+
+    Raises:
+        TypeError: naming the field and the type it needs.
+        ValueError: for a non-finite float.
+    """
+    owner = type(cfg).__name__
+    for f in fields(cfg):
+        kind = f.type if isinstance(f.type, str) else f.type.__name__
+        object.__setattr__(cfg, f.name, _coerce(owner, f.name, getattr(cfg, f.name), kind))
+
+
+def _coerce(owner: str, name: str, value: Any, kind: str) -> Any:
+    """Type-check one config field, normalising numpy scalars to Python ones."""
+    if kind == "bool":
+        if isinstance(value, bool | np.bool_):
+            return bool(value)
+        raise TypeError(f"{owner}.{name} must be True or False, got {value!r}")
+    if kind == "int":
+        if isinstance(value, numbers.Integral) and not isinstance(value, bool | np.bool_):
+            return int(value)
+        raise TypeError(f"{owner}.{name} must be an int, got {type(value).__name__} {value!r}")
+    if kind == "float":
+        if isinstance(value, numbers.Real) and not isinstance(value, bool | np.bool_):
+            try:
+                out = float(value)
+            except OverflowError:
+                out = math.inf
+            if not math.isfinite(out):
+                raise ValueError(f"{owner}.{name} must be finite, got {value!r}")
+            return out
+        raise TypeError(f"{owner}.{name} must be a number, got {type(value).__name__} {value!r}")
+    if kind == "str":
+        if isinstance(value, str):
+            return value
+        raise TypeError(f"{owner}.{name} must be a string, got {type(value).__name__}")
+    raise AssertionError(kind)  # pragma: no cover - every field has one of the kinds above
+
+
+def config_from_dict(cls: type, d: Any) -> Any:
+    """Build a config dataclass from its ``to_dict`` output; every field must be present.
+
+    Raises:
+        ValueError: naming a missing, unknown or bad field (``config: ...``).
+    """
+    if not isinstance(d, dict):
+        raise ValueError(f"config must be a dict of {cls.__name__} fields, got {type(d).__name__}")
+    names = [f.name for f in fields(cls)]
+    unknown = sorted(str(k) for k in d if k not in names)
+    if unknown:
+        raise ValueError(f"config: unknown field(s) {unknown}; known fields are {names}")
+    missing = [n for n in names if n not in d]
+    if missing:
+        raise ValueError(f"config: missing field(s) {missing}")
+    try:
+        return cls(**{n: d[n] for n in names})
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"config: {exc}") from None
+
+
+def check_int(x: Any, where: str, lo: int | None, hi: int | None) -> int:
+    """``x`` as an int within ``[lo, hi]`` (None: unbounded), else ValueError naming ``where``."""
+    if not isinstance(x, int) or isinstance(x, bool):
+        raise ValueError(f"{where}: must be an integer, got {type(x).__name__}")
+    if (lo is not None and x < lo) or (hi is not None and x > hi):
+        raise ValueError(f"{where}: {x} is out of range [{lo}, {hi}]")
+    return x
+
+
+def check_finite(
+    x: Any, where: str, lo: float = -math.inf, hi: float = math.inf, bounds: str = ""
+) -> float:
+    """``x`` as a finite float within ``[lo, hi]``, else ValueError naming ``where`` (and
+    what the bounds are, e.g. ``"[min_strength, max_strength]"``)."""
+    if not isinstance(x, int | float) or isinstance(x, bool):
+        raise ValueError(f"{where}: must be a number, got {type(x).__name__}")
+    try:
+        v = float(x)
+    except OverflowError:
+        v = math.inf
+    if not math.isfinite(v):
+        raise ValueError(f"{where}: must be finite, got {x!r}")
+    if not lo <= v <= hi:
+        named = f"{bounds} = " if bounds else ""
+        raise ValueError(f"{where}: {v} lies outside {named}[{lo}, {hi}]")
+    return v
