@@ -31,7 +31,7 @@ per input, ``p_dontcare`` = ``p_hash`` = 0.33), integer actions, constant predic
 ``beta`` 0.2, ``delta`` 0.1, ``theta_del`` 20, ``theta_sub`` 20, set (action-set) and EA
 (GA) subsumption on, ``init_fitness`` 0.01, ``init_error`` 0, tournament selection with
 ``select_size`` 0.4, ``theta_ea`` 25, ``lambda`` 2, ``p_crossover`` 0.8, ``err_reduc`` 0.25,
-``fit_reduc`` 0.1, ``p_explore`` = ``p_explr`` = 0.5, ``omp_num_threads`` 1, no initial
+``fit_reduc`` 0.1, ``p_explore`` = ``p_explr`` = 1.0, ``omp_num_threads`` 1, no initial
 population, compaction off and ``m_probation`` out of reach (so nothing but the vote deletes).
 Every learning step is an xcsf explore step (``decision(state, True)``,
 ``update(reward, True)``: the EA may run on every step, as ours); the test uses
@@ -39,8 +39,9 @@ Every learning step is an xcsf explore step (``decision(state, True)``,
 :class:`~controllers.xcs_config.XCSConfig` defaults (uniform crossover, like xcsf's only
 ternary crossover) with the problem's widths and N. Differences that remain: xcsf's
 ternary mutation rate self-adapts (there is no fixed-rate option) and is not restricted to
-the niche, and its covering classifiers start with the match set's size as their
-action-set estimate.
+the niche, its covering classifiers start with the match set's size as their action-set
+estimate, and its GA subsumption falls back to any subsumer in the set (B&W and ours: the
+parents only).
 
 Run ``python -m animat.bench_lcs`` (``--quick`` for a short run, ``--json FILE`` to write the
 result, ``--curve`` / ``--xcs-curve`` for the learning curves).

@@ -199,6 +199,10 @@ def cmd_bench(args) -> int:
             raise UserError("the LCS benchmark is not available in this build") from None
         lcs_main(quick=args.quick)
         return 0
+    if args.what == "learners":
+        from animat.bench_learners import run_cli
+
+        return run_cli(args)
     raise UserError(f"unknown benchmark {args.what!r}")
 
 
@@ -308,11 +312,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("bench", help="benchmarks: sim (cycle overhead) or lcs")
-    p.add_argument("what", choices=["sim", "lcs"], help="what to benchmark")
+    p = sub.add_parser(
+        "bench",
+        help="benchmarks: sim (cycle overhead), lcs (the learners on the multiplexer), "
+        "learners (both kinds in every architecture beside xcsf)",
+    )
+    p.add_argument("what", choices=["sim", "lcs", "learners"], help="what to benchmark")
     p.add_argument("--cycles", type=int, default=3000, help="cycles per repeat (sim)")
-    p.add_argument("--repeats", type=int, default=5, help="repeats; medians are reported")
+    p.add_argument("--repeats", type=int, default=5, help="repeats; medians are reported (sim)")
     p.add_argument("--quick", action="store_true", help="short run (lcs)")
+    from animat.bench_learners import add_arguments
+
+    add_arguments(p)
     p.set_defaults(func=cmd_bench)
 
     from animat.export import add_export_parser

@@ -1,7 +1,8 @@
 """``animat export``: a rule set as versioned JSON, the compact binary, or a C header.
 
-The input is a rule set as ``animat run`` writes it (``ruleset.json``) or a binary from a
-previous export (recognised by its magic), so ``json -> bin -> json`` round-trips. Output
+The input is a rule set as ``animat run`` writes it (``ruleset.json``, its modules of the
+``strength`` or the ``accuracy`` kind, in any mix) or a binary from a previous export
+(recognised by its magic), so ``json -> bin -> json`` round-trips. Output
 is written to a temporary file and renamed, so an interrupted export never leaves a
 half-written file. The formats are :mod:`sim2real.packing`'s (binary) and
 :mod:`sim2real.cheader`'s (C header).
@@ -48,7 +49,8 @@ def export_ruleset(
         prefix: The C identifiers' prefix (format ``c``).
 
     Returns:
-        ``{"format", "path", "bytes", "crc32", "architecture", "modules", "classifiers"}``.
+        ``{"format", "path", "bytes", "crc32", "architecture", "modules", "kinds",
+        "classifiers"}`` (``kinds``: module name -> learner kind).
 
     Raises:
         ValueError: For an unknown format, or a rule set that is invalid or does not fit.
@@ -78,6 +80,7 @@ def export_ruleset(
         "crc32": header_crc(blob),
         "architecture": rs["architecture"],
         "modules": list(rs["modules"]),
+        "kinds": {name: m["kind"] for name, m in rs["modules"].items()},
         "classifiers": sum(len(m["classifiers"]) for m in rs["modules"].values()),
     }
 
@@ -104,7 +107,8 @@ def cmd_export(args: Any) -> int:
     info = export_ruleset(args.ruleset, args.format, args.out, prefix=args.prefix)
     print(
         f"wrote {info['path']} ({info['format']}, {info['bytes']} bytes): "
-        f"{info['architecture']}, {len(info['modules'])} module(s), {info['classifiers']} "
+        f"{info['architecture']}, {len(info['modules'])} module(s) "
+        f"({', '.join(sorted(set(info['kinds'].values())))}), {info['classifiers']} "
         f"classifiers, CRC-32 0x{info['crc32']:08x}"
     )
     return 0

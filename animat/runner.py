@@ -286,12 +286,20 @@ def run_episode(
     return result
 
 
+#: Two-phase training's single-stimulus worlds: cycles between two respawns of the robot.
+RESPAWN_EVERY = 50
+
+
 def single_stimulus_world(cfg: RunConfig, stimulus: str) -> RunConfig:
     """The world of two-phase training's first phase for one module: only its stimulus.
 
     The food world keeps the robot always hungry (``food.hunger_threshold=0``) and in the
     predator's world the predator always hunts (its chase radius spans the arena), so each
-    module has something to learn from most of the time.
+    module has something to learn from most of the time. In every such world the robot is
+    put at a random place every :data:`RESPAWN_EVERY` cycles, so that it meets its stimulus
+    from every direction and distance (without it a chasing predator soon pins the robot in
+    a corner, always from the same side, and a module learns only what one trajectory shows
+    it, which its frozen rules then carry into the full world).
     """
     off = {
         "light": replace(cfg.light, enabled=stimulus == "light"),
@@ -304,6 +312,7 @@ def single_stimulus_world(cfg: RunConfig, stimulus: str) -> RunConfig:
             chase_radius=max(cfg.predator.chase_radius, 3 * cfg.arena.half_size),
         ),
     }
+    off["robot"] = replace(cfg.robot, respawn_every=cfg.robot.respawn_every or RESPAWN_EVERY)
     training = replace(cfg.training, rewards="modules", phase1_cycles=0, phase2_cycles=0)
     # The controller is the preset's; this world's own arch entry only has to be valid.
     return replace(cfg, training=training, arch=replace(cfg.arch, name="vectorial"), **off)

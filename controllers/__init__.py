@@ -11,6 +11,8 @@ from controllers.learner import KINDS, Learner, learner_from_dict, make_learner
 from controllers.policies import FixedController, RandomController
 from controllers.rules import Rule
 from controllers.ruleset import RuleSet, ruleset_from_dict, ruleset_to_dict
+from controllers.xcs import XCSClassifierSystem
+from controllers.xcs_config import XCSConfig
 
 __all__ = [
     "ARCHITECTURES",
@@ -27,6 +29,8 @@ __all__ = [
     "RandomController",
     "Rule",
     "RuleSet",
+    "XCSClassifierSystem",
+    "XCSConfig",
     "build",
     "from_dict",
     "learner_from_dict",

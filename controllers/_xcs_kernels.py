@@ -321,7 +321,9 @@ def _choose_action(pa, iv, fv, U, nm, present, learning):
     Nothing matched (frozen): a uniformly random action in use (one uniform). Learning: one
     uniform u; the step explores when ``u < p_explr`` and then takes a uniformly random
     action among those present in [M] (a second uniform). Otherwise the best action of the
-    prediction array; ties go to the lowest action index.
+    prediction array; on a tie the one with the larger fitness sum behind it (more, and more
+    accurate, evidence: a rarely tried action whose few payoffs happen to equal a proven
+    action's does not win), then the lowest action index.
     """
     nact = iv[I_NACT]
     if nm == 0:
@@ -335,10 +337,14 @@ def _choose_action(pa, iv, fv, U, nm, present, learning):
                 k -= 1
     best = -1
     bestv = 0.0
+    bestf = 0.0
     for a in range(iv[I_NPA]):
-        if pa[P_CNT, a] > 0.0 and (best < 0 or pa[P_VAL, a] > bestv):
-            best = a
-            bestv = pa[P_VAL, a]
+        if pa[P_CNT, a] > 0.0:
+            v = pa[P_VAL, a]
+            if best < 0 or v > bestv or (v == bestv and pa[P_FSUM, a] > bestf):
+                best = a
+                bestv = v
+                bestf = pa[P_FSUM, a]
     return best, 0
 
 
@@ -728,15 +734,15 @@ def _count_actions_numpy(ci, sets, iv, pa, nm):
 def _prediction_array_numpy(ci, cf, sets, iv, pa, nm):
     m = sets[S_M, :nm]
     acts = ci[m, C_ACT]
-    pa[P_VAL] = np.nan
-    pa[P_FSUM] = 0.0
-    for a in np.flatnonzero(pa[P_CNT]):
-        sel = m[acts == a]
-        f = cf[sel, F_F]
-        num = _seqsum(cf[sel, F_P] * f)
-        den = _seqsum(f)
-        pa[P_FSUM, a] = den
-        pa[P_VAL, a] = num / den if den != 0.0 else num
+    f = cf[m, F_F]
+    npa = iv[I_NPA]
+    # bincount adds the weights in index order into zeros: the loop's running sums
+    num = np.bincount(acts, weights=cf[m, F_P] * f, minlength=npa)
+    den = np.bincount(acts, weights=f, minlength=npa)
+    pa[P_FSUM] = den
+    present = pa[P_CNT] != 0.0
+    safe = np.where(den != 0.0, den, 1.0)
+    pa[P_VAL] = np.where(present, np.where(den != 0.0, num / safe, num), np.nan)
 
 
 def _remove_numpy(ci, cf, sets, iv, i):
@@ -796,24 +802,26 @@ def _purge_numpy(ci, cf, sets, iv):
 
 def _update_set_numpy(ci, cf, sets, iv, fv, r, payoff):
     idx = sets[r, : iv[I_NM + r]]
-    beta = fv[V_BETA]
+    rows = cf[idx]  # one gather and one scatter per array: the set is small
+    beta = float(fv[V_BETA])
     num = ci[idx, C_NUM]
-    nsum = int(num.sum())
     x = ci[idx, C_EXP] + 1
     ci[idx, C_EXP] = x
-    p = cf[idx, F_P]
-    e = cf[idx, F_E]
-    a = cf[idx, F_AS]
+    p, e, a = rows[:, F_P], rows[:, F_E], rows[:, F_AS]
+    nsum = float(num.sum())
     d = np.abs(payoff - p)
     mam = x < fv[V_INVBETA]
-    cf[idx, F_E] = np.where(mam, e + (d - e) / x, e + beta * (d - e))
-    cf[idx, F_P] = np.where(mam, p + (payoff - p) / x, p + beta * (payoff - p))
-    cf[idx, F_AS] = np.where(mam, a + (nsum - a) / x, a + beta * (nsum - a))
-    kn = np.array([_accuracy(float(err), fv) for err in cf[idx, F_E]]) * num
-    cf[idx, F_K] = kn
-    accsum = _seqsum(kn)
-    fit = cf[idx, F_F]
-    cf[idx, F_F] = fit + beta * (kn / accsum - fit)
+    e_new = np.where(mam, e + (d - e) / x, e + beta * (d - e))
+    rows[:, F_P] = np.where(mam, p + (payoff - p) / x, p + beta * (payoff - p))
+    rows[:, F_AS] = np.where(mam, a + (nsum - a) / x, a + beta * (nsum - a))
+    rows[:, F_E] = e_new
+    eps0, alpha, nu = float(fv[V_EPS0]), float(fv[V_ALPHA]), float(fv[V_NU])
+    kappa = [1.0 if v < eps0 else alpha * (v / eps0) ** -nu for v in e_new.tolist()]
+    kn = np.array(kappa) * num
+    rows[:, F_K] = kn
+    fit = rows[:, F_F]
+    rows[:, F_F] = fit + beta * (kn / _seqsum(kn) - fit)
+    cf[idx] = rows
 
 
 def _as_subsume_numpy(ci, cf, sets, iv, fv, r):
@@ -869,13 +877,20 @@ def _ga_numpy(ci, cf, sets, iv, fv, U, r, sigma):
     iv[I_NGA] += 1
 
 
+def _ga_due_numpy(ci, sets, iv, r):
+    idx = sets[r, : iv[I_NM + r]]
+    num = ci[idx, C_NUM]
+    tsn = int((ci[idx, C_TS] * num).sum())  # integer sums: exact in any order
+    return idx.size > 0 and iv[I_TIME] - float(tsn) / float(num.sum()) > iv[I_THGA]
+
+
 def _reinforce_numpy(ci, cf, sets, iv, fv, U, r, payoff, sigma):
     if iv[I_NM + r] == 0:
         return
     _update_set_numpy(ci, cf, sets, iv, fv, r, payoff)
     if iv[I_ASSUB]:
         _as_subsume_numpy(ci, cf, sets, iv, fv, r)
-    if _ga_due(ci, sets, iv, r):
+    if _ga_due_numpy(ci, sets, iv, r):
         _ga_numpy(ci, cf, sets, iv, fv, U, r, sigma)
 
 

@@ -139,7 +139,7 @@ class ClassifierSystem(Learner):
         self._pend_msgs = np.zeros(0, np.int64)
         self._pend_posters = np.zeros(0, np.int64)
         self._last_as = np.zeros(0, np.int64)
-        #: Cycles each classifier was in the action set (0 for new or replaced ones).
+        #: Learning cycles each classifier was in the action set (0 for new or replaced ones).
         self.experience = np.zeros(n, np.int64)
         self._texts: tuple[tuple[int, int], dict[int, str]] = ((-1, -1), {})
         self._ranked: list[int] = []
@@ -339,7 +339,7 @@ class ClassifierSystem(Learner):
         if action < 0:  # nothing external matched and covering is off (frozen)
             action = int(self.rng.integers(self._amask + 1))
         self._last_as = self._out_as[:n_as].copy()
-        if n_as:
+        if n_as and self._learning:
             self.experience[self._last_as] += 1
         self._pend_msgs = self._out_imsg[:n_iw].copy()
         self._pend_posters = self._out_iw[:n_iw].copy()

@@ -145,9 +145,14 @@ def sized(config: Any, condition_bits: int, action_bits: int, **only_if_field: A
     """``config`` with these bit widths, and the other given fields where the kind has them.
 
     Example: ``sized(cfg, 8, 4, internal_messages=False)`` turns internal messages off for a
-    strength LCS and is a plain resize for an accuracy one (which has no message list).
+    strength LCS and is a plain resize for an accuracy one (which has no message list). An
+    accuracy config's ``n_actions`` and ``theta_mna`` are reset to 0 (all actions) when they
+    no longer fit the new width.
     """
-    changes = {"condition_bits": condition_bits, "action_bits": action_bits}
+    changes: dict[str, Any] = {"condition_bits": condition_bits, "action_bits": action_bits}
+    for name in ("n_actions", "theta_mna"):
+        if getattr(config, name, 0) > (1 << action_bits):
+            changes[name] = 0
     names = {f.name for f in fields(config)}
     changes.update({k: v for k, v in only_if_field.items() if k in names})
     return replace(config, **changes)
@@ -171,8 +176,4 @@ def _load_kinds() -> None:
     # The kinds register themselves on import; import them here so that loading a rule
     # set never depends on which module the caller happened to import first.
     import controllers.lcs  # noqa: F401
-
-    try:  # TODO(integration): plain import once controllers.xcs has landed
-        import controllers.xcs  # noqa: F401
-    except Exception:  # noqa: BLE001
-        pass
+    import controllers.xcs  # noqa: F401

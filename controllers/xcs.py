@@ -22,30 +22,32 @@ after Butz & Wilson's algorithmic description:
 3. Action selection (explicit and seeded): a learning step draws one uniform u from the
    block of uniforms (below); it *explores* when ``u < p_explr`` and then takes a uniformly
    random action among the actions present in [M] (a second uniform); otherwise, and always
-   while frozen, it takes the action with the highest prediction-array value, ties broken
-   towards the lowest action index. A frozen step on a message nothing matches takes a
+   while frozen, it takes the action with the highest prediction-array value; a tie goes
+   to the action with the larger fitness sum behind it, then to the lowest action index. A
+   frozen step on a message nothing matches takes a
    uniformly random action in use (one uniform).
 4. Action set [A]: the classifiers of [M] advocating the action.
 5. Reinforcement with payoff P (single-step, ``gamma = 0``: P is the reward, at once;
    multi-step: when the next step has its prediction array, the previous [A] gets
    ``P = r + gamma * max PA``, and :meth:`~XCSClassifierSystem.reset` pays a pending [A]
-   the last reward alone): for each classifier of [A] experience + 1, then, with the MAM
-   technique (an average while experience < 1/beta, else the Widrow-Hoff rule with rate
-   beta), the error towards ``|P - p|`` (against the prediction before this update, as in
-   Wilson's and the reference implementations; B&W's listing updates p first), the
-   prediction towards P and the action-set size estimate towards the numerosity of [A];
-   then accuracy ``kappa = 1`` if ``e < epsilon_0 * payoff_range`` else
-   ``alpha (e / eps0)^-nu`` and ``F += beta (kappa n / sum(kappa n over [A]) - F)``;
+   the last reward alone; a frozen step breaks the chain). For each classifier of [A]:
+   experience + 1; then, with the MAM technique (the running average while experience <
+   1/beta, else the Widrow-Hoff rule with rate beta), the error towards ``|P - p|`` (p
+   before this update, as in Wilson's and the reference implementations; B&W's listing
+   updates p first), the prediction towards P, the action-set size estimate towards the
+   numerosity of [A]. Then accuracy ``kappa = 1`` if ``e < epsilon_0 * payoff_range``
+   else ``alpha (e / eps0)^-nu``, and ``F += beta (kappa n / sum(kappa n over [A]) - F)``;
    then action-set subsumption (the most general accurate experienced classifier absorbs
    the more specific ones; ties: the first in [A]).
 6. GA in [A] when ``time - mean time stamp (numerosity-weighted) > theta_ga``: time stamps
    set; two parents (tournament or roulette); children copied, crossed with probability
-   ``chi`` (two-point or uniform, condition only), prediction the parents' mean and error
+   ``chi`` (uniform or two-point, condition only), prediction the parents' mean and error
    0.25 times their mean after crossover (else each parent's, error times 0.25), fitness
    0.1 times the (mean) fitness per micro-classifier; niche mutation (a mutated position
    becomes ``#`` or the current message's bit, so children still match; the action becomes
    another one with probability ``mu``); GA subsumption by a parent, else insertion (an
-   identical classifier gains numerosity); then deletion while the numerosities exceed N
+   identical classifier gains numerosity), for both children before any deletion (so
+   both parents are alive for the test); then deletion while the numerosities exceed N
    (roulette over ``as * n``, times ``mean F / (F/n)`` when experience > theta_del and
    ``F/n < delta * mean F``).
 
@@ -371,6 +373,17 @@ class XCSClassifierSystem(Learner):
         cond = unmask(int(ci[i, X.C_CARE]), int(ci[i, X.C_VAL]), self.config.condition_bits)
         return Rule((cond,), format(int(ci[i, X.C_ACT]), f"0{self.config.action_bits}b"))
 
+    def rule_text(self, i: int) -> str:
+        """``str(self.rule(i))``, from a cache (cheaper for recordings).
+
+        Raises:
+            IndexError: For ``i`` outside ``0..n_macro-1``.
+        """
+        i = operator.index(i)
+        if not 0 <= i < self.n_macro:
+            raise IndexError(f"classifier {i} does not exist; there are {self.n_macro}")
+        return self._text(i)
+
     def prediction_array(self) -> list[float]:
         """The last step's prediction array, one entry per action ``0..2**action_bits-1``
         (NaN for an action absent from [M])."""
@@ -620,10 +633,12 @@ class XCSClassifierSystem(Learner):
             seen[key] = i
             p = check_finite(entry["prediction"], f"{where}.prediction")
             e = check_finite(entry["error"], f"{where}.error", 0.0)
-            f = check_finite(entry["fitness"], f"{where}.fitness", 0.0)
+            f = check_finite(entry["fitness"], f"{where}.fitness", 0.0, 1.0)
+            if f == 0.0:  # XCS keeps fitness > 0; a zero-fitness niche would predict 0
+                raise ValueError(f"{where}.fitness: must be > 0 (XCS fitness lies in (0, 1])")
             num = check_int(entry["numerosity"], f"{where}.numerosity", 1, cfg.population_size)
             exp = check_int(entry["experience"], f"{where}.experience", 0, None)
-            a = check_finite(entry["as_size"], f"{where}.as_size", 0.0)
+            a = check_finite(entry["as_size"], f"{where}.as_size", 1.0)
             ts = check_int(entry["time_stamp"], f"{where}.time_stamp", 0, None)
             total += num
             if total > cfg.population_size:

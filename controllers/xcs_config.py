@@ -51,11 +51,10 @@ class XCSConfig:
         theta_ga: The GA runs in an action set when the numerosity-weighted mean time stamp
             of its classifiers is more than this many learning steps old (25).
         chi: Probability of crossover per GA invocation (0.8).
-        crossover: ``"uniform"`` (each position exchanged with probability 1/2; default:
-            on the 11-multiplexer its worst of 20 seeds after 30,000 steps was 0.9985
-            against two-point's 0.9925, and it is xcsf's operator) or ``"two_point"``
-            (B&W's operator; it keeps runs of neighbouring bits, such as one modality's
-            message, together).
+        crossover: ``"uniform"`` (each position exchanged with probability 1/2; default,
+            xcsf's operator; 11-multiplexer after 30,000 steps: 1.00 on 25 of 25 seeds,
+            two-point 24 of 25) or ``"two_point"`` (B&W's; it keeps runs of neighbouring
+            bits, such as one modality's message, together).
         mu: Mutation probability per condition position and for the action (0.04); niche
             mutation: a position becomes ``#`` or the current input's bit.
         theta_del: Experience above which a low-fitness classifier's deletion vote grows
@@ -66,13 +65,12 @@ class XCSConfig:
         p_hash: Probability of ``#`` per position of a covering classifier (0.33).
         p_explr: Probability that a learning step explores (a uniformly random action among
             those in the match set) instead of taking the best one; every learning step
-            updates. 1.0 (default): learning steps are Wilson's explore problems and frozen
-            steps his exploit problems; the 11-multiplexer then reaches 1.00 after 30,000
-            steps on all 25 seeds measured. At B&W's mixed 0.5 it reached 0.9925..1.00 with
-            transient dips: an exploit step pays an overgeneral rule only when it is right,
-            so it looks accurate and action-set subsumption lets it absorb accurate rules. A
-            robot that must perform while it learns sets about 0.1 and turns
-            ``do_as_subsumption`` off (its presets do).
+            updates. 1.0: learning steps are Wilson's explore problems, frozen steps his
+            exploit problems (11-multiplexer: 1.00 on 25 of 25 seeds). B&W's mixed 0.5 gave
+            0.993..1.00 with transient dips: an exploit step pays an overgeneral rule only
+            when it is right, so it looks accurate and action-set subsumption lets it
+            absorb accurate rules. A robot that must perform while learning wants about 0.1
+            with ``do_as_subsumption`` off.
         theta_mna: Covering goes on until the match set holds at least this many distinct
             actions; 0 (default) means all the actions in use (``n_actions``).
         do_ga_subsumption: A parent that is accurate, experienced and more general absorbs
@@ -82,7 +80,7 @@ class XCSConfig:
         prediction_init: Prediction of a covering classifier, in payoff units (0.0; the
             first update replaces it, see the MAM technique).
         error_init: Error of a covering classifier (0.0).
-        fitness_init: Fitness of a covering classifier (0.01; must be positive).
+        fitness_init: Fitness of a covering classifier (0.01; in (0, 1]).
         selection: GA parent selection: ``"tournament"`` (Butz, Sastry & Goldberg 2003;
             default) or ``"roulette"`` (fitness proportionate, Wilson 1995).
         tau: Tournament size as a fraction of the action set's numerosity (0.4).
@@ -173,7 +171,11 @@ class XCSConfig:
         for name in ("chi", "mu", "delta", "p_hash", "p_explr"):
             need(0.0 <= getattr(self, name) <= 1.0, name, "use a probability in [0, 1]")
         need(self.error_init >= 0.0, "error_init", "use a non-negative error (B&W: 0)")
-        need(self.fitness_init > 0.0, "fitness_init", "use a positive fitness (B&W: 0.01)")
+        need(
+            0.0 < self.fitness_init <= 1.0,
+            "fitness_init",
+            "use a fitness in (0, 1] (B&W: 0.01)",
+        )
         need(self.crossover in CROSSOVERS, "crossover", f"use one of {CROSSOVERS}")
         need(self.selection in SELECTIONS, "selection", f"use one of {SELECTIONS}")
 

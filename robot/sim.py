@@ -113,8 +113,9 @@ class SimRobot(RobotInterface):
                 raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
             self.seed = int(seed)
         ss = np.random.SeedSequence(self.seed)
-        scen, food, pred, sens = (np.random.default_rng(s) for s in ss.spawn(4))
+        scen, food, pred, sens, respawn = (np.random.default_rng(s) for s in ss.spawn(5))
         self._rng_food = food
+        self._rng_respawn = respawn
         mujoco.mj_resetData(self.model, self.data)
         self.cycle = 0
         self._pinned.clear()
@@ -159,8 +160,22 @@ class SimRobot(RobotInterface):
         self.cycle += 1
         if self.config.food.enabled:
             self._update_hunger()
+        every = self.config.robot.respawn_every
+        if every and self.cycle % every == 0:
+            self._respawn()
         self._obs = self._sense()
         return self._obs
+
+    def _respawn(self) -> None:
+        """Put the robot, at rest, at a uniformly random place 0.3 m or more from the walls."""
+        lim = self.config.arena.half_size - 0.3
+        x, y = (float(v) for v in self._rng_respawn.uniform(-lim, lim, size=2))
+        d = self.data
+        d.qpos[self._qx] = x - self._origin[0]
+        d.qpos[self._qy] = y - self._origin[1]
+        d.qvel[self._vx] = 0.0
+        d.qvel[self._vy] = 0.0
+        self._forward()
 
     def _close(self) -> None:
         self.data = None  # type: ignore[assignment]

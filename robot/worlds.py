@@ -53,12 +53,16 @@ class BodyConfig:
             joints, actuators and sensors (see models/common/chassis.xml).
         speed: robot speed in m/s along any of the 8 directions (0.2 m/s = 0.02 m a cycle).
         x, y: start position in metres.
+        respawn_every: every this many cycles the robot is put, at rest, at a uniformly
+            random place at least 0.3 m from the walls (0: never; a training world's
+            episodes: two-phase training's predator world uses it).
     """
 
     model: str = "rob1"
     speed: float = 0.2
     x: float = 0.0
     y: float = 0.0
+    respawn_every: int = 0
 
     def __post_init__(self):
         if not isinstance(self.model, str) or not self.model:
@@ -66,6 +70,9 @@ class BodyConfig:
         check_range("robot", "speed", self.speed, 0, 1.0, lo_open=True)
         check_range("robot", "x", self.x)
         check_range("robot", "y", self.y)
+        check_range("robot", "respawn_every", self.respawn_every, 0)
+        if not float(self.respawn_every).is_integer():
+            raise ConfigError("robot.respawn_every takes a whole number of cycles")
 
 
 @dataclass(frozen=True)

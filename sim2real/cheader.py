@@ -1,10 +1,14 @@
 """The C header of a rule set: its packed tables as typed C arrays, for firmware.
 
 :func:`ruleset_to_c` writes a C99 header (stb style: declarations always, definitions under
-``<PREFIX>_RULESET_IMPLEMENTATION``) holding per module the condition and action masks,
-the flags and the Q16.16 strengths of :mod:`sim2real.packing`'s strength records, the
-module's sizes and config as ``#define`` s, and the binary itself exactly as deployed over
-CAN, with its CRC-32.
+``<PREFIX>_RULESET_IMPLEMENTATION``) holding per module the tables of its
+:mod:`sim2real.packing` records, the module's kind, sizes and config as ``#define`` s, and
+the binary itself exactly as deployed over CAN, with its CRC-32:
+
+- a ``strength`` module: condition and action masks, the flags and the Q16.16 strengths;
+- an ``accuracy`` (XCS) module: condition masks, the actions, the signed Q16.16
+  predictions, the Q16.16 errors, the Q1.31 fitnesses, the Q20.12 action-set sizes, the
+  numerosities, experiences and time stamps.
 """
 
 from __future__ import annotations
@@ -15,8 +19,12 @@ from typing import Any
 
 from controllers import Rule
 from sim2real.packing import (
+    AS_SIZE_FRAC_BITS,
+    FITNESS_FRAC_BITS,
     KIND_CODES,
+    PREDICTION_FRAC_BITS,
     STRENGTH_FRAC_BITS,
+    accuracy_numbers,
     check_header,
     header_crc,
     pack_ruleset,
@@ -24,6 +32,10 @@ from sim2real.packing import (
     strength_to_fixed,
     unpack_ruleset,
 )
+
+#: One array of a module: its C declaration (without ``extern``), its initialisers and how
+#: many go on a line.
+_Array = tuple[str, list[str], int]
 
 
 def _c_ident(name: str) -> str:
@@ -43,6 +55,11 @@ def _c_type(bits: int) -> str:
 def _c_int(v: int, bits: int) -> str:
     suffix = "ull" if bits > 32 else ("u" if bits > 16 else "")
     return f"0x{v:x}{suffix}" if bits > 8 else str(v)
+
+
+def _c_int32(v: int) -> str:
+    """A signed 32-bit initialiser (``INT32_MIN`` has no literal of its own)."""
+    return "(-2147483647 - 1)" if v == -(2**31) else str(v)
 
 
 def _c_rows(values: list[str], per_line: int = 12, indent: str = "    ") -> str:
@@ -72,16 +89,103 @@ def _config_defines(macro: str, config: Mapping[str, Any]) -> list[str]:
     return out
 
 
+def _strength_tables(m: str, M: str, mod: Mapping[str, Any]) -> tuple[list[str], list[_Array]]:
+    """The ``#define`` s and arrays of a strength module."""
+    cfg = mod["config"]
+    n, cb, ab = int(cfg["n_conditions"]), int(cfg["condition_bits"]), int(cfg["action_bits"])
+    pop = len(mod["classifiers"])
+    ct, at = _c_type(cb), _c_type(ab)
+    care_rows, val_rows, acare, aval, flags, strength = [], [], [], [], [], []
+    for entry in mod["classifiers"]:
+        rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=n)
+        care, value, a_care, a_value = rule.masks()
+        care_rows.append("{" + ", ".join(_c_int(c, cb) for c in care) + "}")
+        val_rows.append("{" + ", ".join(_c_int(v, cb) for v in value) + "}")
+        acare.append(_c_int(a_care, ab))
+        aval.append(_c_int(a_value, ab))
+        flags.append(f"0x{rule_flags(rule):x}u")
+        strength.append(f"{strength_to_fixed(entry['strength'])}u")
+    defines = [f"#define {M}_N_CONDITIONS {n}"]
+    arrays = [
+        (f"const {ct} {m}_care[{pop}][{n}]", care_rows, 4),
+        (f"const {ct} {m}_value[{pop}][{n}]", val_rows, 4),
+        (f"const {at} {m}_action_care[{pop}]", acare, 12),
+        (f"const {at} {m}_action_value[{pop}]", aval, 12),
+        (f"const uint32_t {m}_flags[{pop}]", flags, 8),
+        (f"const uint32_t {m}_strength_q16[{pop}]", strength, 8),
+    ]
+    return defines, arrays
+
+
+def _accuracy_tables(m: str, M: str, mod: Mapping[str, Any]) -> tuple[list[str], list[_Array]]:
+    """The ``#define`` s and arrays of an accuracy module (one zero entry per array when
+    it has no classifiers: C has no empty arrays)."""
+    cfg = mod["config"]
+    cb, ab = int(cfg["condition_bits"]), int(cfg["action_bits"])
+    ct, at = _c_type(cb), _c_type(ab)
+    cols: list[list[str]] = [[] for _ in range(10)]
+    micro = 0
+    for entry in mod["classifiers"]:
+        rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=1)
+        (care,), (value,), _, action = rule.masks()
+        pred, err, fit, asz, num, exp, ts = accuracy_numbers(entry)
+        micro += num
+        row = [_c_int(care, cb), _c_int(value, cb), _c_int(action, ab), _c_int32(pred)]
+        row += [f"{x}u" for x in (err, fit, asz, num, exp, ts)]
+        for col, x in zip(cols, row, strict=True):
+            col.append(x)
+    dim = max(len(mod["classifiers"]), 1)
+    if not mod["classifiers"]:
+        cols = [["0"] for _ in cols]
+    used = int(cfg["n_actions"]) or 1 << ab
+    defines = [
+        f"#define {M}_N_CONDITIONS 1",
+        f"#define {M}_MICRO {micro}",
+        f"#define {M}_ACTIONS_USED {used}",
+    ]
+    names = [
+        (ct, "care", 12),
+        (ct, "value", 12),
+        (at, "action", 12),
+        ("int32_t", "prediction_q16", 8),
+        ("uint32_t", "error_q16", 8),
+        ("uint32_t", "fitness_q31", 6),
+        ("uint32_t", "as_size_q12", 8),
+        ("uint32_t", "numerosity", 12),
+        ("uint32_t", "experience", 12),
+        ("uint32_t", "time_stamp", 12),
+    ]
+    arrays = [
+        (f"const {t} {m}_{nm}[{dim}]", col, per)
+        for (t, nm, per), col in zip(names, cols, strict=True)
+    ]
+    return defines, arrays
+
+
+_TABLES = {"strength": _strength_tables, "accuracy": _accuracy_tables}
+
+
 def ruleset_to_c(source: Mapping[str, Any] | bytes, prefix: str = "animat") -> str:
     """A C99 header with the packed tables of a rule set, for firmware.
 
     Declarations are always visible; define ``<PREFIX>_RULESET_IMPLEMENTATION`` in exactly one
     translation unit to get the definitions (stb style), so the header compiles warning-free
-    with ``cc -std=c99 -Wall -Wextra -pedantic``. Per module ``m``: ``<prefix>_m_care`` and
-    ``<prefix>_m_value`` ``[population][n_conditions]`` condition masks, ``_action_care`` and
-    ``_action_value``, ``_flags`` (the binary's flag bits), ``_strength_q16`` (Q16.16), and
-    ``#define`` s of its kind, sizes and numeric/boolean/string config fields; plus
-    ``<prefix>_ruleset_bin``, the binary exactly as deployed over CAN, with its CRC-32.
+    with ``cc -std=c99 -Wall -Wextra -pedantic``. Per module ``m``, ``#define`` s of its
+    kind (``<PREFIX>_M_KIND``, one of ``<PREFIX>_KIND_STRENGTH``/``_ACCURACY``), sizes
+    (``_POPULATION``: records, ``_N_CONDITIONS``, ``_CONDITION_BITS``, ``_ACTION_BITS``) and
+    numeric/boolean/string config fields (``_CFG_<FIELD>``), and its tables:
+
+    - strength: ``<prefix>_m_care`` and ``<prefix>_m_value`` ``[population][n_conditions]``
+      condition masks, ``_action_care`` and ``_action_value``, ``_flags`` (the binary's flag
+      bits) and ``_strength_q16`` (Q16.16);
+    - accuracy: ``_care`` and ``_value`` ``[population]`` (one condition per rule),
+      ``_action``, ``_prediction_q16`` (``int32_t``, signed Q16.16), ``_error_q16``
+      (Q16.16), ``_fitness_q31`` (Q1.31), ``_as_size_q12`` (Q20.12), ``_numerosity``,
+      ``_experience`` and ``_time_stamp``; plus ``_MICRO`` (the numerosities' sum) and
+      ``_ACTIONS_USED``. A module without classifiers has ``_POPULATION`` 0 and one zero
+      entry per array.
+
+    Plus ``<prefix>_ruleset_bin``, the binary exactly as deployed over CAN, with its CRC-32.
 
     Args:
         source: A rule-set dict (packed first) or its binary (used as it is).
@@ -104,9 +208,12 @@ def ruleset_to_c(source: Mapping[str, Any] | bytes, prefix: str = "animat") -> s
     head = [
         f"/* Generated by animat (sim2real.ruleset_to_c): architecture {rs['architecture']!s},",
         f" * {len(rs['modules'])} module(s), binary format {version}, CRC-32 0x{crc:08x}.",
-        " * Strengths are unsigned Q16.16 (value / 65536). Condition j of rule i matches",
-        " * message m when (m & care[i][j]) == value[i][j]; flags (n conditions): bit j",
-        " * negated, bit n+j reads internal messages, bit 2n internal classifier. Define",
+        " * Condition j of rule i matches message m when (m & care[i][j]) == value[i][j]",
+        " * (accuracy modules, one condition per rule: (m & care[i]) == value[i]).",
+        " * Strength modules: strengths unsigned Q16.16 (value / 65536); flags (n conditions):",
+        " * bit j negated, bit n+j reads internal messages, bit 2n internal classifier.",
+        " * Accuracy modules: predictions signed Q16.16, errors Q16.16, fitnesses Q1.31",
+        " * (value / 2^31), action-set sizes Q20.12 (value / 4096). Define",
         f" * {impl} in one .c file for the definitions. */",
         f"#ifndef {guard}",
         f"#define {guard}",
@@ -119,6 +226,10 @@ def ruleset_to_c(source: Mapping[str, Any] | bytes, prefix: str = "animat") -> s
         f"#define {P}_RULESET_ARCHITECTURE {_c_string(rs['architecture'])}",
         f"#define {P}_RULESET_N_MODULES {len(rs['modules'])}",
         f"#define {P}_STRENGTH_FRAC_BITS {STRENGTH_FRAC_BITS}",
+        f"#define {P}_PREDICTION_FRAC_BITS {PREDICTION_FRAC_BITS}",
+        f"#define {P}_ERROR_FRAC_BITS {PREDICTION_FRAC_BITS}",
+        f"#define {P}_FITNESS_FRAC_BITS {FITNESS_FRAC_BITS}",
+        f"#define {P}_AS_SIZE_FRAC_BITS {AS_SIZE_FRAC_BITS}",
         *(f"#define {P}_KIND_{kind.upper()} {code}" for kind, code in KIND_CODES.items()),
         "",
     ]
@@ -129,38 +240,17 @@ def ruleset_to_c(source: Mapping[str, Any] | bytes, prefix: str = "animat") -> s
             ident = f"{ident}_{idx}"
         seen.add(ident)
         cfg = mod["config"]
-        n, cb, ab = int(cfg["n_conditions"]), int(cfg["condition_bits"]), int(cfg["action_bits"])
-        pop = len(mod["classifiers"])
         M = f"{P}_{ident.upper()}"
-        m = f"{prefix}_{ident}"
-        head.append(f"/* module {idx}: {_c_string(name)} */")
+        defines, arrays = _TABLES[mod["kind"]](f"{prefix}_{ident}", M, mod)
+        head.append(f"/* module {idx}: {_c_string(name)} ({mod['kind']}) */")
         head += [
             f"#define {M}_INDEX {idx}",
             f"#define {M}_KIND {P}_KIND_{mod['kind'].upper()}",
-            f"#define {M}_POPULATION {pop}",
-            f"#define {M}_N_CONDITIONS {n}",
-            f"#define {M}_CONDITION_BITS {cb}",
-            f"#define {M}_ACTION_BITS {ab}",
+            f"#define {M}_POPULATION {len(mod['classifiers'])}",
+            *defines,
+            f"#define {M}_CONDITION_BITS {int(cfg['condition_bits'])}",
+            f"#define {M}_ACTION_BITS {int(cfg['action_bits'])}",
             *_config_defines(M, cfg),
-        ]
-        ct, at = _c_type(cb), _c_type(ab)
-        care_rows, val_rows, acare, aval, flags, strength = [], [], [], [], [], []
-        for entry in mod["classifiers"]:
-            rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=n)
-            care, value, a_care, a_value = rule.masks()
-            care_rows.append("{" + ", ".join(_c_int(c, cb) for c in care) + "}")
-            val_rows.append("{" + ", ".join(_c_int(v, cb) for v in value) + "}")
-            acare.append(_c_int(a_care, ab))
-            aval.append(_c_int(a_value, ab))
-            flags.append(f"0x{rule_flags(rule):x}u")
-            strength.append(f"{strength_to_fixed(entry['strength'])}u")
-        arrays = [
-            (f"const {ct} {m}_care[{pop}][{n}]", care_rows, 4),
-            (f"const {ct} {m}_value[{pop}][{n}]", val_rows, 4),
-            (f"const {at} {m}_action_care[{pop}]", acare, 12),
-            (f"const {at} {m}_action_value[{pop}]", aval, 12),
-            (f"const uint32_t {m}_flags[{pop}]", flags, 8),
-            (f"const uint32_t {m}_strength_q16[{pop}]", strength, 8),
         ]
         for sig, values, per in arrays:
             decl.append(f"extern {sig};")

@@ -4,11 +4,14 @@ A rule set is the versioned JSON envelope of :mod:`controllers.ruleset` (see
 ``docs/architecture.md``, "Rule sets")::
 
     {"format": "animat-ruleset", "version": 1, "architecture": ...,
-     "modules": {name: {"kind": "strength", "config": ..., "classifiers": [...]}}, ...}
+     "modules": {name: {"kind": "strength" | "accuracy", "config": ...,
+                        "classifiers": [...]}}, ...}
 
 :func:`pack_ruleset` turns it into the binary that :func:`sim2real.deploy` sends over ISO-TP,
 :func:`unpack_ruleset` checks and reads it back (the node's checks), and
-:func:`sim2real.cheader.ruleset_to_c` writes a C header holding the same tables.
+:func:`sim2real.cheader.ruleset_to_c` writes a C header holding the same tables. Modules of
+both learner kinds (``strength``: :class:`controllers.lcs.ClassifierSystem`; ``accuracy``:
+:class:`controllers.xcs.XCSClassifierSystem`) go in one binary, in any mix.
 
 Binary format, version 2 (all integers little-endian). The header is the same in
 versions 1 and 2:
@@ -38,7 +41,7 @@ kind defines:
 offset    bytes  field
 ========  =====  ==============================================================
 0         16     module name, ASCII, NUL-padded
-16        1      learner kind: 0 = ``strength``; 1 is reserved for ``accuracy`` (XCS)
+16        1      learner kind: 0 = ``strength``, 1 = ``accuracy`` (XCS)
 17        1      reserved (0)
 18        2      record size in bytes
 20        4      population (records in the table)
@@ -49,19 +52,63 @@ offset    bytes  field
 
 Each kind has its own code, shape and record layout; a reader dispatches on the kind byte
 and rejects a kind it does not know (``bad_layout``, naming it), and the common part still
-locates every table. Only ``strength`` is defined so far:
+locates every table. Both kinds pack a condition of ``b`` bits as one integer
+``care << b | value`` of ``ceil(2 b / 8)`` bytes (``care`` has a bit set where the condition
+has 0 or 1, ``value`` the bits that must be 1; a message ``m`` matches when
+``m & care == value``): a 4-bit condition is one byte.
+
+**Kind 0, strength** (the paper's LCS; ``population`` = the config's ``population_size``,
+at least 1):
 
 - shape: conditions per rule ``n`` (1), condition bits ``b`` (1), action bits (1), bytes
   per condition (1), bytes per action (1), flag bytes (1), 2 zero bytes;
 - record: ``n`` packed conditions, the packed action, the flags, the strength (4 bytes).
 
-A condition of ``b`` bits packs its care and value masks into one integer
-``care << b | value`` of ``ceil(2 b / 8)`` bytes (``care`` has a bit set where the condition
-has 0 or 1, ``value`` the bits that must be 1): a 4-bit condition is one byte. The action
-packs the same way (a clear care bit is a pass-through ``*``). Flags (:func:`rule_flags`):
-bit ``j`` = condition ``j`` negated (``~``), bit ``n + j`` = condition ``j`` reads internal
-messages (``@``), bit ``2 n`` = internal classifier (``=>``), in ``ceil((2 n + 1) / 8)``
-bytes (one byte for up to 3 conditions).
+The action packs like a condition (a clear care bit is a pass-through ``*``). Flags
+(:func:`rule_flags`): bit ``j`` = condition ``j`` negated (``~``), bit ``n + j`` =
+condition ``j`` reads internal messages (``@``), bit ``2 n`` = internal classifier
+(``=>``), in ``ceil((2 n + 1) / 8)`` bytes (one byte for up to 3 conditions).
+
+**Kind 1, accuracy** (XCS: one condition per rule, a plain action, no message list;
+``population`` = the macro-classifiers, 0 up to the config's ``population_size``: a fresh
+XCS has none and covers when it learns):
+
+- shape: condition bits ``b`` (1), action bits ``k`` (1), bytes per condition ``c`` (1),
+  bytes per action ``a`` (1), prediction and error fraction bits (16), fitness fraction
+  bits (31), action-set size fraction bits (12), 1 zero byte;
+- record (``c + a + 28`` bytes: 30 for the robot's 4-bit conditions and actions):
+
+========  =====  ===============  ==========================================================
+offset    bytes  field            encoding
+========  =====  ===============  ==========================================================
+0         c      condition        ``care << b | value`` (``c = ceil(2 b / 8)``)
+c         a      action           unsigned integer below ``n_actions`` (``a = ceil(k / 8)``)
+c+a       4      prediction       int32, signed Q16.16: ``round(p * 2**16)``
+c+a+4     4      error            uint32, unsigned Q16.16: ``round(e * 2**16)``
+c+a+8     4      fitness          uint32, Q1.31: ``round(F * 2**31)``, at most ``2**31``
+c+a+12    4      action-set size  uint32, Q20.12: ``round(as * 2**12)``, at least ``2**12``
+c+a+16    4      numerosity       uint32, 1 .. ``population_size``
+c+a+20    4      experience       uint32
+c+a+24    4      time stamp       uint32 (the GA's clock)
+========  =====  ===============  ==========================================================
+
+The scales fit what the numbers hold. A prediction is a payoff estimate in the
+environment's units, signed (the robot pays +1 and -2, the multiplexer 1000 or 0): signed
+Q16.16 holds -32768 .. 32767.99998, exact to within half a step, ``2**-17`` (7.6e-6). The
+error estimates ``|P - p|``, at least 0 and at most about the payoff range: unsigned
+Q16.16, 0 .. 65535.99998, exact to within ``2**-17``. Fitness lies in [0, 1] (XCS moves it
+towards a relative accuracy; covering starts it at ``fitness_init``): Q1.31 holds 0 .. 1
+exactly to within ``2**-32`` (2.3e-10), except that a positive fitness never packs as 0: one
+below ``2**-32`` comes back as one step, ``2**-31``, so that a classifier whose fitness has
+decayed keeps a weight in the prediction array (a niche whose fitnesses were all 0 would
+predict 0 there). The action-set size estimate lies in [1, ``population_size``] and
+``population_size`` is at most 10**6 < 2**20: Q20.12 holds 1 .. 1048575.99976, exact to
+within ``2**-13`` (1.2e-4; it only weighs the deletion vote). Numerosity, experience and time
+stamp are exact integers. Packing refuses a number that does not fit, naming the module,
+the classifier, the field and what to change; unpacking refuses bad masks, an action not in
+use, a fitness above 1, an action-set size below 1, a numerosity of 0 or above the
+population size, numerosities that sum to more than the population size, more records than
+the population size and repeated rules (``invalid_ruleset``).
 
 Version 1 (written before modules had kinds; still read, every module as ``strength``) has
 32-byte descriptors: name (16), population (2), conditions per rule (1), condition bits (1),
@@ -74,20 +121,23 @@ tables it could misread.
 **Fixed-point strengths**: unsigned Q16.16 (``round(strength * 65536)`` in 32 bits), so
 strengths up to 65535.99998 are exact to within half a step, ``2**-17`` (7.6e-6) absolute;
 an unpacked strength is clamped into the module's ``[min_strength, max_strength]`` (it can
-only get closer to the original). ``json -> bin -> json`` is lossless otherwise: kinds,
-rules, configs and the envelope's extra fields (``layout``, ``inputs``...) come back
-exactly, as :func:`controllers.ruleset_to_dict` wrote them; a module's resumable ``state``
-(message list, last action set) is not carried: a deployed rule set starts a fresh episode.
+only get closer to the original).
+
+``json -> bin -> json`` is lossless otherwise: kinds, rules, configs, the integers and the
+envelope's extra fields (``layout``, ``inputs``...) come back exactly, as
+:func:`controllers.ruleset_to_dict` wrote them, and the numbers to the precisions above
+(``bin -> json -> bin`` gives the same bytes). A module's resumable ``state`` (message
+list, last action set, the XCS's clock and uniforms) is not carried: a deployed rule set
+starts a fresh episode (an accuracy module's clock resumes at its newest time stamp).
 """
 
 from __future__ import annotations
 
 import json
-import math
 import os
 import struct
 import zlib
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -97,6 +147,7 @@ from controllers import Rule, ruleset_from_dict
 from controllers.learner import DEFAULT_KIND
 from controllers.rules import MAX_BITS, unmask
 from controllers.ruleset import ENVELOPE_KEYS, RULESET_FORMAT, RULESET_VERSION
+from controllers.xcs_config import MAX_ACTION_BITS, XCSConfig
 
 #: First bytes of every rule-set binary.
 MAGIC = b"ANRS"
@@ -104,8 +155,8 @@ MAGIC = b"ANRS"
 FORMAT_VERSION = 2
 #: The binary format versions this code reads.
 READ_VERSIONS = (1, 2)
-#: Learner kind -> its code in a module descriptor (1 is reserved for ``accuracy``).
-KIND_CODES = {"strength": 0}
+#: Learner kind -> its code in a module descriptor.
+KIND_CODES = {"strength": 0, "accuracy": 1}
 _KIND_NAMES = {code: kind for kind, code in KIND_CODES.items()}
 #: Fraction bits of the fixed-point strengths (Q16.16).
 STRENGTH_FRAC_BITS = 16
@@ -113,6 +164,12 @@ STRENGTH_FRAC_BITS = 16
 STRENGTH_STEP = 2.0**-STRENGTH_FRAC_BITS
 #: Largest strength the binary can hold.
 STRENGTH_MAX = (2**32 - 1) * STRENGTH_STEP
+#: Fraction bits of the accuracy kind's predictions (signed Q16.16) and errors (Q16.16).
+PREDICTION_FRAC_BITS = 16
+#: Fraction bits of the accuracy kind's fitnesses (Q1.31, 0 .. 1).
+FITNESS_FRAC_BITS = 31
+#: Fraction bits of the accuracy kind's action-set size estimates (Q20.12, 1 .. 2**20).
+AS_SIZE_FRAC_BITS = 12
 #: Largest binary the node accepts (ISO-TP's 2016 length format carries it).
 MAX_BINARY_SIZE = 1 << 20
 #: Most conditions per rule the strength records hold (``LCSConfig``'s limit).
@@ -125,6 +182,10 @@ HEADER_SIZE = _HEADER.size  # 40
 DESCRIPTOR_SIZE = _DESC.size  # 40
 _CRC_OFFSET = 12
 _STRENGTH = struct.Struct("<I")
+#: An accuracy record's numbers: prediction, error, fitness, action-set size, numerosity,
+#: experience, time stamp.
+_ACCURACY = struct.Struct("<iIIIIII")
+_U32 = 2**32 - 1
 
 
 class PackError(ValueError):
@@ -189,7 +250,116 @@ def load_ruleset(source: str | os.PathLike | Mapping[str, Any] | bytes) -> dict[
 
 
 # ----------------------------------------------------------------------------------------
-# the strength kind's records
+# fixed point
+# ----------------------------------------------------------------------------------------
+
+
+class FixedPoint(NamedTuple):
+    """A fixed-point field of the records: ``round(value * 2**frac_bits)`` within bounds.
+
+    Attributes:
+        name: The field's name in the JSON classifiers (``strength``, ``prediction``...).
+        frac_bits: Fraction bits.
+        lo: Smallest raw value the field holds.
+        hi: Largest raw value the field holds.
+        fmt: The format and its range, for messages.
+        fix: What to change when a value does not fit, for messages.
+    """
+
+    name: str
+    frac_bits: int
+    lo: int
+    hi: int
+    fmt: str
+    fix: str
+
+    @property
+    def step(self) -> float:
+        """One step (packing rounds to the nearest; the precision is half of it)."""
+        return 2.0**-self.frac_bits
+
+    def raw(self, value: Any) -> int:
+        """The raw field of a number (round to nearest).
+
+        Raises:
+            ValueError: If the value is not a finite number or rounds outside the bounds.
+        """
+        try:
+            raw = round(float(value) * 2.0**self.frac_bits)
+        except (TypeError, ValueError, OverflowError):
+            raw = None
+        if raw is None or not self.lo <= raw <= self.hi:
+            raise ValueError(
+                f"{self.name} {value!r} does not fit the binary's {self.fmt}; {self.fix}"
+            )
+        return int(raw)
+
+    def value(self, raw: int) -> float:
+        """The number a raw field holds."""
+        return raw * self.step
+
+
+#: Strengths: unsigned Q16.16.
+STRENGTH_Q = FixedPoint(
+    "strength", STRENGTH_FRAC_BITS, 0, _U32,
+    "unsigned Q16.16 strengths (0 .. 65535.99998)", "lower LCSConfig.max_strength",
+)  # fmt: skip
+#: Accuracy predictions: signed Q16.16.
+PREDICTION_Q = FixedPoint(
+    "prediction", PREDICTION_FRAC_BITS, -(2**31), 2**31 - 1,
+    "signed Q16.16 predictions (-32768 .. 32767.99998)",
+    "scale the payoffs down (a prediction stays within the range of the payoffs)",
+)  # fmt: skip
+#: Accuracy prediction errors: unsigned Q16.16.
+ERROR_Q = FixedPoint(
+    "error", PREDICTION_FRAC_BITS, 0, _U32, "unsigned Q16.16 errors (0 .. 65535.99998)",
+    "scale the payoffs down (an error stays within the payoff range)",
+)  # fmt: skip
+#: Accuracy fitnesses: Q1.31, at most 1.
+FITNESS_Q = FixedPoint(
+    "fitness", FITNESS_FRAC_BITS, 0, 1 << FITNESS_FRAC_BITS, "Q1.31 fitnesses (0 .. 1)",
+    "XCS keeps fitness in [0, 1] when XCSConfig.fitness_init <= 1: lower fitness_init",
+)  # fmt: skip
+#: Accuracy action-set size estimates: Q20.12, at least 1.
+AS_SIZE_Q = FixedPoint(
+    "as_size", AS_SIZE_FRAC_BITS, 1 << AS_SIZE_FRAC_BITS, _U32,
+    "Q20.12 action-set sizes (1 .. 1048575.99976)",
+    "an action-set size estimate is at least 1 (XCS starts it at 1) and at most "
+    "XCSConfig.population_size",
+)  # fmt: skip
+
+
+def strength_to_fixed(strength: float) -> int:
+    """Q16.16 of a strength (round to nearest).
+
+    Raises:
+        ValueError: If the strength is not finite or rounds outside 0 .. 2**32 - 1 steps.
+    """
+    return STRENGTH_Q.raw(strength)
+
+
+def fitness_to_fixed(fitness: float) -> int:
+    """Q1.31 of an accuracy classifier's fitness: round to nearest, except that a positive
+    fitness is at least one step (``2**-31``), never 0.
+
+    Raises:
+        ValueError: If it is not finite or rounds outside 0 .. 1.
+    """
+    raw = FITNESS_Q.raw(fitness)
+    return 1 if raw == 0 and float(fitness) > 0.0 else raw
+
+
+def _to_count(value: Any, lo: int, what: str, fix: str) -> int:
+    """An integer field of ``[lo, 2**32 - 1]``; ValueError naming ``what`` and ``fix``."""
+    if not isinstance(value, int) or isinstance(value, bool) or not lo <= value <= _U32:
+        raise ValueError(
+            f"{what} {value!r} does not fit the binary's 32-bit counts ({lo} .. {_U32}); {fix}"
+        )
+    return value
+
+
+# ----------------------------------------------------------------------------------------
+# the records of each kind
 # ----------------------------------------------------------------------------------------
 
 
@@ -210,6 +380,11 @@ class StrengthLayout(NamedTuple):
         return cls(
             int(config["n_conditions"]), int(config["condition_bits"]), int(config["action_bits"])
         )
+
+    @classmethod
+    def from_shape(cls, shape: bytes) -> StrengthLayout:
+        """The layout a descriptor's shape bytes name (checked by :meth:`check`)."""
+        return cls(*shape[:3])
 
     @property
     def cond_bytes(self) -> int:
@@ -247,27 +422,59 @@ class StrengthLayout(NamedTuple):
             )
 
 
+class AccuracyLayout(NamedTuple):
+    """The record layout of an accuracy (XCS) module: its sizes and the bytes they take."""
+
+    condition_bits: int
+    action_bits: int
+
+    @classmethod
+    def of(cls, config: Mapping[str, Any]) -> AccuracyLayout:
+        """The layout of a module config (``condition_bits``, ``action_bits``)."""
+        return cls(int(config["condition_bits"]), int(config["action_bits"]))
+
+    @classmethod
+    def from_shape(cls, shape: bytes) -> AccuracyLayout:
+        """The layout a descriptor's shape bytes name (checked by :meth:`check`)."""
+        return cls(*shape[:2])
+
+    @property
+    def cond_bytes(self) -> int:
+        """Bytes of the packed condition (``care << b | value``)."""
+        return _nbytes(2 * self.condition_bits)
+
+    @property
+    def act_bytes(self) -> int:
+        """Bytes of the action (a plain unsigned integer)."""
+        return _nbytes(self.action_bits)
+
+    @property
+    def record(self) -> int:
+        """Bytes of one record: condition, action and the seven numbers (28 bytes)."""
+        return self.cond_bytes + self.act_bytes + _ACCURACY.size
+
+    @property
+    def shape(self) -> bytes:
+        """The descriptor's 8 shape bytes."""
+        cb, ab = self
+        fracs = (PREDICTION_FRAC_BITS, FITNESS_FRAC_BITS, AS_SIZE_FRAC_BITS)
+        return bytes((cb, ab, self.cond_bytes, self.act_bytes, *fracs, 0))
+
+    def check(self, what: str) -> None:
+        """Raise ``PackError("bad_layout")`` unless the sizes are ones a record can hold."""
+        cb, ab = self
+        if not (1 <= cb <= MAX_BITS and 1 <= ab <= MAX_ACTION_BITS):
+            raise PackError(
+                "bad_layout", f"{what}: bad sizes (conditions of {cb} bits, {ab}-bit actions)"
+            )
+
+
 def rule_flags(rule: Rule) -> int:
     """A rule's flag bits: negated conditions, internal-source conditions, internal rule."""
     n = len(rule.conditions)
     flags = sum(int(neg) << j for j, neg in enumerate(rule.negated))
     flags |= sum(int(src) << (n + j) for j, src in enumerate(rule.sources))
     return flags | int(rule.internal) << (2 * n)
-
-
-def strength_to_fixed(strength: float) -> int:
-    """Q16.16 of a strength (round to nearest).
-
-    Raises:
-        ValueError: If the strength is negative, not finite or too large for 32 bits.
-    """
-    s = float(strength)
-    if not math.isfinite(s) or s < 0 or s > STRENGTH_MAX:
-        raise ValueError(
-            f"strength {strength!r} does not fit the binary's unsigned Q16.16 strengths "
-            f"(0 .. {STRENGTH_MAX:.5f}); lower LCSConfig.max_strength"
-        )
-    return int(round(s * (1 << STRENGTH_FRAC_BITS)))
 
 
 def _strength_table(name: str, module: Mapping[str, Any]) -> tuple[StrengthLayout, bytes]:
@@ -289,14 +496,64 @@ def _strength_table(name: str, module: Mapping[str, Any]) -> tuple[StrengthLayou
     return lay, bytes(out)
 
 
-def _masks(blob: bytes, pos: int, nbytes: int, bits: int, bad: str) -> str:
-    """The 0/1/* string packed as ``care << bits | value`` in ``nbytes`` at ``pos``."""
+def accuracy_numbers(entry: Mapping[str, Any]) -> tuple[int, ...]:
+    """The raw fixed-point numbers of an accuracy classifier, in record order.
+
+    Returns:
+        ``(prediction, error, fitness, as_size, numerosity, experience, time_stamp)`` as the
+        record holds them (Q16.16, Q16.16, Q1.31, Q20.12, then the integers).
+
+    Raises:
+        ValueError: Naming the field that does not fit and what to change.
+    """
+    return (
+        PREDICTION_Q.raw(entry["prediction"]),
+        ERROR_Q.raw(entry["error"]),
+        fitness_to_fixed(entry["fitness"]),
+        AS_SIZE_Q.raw(entry["as_size"]),
+        _to_count(entry["numerosity"], 1, "numerosity", "use 1 .. XCSConfig.population_size"),
+        _to_count(
+            entry["experience"],
+            0,
+            "experience",
+            "cap it (XCS only compares experience with thresholds below 2**32)",
+        ),
+        _to_count(
+            entry["time_stamp"],
+            0,
+            "time_stamp",
+            "subtract one offset from every time_stamp (only their differences count)",
+        ),
+    )
+
+
+def _accuracy_table(name: str, module: Mapping[str, Any]) -> tuple[AccuracyLayout, bytes]:
+    """The records of an accuracy module."""
+    lay = AccuracyLayout.of(module["config"])
+    cb, ab = lay
+    out = bytearray()
+    for i, entry in enumerate(module["classifiers"]):
+        rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=1)
+        (care,), (value,), _, action = rule.masks()
+        out += ((care << cb) | value).to_bytes(lay.cond_bytes, "little")
+        out += action.to_bytes(lay.act_bytes, "little")
+        try:
+            out += _ACCURACY.pack(*accuracy_numbers(entry))
+        except ValueError as exc:
+            raise ValueError(f"modules.{name}.classifiers[{i}]: {exc}") from None
+    return lay, bytes(out)
+
+
+def _masks(blob: bytes, pos: int, nbytes: int, bits: int, bad: str) -> tuple[int, int]:
+    """The ``(care, value)`` masks packed as ``care << bits | value`` in ``nbytes`` at
+    ``pos``; ``PackError(bad)`` when a care bit lies beyond ``bits`` or a value bit is not
+    cared for."""
     word = int.from_bytes(blob[pos : pos + nbytes], "little")
     full = (1 << bits) - 1
     care, value = word >> bits, word & full
     if care > full or value & ~care:
         raise PackError("invalid_ruleset", bad)
-    return unmask(care, value, bits)
+    return care, value
 
 
 def _strength_classifiers(t: _Table, cfg: dict[str, Any], blob: bytes) -> list[dict[str, Any]]:
@@ -323,9 +580,11 @@ def _strength_classifiers(t: _Table, cfg: dict[str, Any], blob: bytes) -> list[d
         where = f"module {t.name!r} rule {i}"
         conds = []
         for _j in range(n):
-            conds.append(_masks(blob, p, lay.cond_bytes, cb, f"{where}: bad condition masks"))
+            care, value = _masks(blob, p, lay.cond_bytes, cb, f"{where}: bad condition masks")
+            conds.append(unmask(care, value, cb))
             p += lay.cond_bytes
-        action = _masks(blob, p, lay.act_bytes, ab, f"{where}: bad action masks")
+        care, value = _masks(blob, p, lay.act_bytes, ab, f"{where}: bad action masks")
+        action = unmask(care, value, ab)
         p += lay.act_bytes
         flags = int.from_bytes(blob[p : p + lay.flag_bytes], "little")
         p += lay.flag_bytes
@@ -343,8 +602,97 @@ def _strength_classifiers(t: _Table, cfg: dict[str, Any], blob: bytes) -> list[d
             )
         except ValueError as exc:
             raise PackError("invalid_ruleset", f"{where}: {exc}") from None
-        classifiers.append({"rule": str(rule), "strength": min(max(raw * STRENGTH_STEP, lo), hi)})
+        classifiers.append({"rule": str(rule), "strength": min(max(STRENGTH_Q.value(raw), lo), hi)})
     return classifiers
+
+
+def _accuracy_classifiers(t: _Table, cfg: dict[str, Any], blob: bytes) -> list[dict[str, Any]]:
+    """Read an accuracy module's records back (checked against its config)."""
+    cb, ab = t.layout
+    try:
+        xcfg = XCSConfig.from_dict(cfg)
+    except ValueError as exc:
+        raise PackError("invalid_ruleset", f"module {t.name!r}: {exc}") from None
+    if (xcfg.condition_bits, xcfg.action_bits) != (cb, ab):
+        raise PackError(
+            "invalid_ruleset",
+            f"module {t.name!r}: config sizes {(xcfg.condition_bits, xcfg.action_bits)} "
+            f"differ from the table's {(cb, ab)} (condition bits, action bits)",
+        )
+    size, used = xcfg.population_size, xcfg.actions_used
+    if t.population > size:
+        raise PackError(
+            "invalid_ruleset",
+            f"module {t.name!r}: {t.population} classifiers exceed population_size={size}",
+        )
+    classifiers = []
+    seen: dict[tuple[int, int, int], int] = {}
+    total = 0
+    p = t.offset
+    for i in range(t.population):
+        where = f"module {t.name!r} rule {i}"
+        care, value = _masks(blob, p, t.layout.cond_bytes, cb, f"{where}: bad condition masks")
+        p += t.layout.cond_bytes
+        action = int.from_bytes(blob[p : p + t.layout.act_bytes], "little")
+        p += t.layout.act_bytes
+        pred, err, fit, asz, num, exp, ts = _ACCURACY.unpack_from(blob, p)
+        p += _ACCURACY.size
+        bad = None
+        if action >= used:
+            bad = f"action {action} is not in use (n_actions: actions 0..{used - 1})"
+        elif (care, value, action) in seen:
+            bad = f"repeats rule {seen[care, value, action]} (macro-classifiers are unique)"
+        elif fit > FITNESS_Q.hi:
+            bad = f"fitness {FITNESS_Q.value(fit)!r} is above 1"
+        elif asz < AS_SIZE_Q.lo:
+            bad = f"action-set size {AS_SIZE_Q.value(asz)!r} is below 1"
+        elif not 1 <= num <= size:
+            bad = f"numerosity {num} is outside 1..{size} (population_size)"
+        if bad is not None:
+            raise PackError("invalid_ruleset", f"{where}: {bad}")
+        seen[care, value, action] = i
+        total += num
+        classifiers.append(
+            {
+                "rule": f"{unmask(care, value, cb)} -> {action:0{ab}b}",
+                "prediction": PREDICTION_Q.value(pred),
+                "error": ERROR_Q.value(err),
+                "fitness": FITNESS_Q.value(fit),
+                "numerosity": num,
+                "experience": exp,
+                "as_size": AS_SIZE_Q.value(asz),
+                "time_stamp": ts,
+            }
+        )
+    if total > size:
+        raise PackError(
+            "invalid_ruleset",
+            f"module {t.name!r}: the numerosities sum to {total}, above population_size={size}",
+        )
+    return classifiers
+
+
+class _Codec(NamedTuple):
+    """How the records of one learner kind pack and unpack.
+
+    Attributes:
+        layout: The kind's layout class (``of(config)``, ``from_shape(shape)``).
+        table: ``(module name, module) -> (layout, records)``.
+        classifiers: ``(table, config, binary) -> classifiers``, checked.
+        min_population: The fewest records a table of the kind has.
+    """
+
+    layout: type[StrengthLayout] | type[AccuracyLayout]
+    table: Callable[[str, Mapping[str, Any]], tuple[Any, bytes]]
+    classifiers: Callable[[_Table, dict[str, Any], bytes], list[dict[str, Any]]]
+    min_population: int
+
+
+_CODECS = {
+    "strength": _Codec(StrengthLayout, _strength_table, _strength_classifiers, 1),
+    "accuracy": _Codec(AccuracyLayout, _accuracy_table, _accuracy_classifiers, 0),
+}
+assert set(_CODECS) == set(KIND_CODES)
 
 
 # ----------------------------------------------------------------------------------------
@@ -375,8 +723,8 @@ def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
 
     Raises:
         ValueError: If the rule set is invalid, has a module of a kind the binary does not
-            carry yet, a name does not fit the header, or a strength does not fit the
-            fixed-point format.
+            carry, a name does not fit the header, or a number does not fit its fixed-point
+            or integer field (naming the module, the classifier and the field).
     """
     rs = validate_ruleset(ruleset)
     arch = _ascii_field(rs["architecture"], "architecture")
@@ -395,7 +743,7 @@ def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
                 f"{', '.join(KIND_CODES)} modules)"
             )
         configs.append(dict(mod["config"]))
-        lay, table = _strength_table(name, mod)
+        lay, table = _CODECS[kind].table(name, mod)
         pop = len(mod["classifiers"])
         descs.append(
             _DESC.pack(
@@ -460,7 +808,7 @@ class _Table(NamedTuple):
     name: str
     kind: str
     population: int
-    layout: StrengthLayout
+    layout: StrengthLayout | AccuracyLayout
     offset: int
     size: int
 
@@ -550,11 +898,12 @@ def _descriptor(blob: bytes, pos: int, k: int) -> _Table:
             "bad_layout",
             f"module {name!r}: learner kind code {code} is not one this node reads ({known})",
         )
-    lay = StrengthLayout(*shape[:3])
+    kind = _KIND_NAMES[code]
+    lay = _CODECS[kind].layout.from_shape(shape)
     lay.check(f"module {name!r}")
     if reserved or shape != lay.shape or record != lay.record:
         raise PackError("bad_layout", f"module {name!r}: record layout does not match sizes")
-    return _Table(name, _KIND_NAMES[code], pop, lay, off, size)
+    return _Table(name, kind, pop, lay, off, size)
 
 
 def _tables(blob: bytes, version: int, n_mod: int) -> tuple[list[_Table], int]:
@@ -566,7 +915,7 @@ def _tables(blob: bytes, version: int, n_mod: int) -> tuple[list[_Table], int]:
     tables = []
     for k in range(n_mod):
         t = read(blob, HEADER_SIZE + size * k, k)
-        if t.population < 1:
+        if t.population < _CODECS[t.kind].min_population:
             raise PackError("bad_layout", f"module {t.name!r}: no classifiers")
         end = t.offset + t.size
         if t.offset != expect or t.size != t.population * t.layout.record or end > len(blob):
@@ -584,8 +933,8 @@ def unpack_ruleset(blob: bytes) -> dict[str, Any]:
 
     Returns:
         The rule set (validated by the controllers' loader), every module with its
-        ``kind``, strengths rounded to the fixed-point precision and clamped into each
-        module's strength bounds.
+        ``kind``, its numbers rounded to their fixed-point precision (strengths clamped into
+        each module's strength bounds) and no ``state``.
 
     Raises:
         PackError: A ValueError whose ``reason`` names the failed check.
@@ -625,7 +974,7 @@ def unpack_ruleset(blob: bytes) -> dict[str, Any]:
         modules[t.name] = {
             "kind": t.kind,
             "config": cfg,
-            "classifiers": _strength_classifiers(t, cfg, blob),
+            "classifiers": _CODECS[t.kind].classifiers(t, cfg, blob),
         }
     out: dict[str, Any] = {
         "format": RULESET_FORMAT,

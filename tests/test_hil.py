@@ -214,3 +214,63 @@ def test_an_architecture_rule_set_runs_onboard(tmp_path):
     res = run_hil("heat-light", cycles=60, seed=0, ruleset=str(rs), progress=False)
     assert res.metrics["controller"] == "onboard"
     assert res.metrics["timing"]["bus"]["node"]["decisions"] == 60
+
+
+def test_onboard_accuracy_rule_set_performs_as_the_local_frozen_run(tmp_path, capsys):
+    """Train light-circle with XCS (`--set lcs.kind=accuracy`), deploy over CAN and run it
+    onboard frozen: the same episode as the rule set run frozen here, on the same seed."""
+    import zlib
+
+    import numpy as np
+
+    from controllers import from_dict
+    from sim2real import load_ruleset, pack_ruleset
+
+    run_dir, hil_dir, local_dir = tmp_path / "train", tmp_path / "onboard", tmp_path / "local"
+    assert main(["run", "light-circle", "--set", "lcs.kind=accuracy", "--cycles", "1000",
+                 "--out", str(run_dir), "-q", "--no-record"]) == 0  # fmt: skip
+    ruleset = run_dir / "ruleset.json"
+    rs = json.loads(ruleset.read_text())
+    assert rs["modules"]["lcs"]["kind"] == "accuracy" and rs["modules"]["lcs"]["classifiers"]
+    assert main(["hil", "light-circle", "--ruleset", str(ruleset), "--seed", "1",
+                 "--cycles", "600", "--out", str(hil_dir), "-q"]) == 0  # fmt: skip
+    assert "onboard, learning off" in capsys.readouterr().out
+    m = json.loads((hil_dir / "metrics.json").read_text())
+    assert m["controller"] == "onboard" and m["hil"]["learning"] is False
+    node = m["timing"]["bus"]["node"]
+    assert node["decisions"] == 600 and node["rewards"] == 0, "the node decides every move"
+    assert m["hil"]["deployed_crc"] == f"0x{zlib.crc32(pack_ruleset(rs)):08x}"
+
+    def frozen(source):
+        ctrl = from_dict(source, np.random.default_rng(1))  # the node seeds it the same way
+        ctrl.learning = False
+        return ctrl
+
+    deployed = run_episode("light-circle", cycles=600, seed=1, controller=frozen(
+        load_ruleset(pack_ruleset(rs))), out_dir=str(local_dir), progress=False)  # fmt: skip
+    assert read(local_dir / "episode.csv") == read(hil_dir / "episode.csv")
+    original = run_episode("light-circle", cycles=600, seed=1, controller=frozen(rs),
+                           progress=False)  # fmt: skip
+    assert m["performance"] == deployed.metrics["performance"] == original.metrics["performance"]
+    assert (original.correct == deployed.correct).all(), "fixed point changed no decision"
+    motors = [line.split(",")[3] for line in (hil_dir / "episode.csv").read_text().splitlines()]
+    assert len(set(motors[1:])) > 1, "the episode saw more than one move"
+
+
+@pytest.mark.parametrize(
+    "preset,sets",
+    [
+        ("light-circle", ["lcs.kind=accuracy"]),
+        ("heat-light", ["lcs.kind=strength", "coordinator.kind=accuracy"]),
+        ("heat-light", ["lcs.kind=accuracy", "coordinator.kind=strength"]),
+    ],
+)
+def test_onboard_accuracy_rule_sets_learning_on_receive_the_rewards(tmp_path, preset, sets):
+    a = run_episode(preset, cycles=150, seed=0, overrides=sets, progress=False)
+    assert "accuracy" in {m["kind"] for m in a.ruleset["modules"].values()}
+    rs = tmp_path / "rs.json"
+    rs.write_text(json.dumps(a.ruleset))
+    res = run_hil(preset, cycles=50, seed=0, ruleset=str(rs), learning=True, progress=False)
+    node = res.metrics["timing"]["bus"]["node"]
+    assert res.metrics["hil"]["learning"] is True
+    assert node["decisions"] == 50 and node["rewards"] == 50

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import struct
 import time
 import zlib
@@ -406,3 +407,122 @@ def test_per_module_rewards_over_can():
                 ctrl.reward({"food": 1.0})
         finally:
             r.close()
+
+
+# ----------------------------------------------------------------------------------------
+# accuracy (XCS) rule sets, and rule sets that mix the kinds
+# ----------------------------------------------------------------------------------------
+
+#: (preset, lcs.kind, coordinator.kind) of the rule sets deployed below.
+KINDS = {
+    "accuracy": ("light-circle", "accuracy", "strength"),
+    "accuracy-coordinator": ("heat-light", "strength", "accuracy"),
+    "accuracy-modules": ("heat-light", "accuracy", "strength"),
+}
+
+
+@pytest.fixture(scope="module")
+def trained():
+    """name -> a rule set trained by a short ``animat run`` of its preset and kinds."""
+    from animat.runner import run_episode
+
+    out = {}
+    for name, (preset, lcs, coord) in KINDS.items():
+        sets = [f"lcs.kind={lcs}", f"coordinator.kind={coord}"]
+        out[name] = run_episode(preset, cycles=400, seed=0, overrides=sets, progress=False).ruleset
+    return out
+
+
+@contextlib.contextmanager
+def _onboard_rig(preset: str, seed: int, name: str):
+    """A lockstep node serving a fresh ``preset`` world, and the CAN robot that talks to it."""
+    ch = unique_channel(name)
+    with (
+        robot.make(preset, seed=seed) as sim,
+        can.Bus(interface="virtual", channel=ch) as nb,
+        can.Bus(interface="virtual", channel=ch) as hb,
+        RobotNode(nb, sim, mode="lockstep") as node,
+    ):
+        r = CanRobot(hb, 1)
+        try:
+            yield node, r
+        finally:
+            r.close()
+
+
+def _kinds(rs) -> dict[str, str]:
+    return {name: m["kind"] for name, m in rs["modules"].items()}
+
+
+def _rule_tables(ctrl) -> dict:
+    """Every learner's classifiers with what it learned (strengths; XCS's numbers)."""
+    return {name: m["classifiers"] for name, m in ctrl.to_dict()["modules"].items()}
+
+
+@pytest.mark.parametrize("name", list(KINDS))
+def test_accuracy_rule_sets_decide_onboard_as_locally(trained, name):
+    """Deployed over CAN and frozen, the node decides cycle by cycle like the same rule set
+    run here after json -> bin -> json; the node's rule set is that round trip's."""
+    preset, lcs, coord = KINDS[name]
+    rs = trained[name]
+    assert "accuracy" in _kinds(rs).values() and lcs in _kinds(rs).values()
+    blob = pack_ruleset(rs)
+    local = _local(blob, 5, learning=False)
+    motors = []
+    with _onboard_rig(preset, 1, "xcs") as (node, r):
+        assert r.deploy(rs) == node.active_crc == zlib.crc32(blob)
+        assert node.active_ruleset == unpack_ruleset(blob)
+        assert _kinds(node.active_ruleset) == _kinds(rs)
+        r.set_onboard(True, learning=False, seed=5)
+        before = _rule_tables(node.controller)
+        obs = r.observe()
+        for _ in range(300):
+            motor = r.decide()
+            assert motor == local.act(obs.messages), f"cycle {len(motors)}"
+            motors.append(motor)
+            obs = r.step(motor)
+        assert node.stats["decisions"] == 300
+        assert _rule_tables(node.controller) == before, "frozen: nothing learned"
+    assert len(set(motors)) > 1, "the comparison saw more than one move"
+
+
+@pytest.mark.parametrize("name", ["accuracy", "accuracy-coordinator"])
+def test_accuracy_rule_sets_learn_onboard_from_the_rewards(trained, name):
+    """Learning onboard == learning here from the same rewards, number for number; and the
+    rewards count (without them the predictions stay put)."""
+    preset = KINDS[name][0]
+    blob = pack_ruleset(trained[name])
+    local = _local(blob, 2, learning=True)
+    unrewarded = _local(blob, 2, learning=True)
+    with _onboard_rig(preset, 2, "xcslearn") as (node, r):
+        r.deploy(blob)
+        r.set_onboard(True, learning=True, seed=2)
+        obs = r.observe()
+        for t in range(60):
+            motor = r.decide()
+            assert motor == local.act(obs.messages), f"cycle {t}"
+            unrewarded.act(obs.messages)
+            obs = r.step(motor)
+            payoff = 1.0 if motor % 3 else -2.0
+            r.send_reward(payoff)
+            local.reward(payoff)
+        assert wait_until(lambda: node.stats["rewards"] == 60, 5)
+        onboard = _rule_tables(node.controller)
+    assert onboard == _rule_tables(local)
+    assert onboard != _rule_tables(unrewarded)
+
+
+def test_a_corrupt_accuracy_binary_is_refused_and_the_old_rule_set_kept(rig, trained):
+    node, host = rig
+    blob = pack_ruleset(trained["accuracy"])
+    assert struct.unpack_from("<BxH", blob, HEADER_SIZE + 16) == (1, 30)  # accuracy, 30 bytes
+    table = struct.unpack_from("<I", blob, HEADER_SIZE + 32)[0]
+    bad = bytearray(blob)
+    struct.pack_into("<I", bad, table + 30 * 2 + 10, 2**31 + 5)  # rule 2's fitness > 1
+    with pytest.raises(DeployError) as err:
+        deploy(_with_crc(bad), host)
+    assert err.value.reason == "invalid_ruleset"
+    assert "module 'lcs' rule 2: fitness" in node.last_deploy_error
+    assert node.active_crc == zlib.crc32(BIN_A)
+    assert deploy(blob, host) == node.active_crc == zlib.crc32(blob)
+    assert node.active_ruleset["modules"]["lcs"]["kind"] == "accuracy"

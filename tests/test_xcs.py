@@ -106,7 +106,8 @@ def test_config_wrong_type_is_type_error(field, value):
         (dict(condition_bits=0), ["XCSConfig.condition_bits", "1..62"]),
         (dict(action_bits=2, n_actions=5), ["XCSConfig.n_actions", "1..4"]),
         (dict(action_bits=2, n_actions=3, theta_mna=4), ["XCSConfig.theta_mna", "1..3"]),
-        (dict(fitness_init=0.0), ["XCSConfig.fitness_init", "positive"]),
+        (dict(fitness_init=0.0), ["XCSConfig.fitness_init", "(0, 1]"]),
+        (dict(fitness_init=1.5), ["XCSConfig.fitness_init", "(0, 1]"]),
         (dict(population_size=0), ["XCSConfig.population_size"]),
         (dict(theta_sub=-1), ["XCSConfig.theta_sub", "non-negative"]),
         (dict(nu=math.inf), ["XCSConfig.nu", "finite"]),
@@ -344,7 +345,7 @@ def test_one_update_by_hand_mam_accuracy_and_fitness(backend):
 
 
 @pytest.mark.parametrize("backend", BACKENDS)
-def test_prediction_array_and_ties_to_the_lowest_action(backend):
+def test_prediction_array_and_ties_to_more_fitness_then_the_lowest_action(backend):
     xcs = build(
         [
             cl("1* -> 00", p=100.0, f=0.2),
@@ -361,6 +362,12 @@ def test_prediction_array_and_ties_to_the_lowest_action(backend):
     assert pa[1] == pa[3] == pytest.approx(500.0) and math.isnan(pa[2])
     assert xcs.weight() == pa[1] and xcs.n_matched == 4
     assert sorted(xcs.rule(i).action for i in xcs.action_set) == ["01"]
+    # equal predictions, more fitness behind action 3: it wins the tie
+    xcs = build(
+        [cl("10 -> 01", p=500.0, f=0.3), cl("## -> 11", p=500.0, f=0.5)],
+        backend, condition_bits=2, action_bits=2, theta_mna=1, p_explr=0.0, **QUIET,
+    )  # fmt: skip
+    assert xcs.step(0b10) == 3
 
 
 def test_weight_is_clipped_at_zero_and_zero_when_nothing_matched():
@@ -730,9 +737,12 @@ def test_learner_contract():
     loaded = learner_from_dict({"kind": "accuracy", **xcs.to_dict()}, rng(2))
     assert isinstance(loaded, XCSClassifierSystem) and loaded.to_dict() == xcs.to_dict()
     assert xcs.weight() >= 0.0 and str(xcs.rule(0)) == xcs.rule_table()[0]["rule"]
+    assert [xcs.rule_text(i) for i in range(16)] == [str(r) for r in xcs.rules]
     assert xcs.rules[0] == xcs.rule(0) and len(xcs.rules[0].conditions) == 1
     with pytest.raises(IndexError):
         xcs.rule(16)
+    with pytest.raises(IndexError):
+        xcs.rule_text(-1)
     with pytest.raises(TypeError):
         xcs.learning = 1
 
