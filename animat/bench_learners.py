@@ -252,6 +252,8 @@ def bench_learners(
         raise ValueError(f"--seeds takes a whole number >= 1, got {seeds!r}")
     if not 0 < scale <= 1:
         raise ValueError(f"--scale takes a number in (0, 1], got {scale!r}")
+    if isinstance(first_seed, bool) or not isinstance(first_seed, int) or first_seed < 0:
+        raise ValueError(f"--first-seed takes a whole number >= 0, got {first_seed!r}")
     worlds = list(worlds or WORLDS)
     unknown = sorted(set(worlds) - set(WORLDS))
     if unknown:
@@ -373,7 +375,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def add_arguments(ap: argparse.ArgumentParser) -> None:
     """The options of ``animat bench learners``."""
-    ap.add_argument("--seeds", type=int, default=5, help="seeds per system (from 1000; default 5)")
+    ap.add_argument("--seeds", type=int, default=5, help="seeds per system (default 5)")
+    ap.add_argument("--first-seed", type=int, default=1000,
+                    help="the first seed (default 1000, the reproduction's)")  # fmt: skip
     ap.add_argument("--json", default=None, metavar="FILE", help="write every number here")
     ap.add_argument("--jobs", type=int, default=None, help="worker processes (default: cores)")
     ap.add_argument(
@@ -388,7 +392,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 def run_cli(args: argparse.Namespace) -> int:
     """Run with parsed options; print the table (and write the JSON)."""
     worlds = [w for w in args.worlds.split(",") if w]
-    res = bench_learners(args.seeds, args.jobs, worlds, args.scale)
+    res = bench_learners(args.seeds, args.jobs, worlds, args.scale, first_seed=args.first_seed)
     seeds = res["meta"]["seeds"]
     missing = "" if res["meta"]["xcsf"] else " (xcsf not installed: its rows are missing)"
     print(f"animat bench learners: seeds {seeds[0]}-{seeds[-1]}, scale {args.scale:g}, "

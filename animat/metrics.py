@@ -10,7 +10,9 @@ the ceiling, distances and danger, collected by a hook.
   counterfactually (:meth:`animat.tasks.Task.correct_moves`); for each distinct tuple of
   the messages the preset's controllers read, the best single motor message's count of
   correct judgements is summed, and the sum is divided by the window's governed cycles.
-  ``performance / ceiling`` is how close a learner came to what its inputs allow.
+  ``performance / ceiling`` is how close a learner came to what its inputs allow. Where the
+  controllers read distance codes (two lights), ``ceiling_without_distance`` is the same
+  over the direction messages alone: what the distance codes are worth.
 """
 
 from __future__ import annotations
@@ -148,6 +150,11 @@ class EpisodeMetrics(Hook):
             "control_period_s": info.robot.control_period,
             "physics_timestep_s": info.robot.timestep,
         }
+        directions = [k for k, m in enumerate(self.reads) if not m.endswith("_dist")]
+        if complete and len(directions) < len(self.reads):  # two lights: the codes' worth
+            m["ceiling_without_distance"] = ceiling(
+                [tuple(t[k] for k in directions) for t in self.tuples], self.masks
+            )
         distance = self.distance[:n]
         if n and not np.all(np.isnan(distance)):
             k = min(DISTANCE_CYCLES, n)

@@ -206,31 +206,42 @@ def resolve(preset: Preset, overrides: Sequence[str] = ()) -> RunConfig:
     return override(preset.config(**kinds), overrides)
 
 
-# Learner settings per task (the README's "Presets" section has the measurements behind them).
+# Learner settings per task and kind (the README's "Presets and tuning" has the measurements).
+#
+# Accuracy (XCS) on the robot: it must perform while it learns, so it explores little
+# (p_explr 0.05) and action-set subsumption is off; payoffs are exact (+1, -0.5 or -2), so a
+# classifier counts as accurate only when it is never wrong (epsilon_0 1e-4 of the payoff
+# range, not B&W's 1 %: at 1 % a rule right on 99.9 % of the cycles one trajectory shows it
+# is "accurate", and frozen it is wrong wherever that trajectory never went).
+_ROBOT_XCS = dict(p_explr=0.05, epsilon_0=0.0001, do_as_subsumption=False)
 # Strength LCS, light following: covering also when the matching classifiers' strength is
 # below 0.8 of the mean, and a punishment of 2 for a wrong move.
 _LIGHT = Learners(
     strength=dict(cover_threshold=0.8),
-    accuracy=dict(population_size=800, p_explr=0.05, payoff_range=3.0, do_as_subsumption=False),
+    accuracy=dict(_ROBOT_XCS, population_size=800, payoff_range=3.0),
 )
 _LIGHT_TASK = TaskConfig(punishment=2.0)
-_MODULES = Learners(
-    accuracy=dict(population_size=800, p_explr=0.05, payoff_range=1.5, do_as_subsumption=False),
+_MODULES = Learners(accuracy=dict(_ROBOT_XCS, population_size=800, payoff_range=1.5))
+# Two-phase training: the modules learn alone first and are frozen after, so they may
+# explore more (exploration costs only phase-1 cycles).
+_PHASE1_MODULES = Learners(
+    accuracy=dict(_ROBOT_XCS, population_size=800, payoff_range=1.5, p_explr=0.2)
 )
-# Two lights: 10-bit messages; more "don't care" in new and covering rules.
+# Two lights: 10-bit (modules) or 20-bit (monolithic) messages; the strength LCS wants
+# more "don't care" in new and covering rules, XCS a larger population.
 _TWO = Learners(
     strength=dict(p_wildcard=0.7, cover_wildcard=0.6),
-    accuracy=dict(population_size=1500, p_explr=0.05, payoff_range=1.5, do_as_subsumption=False),
+    accuracy=dict(_ROBOT_XCS, population_size=4000, payoff_range=1.5),
 )
 # Small coordinators: the switch (3 bits in and out) and the two-lights coordinator.
 _SMALL_COORD = Learners(
     strength=dict(population_size=60, p_wildcard=0.33),
-    accuracy=dict(population_size=400, p_explr=0.05, payoff_range=1.5, do_as_subsumption=False),
+    accuracy=dict(_ROBOT_XCS, population_size=400, payoff_range=1.5),
 )
-# Heat and light: a larger coordinator.
+# Heat and light: a larger coordinator (its payoffs include the heat pain, up to 2 more).
 _COORD = Learners(
     strength=dict(population_size=200, p_wildcard=0.33),
-    accuracy=dict(population_size=400, p_explr=0.05, payoff_range=3.5, do_as_subsumption=False),
+    accuracy=dict(_ROBOT_XCS, population_size=400, payoff_range=3.5),
 )
 
 PRESETS: dict[str, Preset] = {
@@ -277,7 +288,7 @@ PRESETS: dict[str, Preset] = {
                "Rob2: modules first, each in its own world, then LCS-switch; Fig. 22",
                42000, dict(arch=ArchConfig(name="switch"),
                            training=TrainingConfig(phase1_cycles=30000, phase2_cycles=0),
-                           lcs=_MODULES, coordinator=_SMALL_COORD)),
+                           lcs=_PHASE1_MODULES, coordinator=_SMALL_COORD)),
     )
 }  # fmt: skip
 

@@ -35,7 +35,7 @@ import numpy as np
 
 from animat.files import write_atomic, write_json
 from animat.metrics import eval_start
-from animat.presets import get_preset
+from animat.presets import TWO_LIGHTS, get_preset
 
 # Student's t quantiles for 1..30 degrees of freedom (1.96 / 1.645 beyond).
 _T975 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
@@ -141,8 +141,9 @@ class Experiment:
     controller: str = "lcs"
 
 
-#: The two readings of the two-lights task (``task.two_lights``), both reported.
-TWO_LIGHTS_READINGS = ("nearest", "sum")
+#: The two readings of the two-lights task (``task.two_lights``), both reported; the
+#: presets' default first (its figure is ``fig18.png``).
+TWO_LIGHTS_READINGS = (TWO_LIGHTS, *(r for r in ("sum", "nearest") if r != TWO_LIGHTS))
 TWO_LIGHTS_ARCHS = ("monolithic", "vectorial", "hierarchical")
 
 EXPERIMENTS: tuple[Experiment, ...] = (

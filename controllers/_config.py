@@ -4,10 +4,44 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import fields
+from dataclasses import asdict, fields
 from typing import Any
 
 import numpy as np
+
+
+class ValidatedConfig:
+    """Mixin of the learners' frozen configs: type-checks every field, then runs the
+    subclass's ``_check`` (which calls :meth:`_need`), and serialises to a dict."""
+
+    def __post_init__(self) -> None:
+        coerce_fields(self)
+        self._check()
+
+    def _check(self) -> None:  # pragma: no cover - every config defines its checks
+        raise NotImplementedError
+
+    def _need(self, ok: bool, name: str, msg: str) -> None:
+        """Raise ``ValueError("<Class>.<name>=<value>: <msg>")`` unless ``ok``."""
+        if not ok:
+            raise ValueError(f"{type(self).__name__}.{name}={getattr(self, name)!r}: {msg}")
+
+    def to_dict(self) -> dict[str, Any]:
+        """All fields as a JSON-able dict."""
+        return asdict(self)
+
+
+def check_learner_args(config: Any, config_class: type, rng: Any) -> None:
+    """The TypeErrors of a learner's constructor: its config class and a numpy Generator."""
+    if not isinstance(config, config_class):
+        raise TypeError(
+            f"config must be an {config_class.__name__}, got {type(config).__name__}"
+        )
+    if not isinstance(rng, np.random.Generator):
+        raise TypeError(
+            "rng must be a numpy.random.Generator, e.g. np.random.default_rng(seed); got "
+            f"{type(rng).__name__}"
+        )
 
 
 def coerce_fields(cfg: Any) -> None:

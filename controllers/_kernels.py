@@ -389,21 +389,31 @@ def numba_available() -> bool:
     return True
 
 
+def check_backend(name: str) -> str:
+    """``name`` when it is a usable backend: ``"numpy"``, or ``"numba"`` when numba is
+    importable and not disabled (checked every time: ``ANIMAT_NO_NUMBA`` may be set later).
+
+    Raises:
+        ValueError: For an unknown name, or ``"numba"`` when numba is missing or disabled.
+    """
+    if name not in ("numba", "numpy"):
+        raise ValueError(f"backend must be 'numba' or 'numpy' (or None for auto), got {name!r}")
+    if name == "numba" and not numba_available():
+        raise ValueError(
+            "backend 'numba' asked for, but numba is not importable or ANIMAT_NO_NUMBA is "
+            "set; install numba (pip install numba) or use backend='numpy'"
+        )
+    return name
+
+
 def get_backend(name: str) -> tuple:
     """Return ``(match, auction)`` for backend ``"numba"`` or ``"numpy"``.
 
     Raises:
         ValueError: For an unknown name, or ``"numba"`` when numba is missing or disabled.
     """
-    if name == "numpy":
+    if check_backend(name) == "numpy":
         return match_numpy, auction_numpy
-    if name != "numba":
-        raise ValueError(f"backend must be 'numba' or 'numpy' (or None for auto), got {name!r}")
-    if not numba_available():  # checked every time: ANIMAT_NO_NUMBA may be set later
-        raise ValueError(
-            "backend 'numba' asked for, but numba is not importable or ANIMAT_NO_NUMBA is "
-            "set; install numba (pip install numba) or use backend='numpy'"
-        )
     if name not in _COMPILED:
         import numba
 

@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers._kernels import numba_available
+from controllers._kernels import check_backend, numba_available
 
 # ci columns
 C_CARE, C_VAL, C_ACT, C_NUM, C_EXP, C_TS, C_SPEC = range(7)
@@ -970,15 +970,8 @@ def get_backend(name: str) -> tuple:
     Raises:
         ValueError: For an unknown name, or ``"numba"`` when numba is missing or disabled.
     """
-    if name == "numpy":
+    if check_backend(name) == "numpy":
         return step_numpy, reward_numpy
-    if name != "numba":
-        raise ValueError(f"backend must be 'numba' or 'numpy' (or None for auto), got {name!r}")
-    if not numba_available():  # checked every time: ANIMAT_NO_NUMBA may be set later
-        raise ValueError(
-            "backend 'numba' asked for, but numba is not importable or ANIMAT_NO_NUMBA is "
-            "set; install numba (pip install numba) or use backend='numpy'"
-        )
     if name not in _COMPILED:
         import numba
         from numba.extending import register_jitable

@@ -197,7 +197,8 @@ class Architecture(Controller):
         return out
 
     def reward(self, payoff: float | Mapping[str, float]) -> None:
-        """Black box (a float for every learner that acted) or per learner (a mapping)."""
+        """Black box (a float for every learner that acted; an overruled one is told its
+        move was not performed) or per learner (a mapping: each judged on its own)."""
         acted = self.last.acted
         if isinstance(payoff, Mapping):
             unknown = set(payoff) - set(self.learners)
@@ -209,8 +210,9 @@ class Architecture(Controller):
                 if name in acted:
                     self.learners[name].reward(p)
             return
+        overruled = self.last.overruled
         for name in acted:
-            self.learners[name].reward(payoff)
+            self.learners[name].reward(payoff, executed=name not in overruled)
 
     # -- rule sets and telemetry -------------------------------------------------------------
 
@@ -349,7 +351,9 @@ class Switch(Architecture):
         if not chosen:
             chosen = [nm for nm in names if nm in proposals]
         best = max(chosen, key=lambda nm: (self.learners[nm].weight(), -names.index(nm)))
-        return Decision(proposals[best].motor, proposals, (*proposals, "switch"), in_control=best)
+        overruled = tuple(nm for nm in proposals if nm != best)
+        return Decision(proposals[best].motor, proposals, (*proposals, "switch"), in_control=best,
+                        overruled=overruled)  # fmt: skip
 
 
 def _levels(value: Any) -> tuple[float, float, float, float]:

@@ -85,6 +85,9 @@ class Decision:
         acted: every learner that acted this cycle, by name; a payoff goes to these.
         in_control: switch: the module whose proposal was performed.
         excitation: hierarchical: each module's excitation level this cycle.
+        overruled: the modules that acted but whose proposal was not performed (a switch
+            gave control to another): a black-box payoff reaches them with
+            ``executed=False`` (see :meth:`controllers.learner.Learner.reward`).
     """
 
     motor: int
@@ -92,6 +95,7 @@ class Decision:
     acted: tuple[str, ...] = ()
     in_control: str | None = None
     excitation: Mapping[str, float] = field(default_factory=dict)
+    overruled: tuple[str, ...] = ()
 
 
 class Controller(ABC):

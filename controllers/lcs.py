@@ -58,7 +58,7 @@ from typing import Any
 import numpy as np
 
 from controllers import _kernels as K
-from controllers._config import check_finite, check_int
+from controllers._config import check_finite, check_int, check_learner_args
 from controllers.lcs_config import EFFECTOR_CHOICES, LCSConfig
 from controllers.learner import Learner, register
 from controllers.rules import Rule, unmask
@@ -95,13 +95,7 @@ class ClassifierSystem(Learner):
         backend: str | None = None,
         _empty: bool = False,
     ):
-        if not isinstance(config, LCSConfig):
-            raise TypeError(f"config must be an LCSConfig, got {type(config).__name__}")
-        if not isinstance(rng, np.random.Generator):
-            raise TypeError(
-                "rng must be a numpy.random.Generator, e.g. np.random.default_rng(seed); got "
-                f"{type(rng).__name__}"
-            )
+        check_learner_args(config, LCSConfig, rng)
         self.config = config
         self.rng = rng
         self.backend = K.default_backend() if backend is None else backend
@@ -348,11 +342,13 @@ class ClassifierSystem(Learner):
             self._ga_clock += 1
         return action
 
-    def reward(self, payoff: float) -> None:
-        """Give the payoff for the action just performed to the action set (split equally).
+    def reward(self, payoff: float, *, executed: bool = True) -> None:
+        """Give the payoff for the cycle just performed to the action set (split equally).
 
         Negative payoff is punishment. Ignored while frozen or when no classifier acted (the
-        frozen fallback action). Calling it twice for one cycle pays twice.
+        frozen fallback action). Calling it twice for one cycle pays twice. ``executed`` is
+        not looked at: an LCS whose proposal a switch overruled is paid the black box's
+        payoff all the same (the paper's black-box reward, with its noise).
 
         Raises:
             ValueError: For a non-finite payoff.

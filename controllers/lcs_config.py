@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
-from controllers._config import coerce_fields, config_from_dict
+from controllers._config import ValidatedConfig, config_from_dict
 from controllers.rules import MAX_BITS
 
 PAYMENTS = ("winner", "action_set")
@@ -14,7 +14,7 @@ EFFECTOR_CHOICES = ("max", "roulette")
 
 
 @dataclass(frozen=True)
-class LCSConfig:
+class LCSConfig(ValidatedConfig):
     """Parameters of one strength-based classifier system; validated on construction, then
     immutable (derive variants with ``dataclasses.replace``).
 
@@ -105,15 +105,8 @@ class LCSConfig:
     min_strength: float = 0.01
     max_strength: float = 10000.0
 
-    def __post_init__(self) -> None:
-        coerce_fields(self)
-        self._check()
-
     def _check(self) -> None:
-        def need(ok: bool, name: str, msg: str) -> None:
-            if not ok:
-                raise ValueError(f"LCSConfig.{name}={getattr(self, name)!r}: {msg}")
-
+        need = self._need
         for name in ("condition_bits", "action_bits"):
             need(1 <= getattr(self, name) <= MAX_BITS, name, f"use 1..{MAX_BITS} bits")
         need(
@@ -189,10 +182,6 @@ class LCSConfig:
     def pass_through_enabled(self) -> bool:
         """Whether ``*`` (pass-through) is allowed in actions."""
         return self.pass_through and self.action_bits == self.condition_bits
-
-    def to_dict(self) -> dict[str, Any]:
-        """All fields as a JSON-able dict."""
-        return asdict(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> LCSConfig:

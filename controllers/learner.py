@@ -47,8 +47,15 @@ class Learner(ABC):
         """Run one cycle on the detector messages; return the action."""
 
     @abstractmethod
-    def reward(self, payoff: float) -> None:
-        """Payoff (any sign) for the action just performed."""
+    def reward(self, payoff: float, *, executed: bool = True) -> None:
+        """Payoff (any sign) for the cycle just performed.
+
+        ``executed`` is False when the learner's own action was not performed (a switch
+        gave control to another module) and the payoff is the black box's, for a move it
+        did not make: the strength kind is paid anyway (the paper's black-box reward, noise
+        included); the accuracy kind learns nothing from it (its predictions are of its own
+        actions' payoffs).
+        """
 
     @abstractmethod
     def reset(self) -> None:

@@ -70,7 +70,7 @@ from typing import Any
 import numpy as np
 
 from controllers import _xcs_kernels as X
-from controllers._config import check_finite, check_int
+from controllers._config import check_finite, check_int, check_learner_args
 from controllers.learner import Learner, register
 from controllers.rules import Rule, unmask
 from controllers.xcs_config import CROSSOVERS, SELECTIONS, XCSConfig
@@ -128,13 +128,7 @@ class XCSClassifierSystem(Learner):
     config_class = XCSConfig
 
     def __init__(self, config: XCSConfig, rng: np.random.Generator, *, backend: str | None = None):
-        if not isinstance(config, XCSConfig):
-            raise TypeError(f"config must be an XCSConfig, got {type(config).__name__}")
-        if not isinstance(rng, np.random.Generator):
-            raise TypeError(
-                "rng must be a numpy.random.Generator, e.g. np.random.default_rng(seed); got "
-                f"{type(rng).__name__}"
-            )
+        check_learner_args(config, XCSConfig, rng)
         self.config = config
         self.rng = rng
         self.backend = X.default_backend() if backend is None else backend
@@ -213,13 +207,14 @@ class XCSClassifierSystem(Learner):
             )
         return a
 
-    def reward(self, payoff: float) -> None:
+    def reward(self, payoff: float, *, executed: bool = True) -> None:
         """Payoff (any sign) for the action just performed.
 
         Single-step (``gamma = 0``): [A] is updated at once (and its GA runs when due);
         calling it twice for one step updates twice. Multi-step: the payoff is added to the
         pending [A]'s reward, paid out by the next step or :meth:`reset`. Ignored while
-        frozen or when no classifier acted.
+        frozen, when no classifier acted, and when the action was not ``executed`` (another
+        module's move was performed: its payoff says nothing of this action).
 
         Raises:
             ValueError: For a non-finite payoff.
@@ -227,7 +222,7 @@ class XCSClassifierSystem(Learner):
         p = payoff if type(payoff) is float else self._payoff(payoff)
         if p - p != 0.0:
             raise ValueError(f"payoff must be a finite number, got {payoff!r}")
-        if not self._learning:
+        if not self._learning or not executed:
             return
         if self._multi:
             if self._iv[X.I_PENDING]:

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import re
 from collections.abc import Mapping
-from dataclasses import asdict, dataclass, fields
+from dataclasses import dataclass, fields
 from typing import Any
 
-from controllers._config import coerce_fields
+from controllers._config import ValidatedConfig
 from controllers.rules import MAX_BITS
 
 #: Crossover operators of the GA (on the condition only: both parents share the action).
@@ -19,7 +19,7 @@ MAX_ACTION_BITS = 12
 
 
 @dataclass(frozen=True)
-class XCSConfig:
+class XCSConfig(ValidatedConfig):
     """Parameters of one XCS (Wilson 1995; Butz & Wilson 2001); validated on construction,
     then immutable (derive variants with ``dataclasses.replace``).
 
@@ -116,15 +116,8 @@ class XCSConfig:
     tau: float = 0.4
     n_actions: int = 0
 
-    def __post_init__(self) -> None:
-        coerce_fields(self)
-        self._check()
-
     def _check(self) -> None:
-        def need(ok: bool, name: str, msg: str) -> None:
-            if not ok:
-                raise ValueError(f"XCSConfig.{name}={getattr(self, name)!r}: {msg}")
-
+        need = self._need
         need(1 <= self.condition_bits <= MAX_BITS, "condition_bits", f"use 1..{MAX_BITS} bits")
         need(
             1 <= self.action_bits <= MAX_ACTION_BITS,
@@ -193,10 +186,6 @@ class XCSConfig:
     def error_threshold(self) -> float:
         """The error threshold in payoff units: ``epsilon_0 * payoff_range``."""
         return self.epsilon_0 * self.payoff_range
-
-    def to_dict(self) -> dict[str, Any]:
-        """All fields as a JSON-able dict."""
-        return asdict(self)
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> XCSConfig:

@@ -207,3 +207,9 @@ def test_full_reproduction_claims(tmp_path):
     for cid in ("light-circle", "light-fast", "heat-light", "two-lights-monolithic-sum",
                 "two-lights-early-sum", "three-monolithic-order", "two-phase-level"):  # fmt: skip
         assert verdict[cid], (cid, [c for c in res["claims"] if c["id"] == cid])
+
+
+def test_the_ceiling_without_distance_codes_is_never_above_the_ceiling():
+    m = run_episode("two-lights-vectorial", cycles=500, seed=1, controller="oracle").metrics
+    assert 0 < m["ceiling_without_distance"] <= m["ceiling"] <= 1
+    assert "ceiling_without_distance" not in run_episode("light-circle", cycles=50).metrics

@@ -1,0 +1,43 @@
+"""The README's Python examples run as written (in order, in one namespace, in a temporary
+folder), and its command summary names every subcommand the CLI has."""
+
+import pathlib
+import re
+
+import pytest
+
+README = pathlib.Path(__file__).resolve().parents[1] / "README.md"
+
+
+def python_blocks() -> list[str]:
+    return re.findall(r"```python\n(.*?)```", README.read_text(), flags=re.S)
+
+
+def test_the_readme_has_python_examples():
+    assert len(python_blocks()) >= 3
+
+
+def test_readme_python_blocks_run_as_written(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {"__name__": "__readme__"}
+    for k, block in enumerate(python_blocks()):
+        try:
+            exec(compile(block, f"README.md python block {k + 1}", "exec"), namespace)
+        except Exception as exc:  # pragma: no cover - the message says which block
+            pytest.fail(f"README python block {k + 1} fails: {type(exc).__name__}: {exc}\n{block}")
+
+
+def test_the_command_summary_lists_every_subcommand():
+    from animat.cli import build_parser
+
+    text = README.read_text()
+    summary = text[text.index("## The command line") :]
+    summary = summary[: summary.index("\n## ", 5)]
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.dest == "command")  # argparse's own API
+    for name, p in sub.choices.items():
+        assert f"animat {name}" in summary, f"`animat {name}` is missing from the summary"
+        for action in p._actions:
+            for opt in action.option_strings:
+                if opt.startswith("--") and opt != "--help":
+                    assert opt in summary, f"`animat {name} {opt}` is missing from the summary"
