@@ -1,3 +1,5 @@
+"""``python -m animat``: the command line (:func:`animat.cli.main`)."""
+
 import sys
 
 from animat.cli import main

@@ -1,4 +1,4 @@
-"""Speed of the learning classifier system (``animat bench lcs``).
+"""``animat bench lcs``: the learners' speed and accuracy on the multiplexer, beside xcsf.
 
 Three figures, each the median of several repeats, for every available backend (numba and
 numpy; both compute identical results, see :mod:`controllers._kernels` and

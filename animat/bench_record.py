@@ -1,4 +1,4 @@
-"""Benchmark: what recording an episode to rerun costs (time and bytes), side by side.
+"""``python -m animat.bench_record``: what recording an episode to rerun costs, side by side.
 
 Runs the same episode (preset, seed, controller, cycles) with and without a
 :class:`animat.recording.Recorder`, in interleaved pairs in one process, and reports the
@@ -32,8 +32,8 @@ class _TimedRecorder(Recorder):
 
     telemetry_s = 0.0
 
-    def on_start(self, robot, controller, task, cfg) -> None:
-        super().on_start(robot, controller, task, cfg)
+    def on_start(self, info) -> None:
+        super().on_start(info)
         inner = self._telemetry
         if inner is None:
             return

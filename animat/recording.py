@@ -1,4 +1,4 @@
-"""Rerun recordings of episodes: a runner hook that buffers and sends columns, and replay.
+"""Rerun recordings of episodes: an episode hook that buffers and sends columns, and replay.
 
 One recording (``.rrd``) per episode, like rerun's ``examples/python/template``: its own
 recording id (deterministic: derived from preset, seed, controller, cycles and config, so two

@@ -185,3 +185,30 @@ def test_set_learning_freezes_named_modules():
     assert arch.learners["switch"].learning and not arch.learners["food"].learning
     with pytest.raises(ValueError, match="no learner 'x'"):
         arch.set_learning(["x"], False)
+
+
+def test_a_switch_tells_an_overruled_module_its_move_was_not_performed():
+    from controllers import XCSConfig
+
+    specs = [
+        ModuleSpec("light", (("light", 4),), "light"),
+        ModuleSpec("food", (("food", 4),), "food"),
+    ]
+    arch = A.build("switch", specs, XCSConfig(population_size=60, p_explr=0.0),
+                   np.random.default_rng(3), coordinator=LCSConfig(population_size=30))  # fmt: skip
+    fixed(arch, "switch", 0b01)  # food in control
+    d = arch.decide({"light": 8, "food": 4})
+    assert d.in_control == "food" and d.overruled == ("light",)
+    light, food = arch.learners["light"], arch.learners["food"]
+    before_light, before_food = light.to_dict()["classifiers"], food.to_dict()["classifiers"]
+    arch.learners["switch"] = LCSLike()
+    arch.reward(1.0)
+    assert light.to_dict()["classifiers"] == before_light  # XCS learns nothing from food's move
+    assert food.to_dict()["classifiers"] != before_food  # the module in control is paid
+
+
+class LCSLike:
+    """A stand-in switch that accepts any payoff."""
+
+    def reward(self, payoff, executed=True):
+        self.paid = (payoff, executed)

@@ -1,6 +1,8 @@
 """Contract tests over everything registered: every preset and world runs, is deterministic,
 and every MJCF element is named."""
 
+import json
+
 import mujoco
 import pytest
 
@@ -67,11 +69,16 @@ def test_every_world_deterministic(world):
 
 
 @pytest.mark.parametrize("preset", list(PRESETS))
-@pytest.mark.parametrize("controller", ["random", "oracle", "lcs"])
+@pytest.mark.parametrize("controller", ["random", "oracle", "lcs", "lcs-accuracy", "lcs-mixed"])
 def test_every_preset_runs_and_repeats(tmp_path, preset, controller):
-    if controller != "lcs" and PRESETS[preset].config().training.phase1_cycles:
+    if not controller.startswith("lcs") and PRESETS[preset].config().training.phase1_cycles:
         pytest.skip("two-phase training needs the lcs modules")
     sets = ["training.phase1_cycles=30"] if "two-phase" in preset else []
+    if controller == "lcs-accuracy":  # every module and the coordinator are XCS
+        sets += ["lcs.kind=accuracy", "coordinator.kind=accuracy"]
+    elif controller == "lcs-mixed":  # XCS modules, a strength coordinator
+        sets += ["lcs.kind=accuracy"]
+    controller = controller.partition("-")[0]
     kw = dict(cycles=60, seed=2, controller=controller, overrides=sets)
     a = run_episode(preset, out_dir=str(tmp_path / "a"), **kw)
     b = run_episode(preset, out_dir=str(tmp_path / "b"), **kw)
@@ -87,6 +94,14 @@ def test_every_preset_runs_and_repeats(tmp_path, preset, controller):
         assert (tmp_path / "a/ruleset.json").read_bytes() == (
             tmp_path / "b/ruleset.json"
         ).read_bytes()
+        rs = json.loads((tmp_path / "a/ruleset.json").read_text())
+        kinds = {n: m["kind"] for n, m in rs["modules"].items()}
+        want = "accuracy" if "lcs.kind=accuracy" in sets else "strength"
+        coord = rs["layout"]["coordinator"]
+        assert all(k == want for n, k in kinds.items() if n != coord), kinds
+        if coord is not None:
+            cwant = "accuracy" if "coordinator.kind=accuracy" in sets else "strength"
+            assert kinds[coord] == cwant, kinds
 
 
 class Boom(Controller):

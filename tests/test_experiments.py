@@ -56,18 +56,24 @@ def test_light_circle_learns(tmp_path):
     assert rs["format"] == "animat-ruleset" and rs["architecture"] == "monolithic"
 
 
-def test_freeze_at_stops_learning():
-    full = run_episode("light-rectangle", cycles=120, seed=3, overrides=["training.freeze_at=61"])
-    half = run_episode("light-rectangle", cycles=60, seed=3)
+@pytest.mark.parametrize("kind", ["strength", "accuracy"])
+def test_freeze_at_stops_learning(kind):
+    k = [f"lcs.kind={kind}"]
+    full = run_episode(
+        "light-rectangle", cycles=120, seed=3, overrides=["training.freeze_at=61", *k]
+    )
+    half = run_episode("light-rectangle", cycles=60, seed=3, overrides=k)
     a = full.ruleset["modules"]["lcs"]["classifiers"]
     b = half.ruleset["modules"]["lcs"]["classifiers"]
     assert a == b
-    cont = run_episode("light-rectangle", cycles=120, seed=3)
+    cont = run_episode("light-rectangle", cycles=120, seed=3, overrides=k)
     assert cont.ruleset["modules"]["lcs"]["classifiers"] != a
 
 
-def test_per_module_rewards_heat_light(tmp_path):
-    res = run_episode("heat-light", cycles=400, seed=2, out_dir=str(tmp_path))
+@pytest.mark.parametrize("kind", ["strength", "accuracy"])
+def test_per_module_rewards_heat_light(tmp_path, kind):
+    sets = [f"lcs.kind={kind}", f"coordinator.kind={kind}"]
+    res = run_episode("heat-light", cycles=400, seed=2, out_dir=str(tmp_path), overrides=sets)
     m = res.metrics
     assert set(m["modules"]) == {"light", "danger"}
     # the danger rate is the share of evaluation-window cycles inside the danger radius
@@ -89,11 +95,13 @@ class Snapshot(Hook):
         self.end = {n: lr.to_dict()["classifiers"] for n, lr in self.ctrl.learners.items()}
 
 
-def test_two_phase_trains_modules_first_then_only_the_switch(tmp_path):
+@pytest.mark.parametrize("kind", ["strength", "accuracy"])
+def test_two_phase_trains_modules_first_then_only_the_switch(tmp_path, kind):
     snap = Snapshot()
     res = run_episode(
         "three-switch-two-phase", cycles=900, seed=4, out_dir=str(tmp_path),
-        overrides=["training.phase1_cycles=600"], hooks=[snap],
+        overrides=["training.phase1_cycles=600", f"lcs.kind={kind}", f"coordinator.kind={kind}"],
+        hooks=[snap],
     )  # fmt: skip
     m = res.metrics
     assert set(m["phase1"]) == {"light", "food", "predator"}

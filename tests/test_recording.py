@@ -511,3 +511,19 @@ def test_a_body_without_raw_readings_is_recorded(tmp_path):
     hits = rrd["/world/rays/us/hits"]["Points2D:positions"]
     assert [len(h) for h in hits[:4]] == [0, 0, 0, 0]  # no readings yet: drawn as no echo
     assert len(hits[-1]) == 4
+
+
+@pytest.mark.parametrize("kind", ["strength", "accuracy"])
+def test_a_real_learners_telemetry_and_rule_snapshots_are_recorded(tmp_path, kind):
+    rec = Recorder(tmp_path / "k.rrd", name="light-circle", chunk=40, snapshot_every=50)
+    run_episode("light-circle", cycles=100, overrides=[f"lcs.kind={kind}"], progress=False,
+                hooks=[rec])  # fmt: skip
+    rrd = read_rrd(tmp_path / "k.rrd")
+    assert len(scalars(rrd["/lcs/lcs/matched"])) == 100
+    assert list(rrd["/lcs/lcs/rules"]["cycle"]) == [50, 100]
+    table = rrd["/lcs/lcs/rules"]["TextDocument:text"][-1][0]
+    assert "rules have acted" in table and ("| strength |" in table or "| prediction |" in table)
+    if kind == "accuracy":
+        assert {"/lcs/lcs/macro", "/lcs/lcs/micro", "/lcs/lcs/explore"} <= set(rrd)
+    ranks = rrd["/lcs/lcs/top_values"]["Scalars:scalars"]
+    assert len(ranks) == 100 and len(ranks[-1]) >= 1

@@ -1,0 +1,1 @@
+"""The MJCF pieces shared by the robot models (chassis, sensors, materials)."""

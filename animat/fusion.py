@@ -1,0 +1,112 @@
+"""The hierarchical architecture's own ceiling: the best any coordinator could do.
+
+The hierarchical architecture's move is the weighted average of the modules' proposals
+(weight = the proposer's ``weight()`` x the excitation the coordinator sends), so it can
+only ever perform a move between what the modules proposed. :func:`fusion_ceiling` runs an
+episode of a hierarchical preset and, over its evaluation window, tries every one of the
+coordinator's answers (every excitation code) on every cycle against the task's
+counterfactual judgement of all 16 moves; the best single answer per tuple of proposals
+(what the coordinator sees), summed over the window and divided by its cycles, is the best
+any coordinator policy could reach on that trajectory with those modules (their weights
+read after each cycle's payoff). Compare it with
+``metrics.json``'s ``ceiling`` (the best message-only policy)::
+
+    python -m animat.fusion two-lights-hierarchical --seed 0 --set lcs.kind=accuracy
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from animat.episode import CycleRecord, EpisodeInfo, Hook
+from contract import motor_vector
+from controllers.architectures import Hierarchical, nearest_direction
+
+
+class _FusionProbe(Hook):
+    """Per evaluation-window cycle: the proposals, their weights and the correct moves."""
+
+    def on_start(self, info: EpisodeInfo) -> None:
+        if not isinstance(info.controller, Hierarchical):
+            raise ValueError("fusion_ceiling needs a hierarchical preset (arch.name=hierarchical)")
+        self.ctrl = info.controller
+        self.task = info.task
+        self.start = info.cycles - max(1, int(np.ceil(info.cfg.task.eval_fraction * info.cycles)))
+        self.rows: list[tuple[tuple[int | None, ...], tuple[float, ...], int]] = []
+
+    def on_cycle(self, record: CycleRecord) -> None:
+        if record.index < self.start or not record.judgement.behaviour:
+            return
+        names = [s.name for s in self.ctrl.specs]
+        props = tuple(
+            (p.motor if (p := record.decision.proposals.get(n)) is not None else None)
+            for n in names
+        )
+        weights = tuple(self.ctrl.learners[n].weight() if props[k] is not None else 0.0
+                        for k, n in enumerate(names))  # fmt: skip
+        self.rows.append((props, weights, self.task.correct_moves(record.scene)))
+
+
+def _fused(props, weights, levels, code, stay_below) -> int:
+    n = len(props)
+    present = [k for k in range(n) if props[k] is not None]
+    if len(present) < 2:
+        return props[present[0]] if present else 0
+    vx = vy = wsum = 0.0
+    for k in present:
+        w = weights[k] * levels[(code >> (2 * (n - 1 - k))) & 3]
+        ux, uy = motor_vector(props[k])
+        vx, vy, wsum = vx + w * ux, vy + w * uy, wsum + w
+    return 0 if wsum <= 0 else nearest_direction(vx / wsum, vy / wsum, stay_below)
+
+
+def fusion_ceiling(
+    preset: str, seed: int = 0, overrides: Sequence[str] = (), cycles: int | None = None
+) -> dict[str, Any]:
+    """Run one episode; returns its ``performance`` and ``ceiling`` and the ``fusion``
+    ceiling (the best coordinator policy over the same window)."""
+    from animat.runner import run_episode
+
+    probe = _FusionProbe()
+    res = run_episode(preset, cycles=cycles, seed=seed, overrides=overrides, hooks=[probe],
+                      progress=False)  # fmt: skip
+    ctrl = probe.ctrl
+    n = len(ctrl.specs)
+    counts: dict[tuple, np.ndarray] = {}
+    for props, weights, mask in probe.rows:
+        row = counts.setdefault(props, np.zeros(4**n))
+        for code in range(4**n):
+            row[code] += (mask >> _fused(props, weights, ctrl.levels, code, ctrl.stay_below)) & 1
+    best = sum(row.max() for row in counts.values())
+    m = res.metrics
+    return {
+        "preset": preset,
+        "seed": seed,
+        "performance": m["performance"],
+        "ceiling": m["ceiling"],
+        "ceiling_without_distance": m.get("ceiling_without_distance"),
+        "fusion": round(best / len(probe.rows), 6) if probe.rows else None,
+        "proposal_tuples": len(counts),
+    }
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m animat.fusion PRESET [--seed S] [--cycles N] [--set K=V ...]``."""
+    ap = argparse.ArgumentParser(prog="python -m animat.fusion", description=__doc__.split("\n")[0])
+    ap.add_argument("preset", help="a hierarchical preset, e.g. two-lights-hierarchical")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--cycles", type=int, default=None)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    args = ap.parse_args(argv)
+    r = fusion_ceiling(args.preset, args.seed, args.set, args.cycles)
+    for key, value in r.items():
+        print(f"{key:26s} {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

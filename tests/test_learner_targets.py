@@ -1,0 +1,42 @@
+"""The learners' targets on the paper's worlds, full length (``pytest -m slow``).
+
+Seeds 21-25 were not used for tuning (the presets were tuned on seeds 0-2). The side-by-side
+figures with xcsf are `animat bench learners`'s (README, "Learners side by side").
+"""
+
+import statistics
+
+import pytest
+
+from animat.runner import run_episode
+
+SEEDS = [21, 22, 23, 24, 25]
+ACCURACY = ["lcs.kind=accuracy", "coordinator.kind=accuracy"]
+
+
+def _runs(preset, sets, seeds=SEEDS):
+    return [run_episode(preset, seed=s, overrides=sets, progress=False).metrics for s in seeds]
+
+
+@pytest.mark.slow
+def test_three_behaviours_two_phase_with_the_accuracy_learner():
+    ms = _runs("three-switch-two-phase", ACCURACY)
+    perf = [m["performance"] for m in ms]
+    assert statistics.mean(perf) >= 0.93, perf
+    assert all(m["ceiling"] == 1.0 for m in ms)  # the messages allow every move
+
+
+@pytest.mark.slow
+def test_two_lights_monolithic_accuracy_reaches_95_percent_of_its_ceiling():
+    ms = _runs("two-lights-monolithic", ACCURACY, SEEDS[:3])
+    ratio = [m["performance"] / m["ceiling"] for m in ms]
+    assert statistics.mean(ratio) >= 0.95, ratio
+
+
+@pytest.mark.slow
+def test_the_light_presets_reach_their_ceiling_with_either_kind():
+    for preset in ("light-circle", "light-fast", "light-random", "light-rectangle"):
+        for kind in ("strength", "accuracy"):
+            ms = _runs(preset, [f"lcs.kind={kind}"], SEEDS[:3])
+            ratio = [m["performance"] / m["ceiling"] for m in ms]
+            assert statistics.mean(ratio) >= 0.95, (preset, kind, ratio)
