@@ -225,7 +225,7 @@ _MODULES = Learners(accuracy=dict(_ROBOT_XCS, population_size=800, payoff_range=
 # Two-phase training: the modules learn alone first and are frozen after, so they may
 # explore more (exploration costs only phase-1 cycles).
 _PHASE1_MODULES = Learners(
-    accuracy=dict(_ROBOT_XCS, population_size=800, payoff_range=1.5, p_explr=0.2)
+    accuracy=dict(_ROBOT_XCS, population_size=3000, payoff_range=1.5, p_explr=0.2)
 )
 # Two lights: 10-bit (modules) or 20-bit (monolithic) messages; the strength LCS wants
 # more "don't care" in new and covering rules, XCS a larger population.

@@ -39,12 +39,12 @@ def test_multiplexer_one_seed():
 
 @pytest.mark.slow
 def test_multiplexer_five_seeds():
-    """Acceptance: >= 90 % right in the last 2,000 of 20,000 steps, mean over 5 seeds."""
+    """Acceptance: >= 98 % right in the last 2,000 of 20,000 steps, mean over 5 seeds (what
+    it reaches here: 0.994; the aim was 0.99), and every seed >= 95 %."""
     curve = learning_curve(seeds=5, steps=20_000, window=1000)
     last = curve[:, -2:].mean(axis=1)
     print("last 2,000 steps per seed:", np.round(last, 4), "mean", last.mean())
-    assert last.mean() >= 0.90
-    assert last.mean() >= 0.98  # what it reaches here (aim: 0.99)
+    assert last.mean() >= 0.98 and last.min() >= 0.95, last
 
 
 # ----------------------------------------------------------------- chains

@@ -38,6 +38,33 @@ def test_the_command_summary_lists_every_subcommand():
     for name, p in sub.choices.items():
         assert f"animat {name}" in summary, f"`animat {name}` is missing from the summary"
         for action in p._actions:
-            for opt in action.option_strings:
-                if opt.startswith("--") and opt != "--help":
-                    assert opt in summary, f"`animat {name} {opt}` is missing from the summary"
+            opts = [o for o in action.option_strings if o not in ("-h", "--help")]
+            if opts:
+                assert any(
+                    re.search(rf"(?<![\w-]){re.escape(o)}(?![\w-])", summary) for o in opts
+                ), f"`animat {name} {opts}` is missing from the summary"
+
+
+ROOT = README.parent
+
+
+def test_every_reference_to_a_repository_file_resolves():
+    """Code and docs point at files inside the repository (docs/architecture.md, ...),
+    never at the design guide outside it."""
+    pattern = re.compile(r"\b((?:docs|tests|animat|controllers|robot|sim2real|contract|models)"
+                         r"/[\w./-]+\.(?:md|py|dbc|xml|png|json))")  # fmt: skip
+    missing, outside = [], []
+    files = [*ROOT.glob("*.md"), *ROOT.glob("docs/**/*.md")]
+    for pkg in ("animat", "controllers", "robot", "sim2real", "contract", "models", "tests"):
+        files += list((ROOT / pkg).rglob("*.py"))
+    for path in files:
+        text = path.read_text()
+        if "ARCHITECTURE.md" in text.replace("docs/architecture.md", "") or "../shared" in text:
+            if path.name != "test_readme.py":
+                outside.append(str(path.relative_to(ROOT)))
+        for ref in pattern.findall(text):
+            if not (ROOT / ref.rstrip(".")).exists() and "*" not in ref:
+                missing.append(f"{path.relative_to(ROOT)}: {ref}")
+    assert (ROOT / "docs" / "architecture.md").exists()
+    assert not outside, outside
+    assert not missing, missing
