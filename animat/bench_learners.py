@@ -227,6 +227,7 @@ def run_one(system: System, seed: int, scale: float = 1.0) -> dict[str, Any]:
         "sets": sets,
         "performance": perf,
         "ceiling": m["ceiling"],
+        "ceiling_without_distance": m.get("ceiling_without_distance"),
         "ratio": perf / m["ceiling"] if perf is not None and m["ceiling"] else None,
         "behaviours": m["behaviours"],
         "danger_rate": m.get("danger_rate"),

@@ -248,6 +248,7 @@ def run_one(exp: Experiment, seed: int, scale: float) -> dict[str, Any]:
         "ceiling": m["ceiling"],
         "behaviours": m["behaviours"],
         "eval_window": m["eval_window"],
+        "ceiling_without_distance": m.get("ceiling_without_distance"),
         "block": block,
         "perf_curve": _blocks(res.correct.astype(float), block),
         "dist_curve": _blocks(res.distance, block),
