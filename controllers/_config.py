@@ -31,6 +31,22 @@ class ValidatedConfig:
         return asdict(self)
 
 
+def check_module_keys(d: Any, what: str) -> None:
+    """A saved learner module has ``config`` and ``classifiers`` (and maybe ``state``).
+
+    Raises:
+        ValueError: ``"<what>: missing key 'config'"`` and the like.
+    """
+    if not isinstance(d, dict):
+        raise ValueError(f"an {what} must be a dict, got {type(d).__name__}")
+    for key in ("config", "classifiers"):
+        if key not in d:
+            raise ValueError(f"{what}: missing key {key!r}")
+    unknown = sorted(str(k) for k in d if k not in ("config", "classifiers", "state"))
+    if unknown:
+        raise ValueError(f"{what}: unknown key(s) {unknown}")
+
+
 def check_learner_args(config: Any, config_class: type, rng: Any) -> None:
     """The TypeErrors of a learner's constructor: its config class and a numpy Generator."""
     if not isinstance(config, config_class):

@@ -58,7 +58,7 @@ from typing import Any
 import numpy as np
 
 from controllers import _kernels as K
-from controllers._config import check_finite, check_int, check_learner_args
+from controllers._config import check_finite, check_int, check_learner_args, check_module_keys
 from controllers.lcs_config import EFFECTOR_CHOICES, LCSConfig
 from controllers.learner import Learner, register
 from controllers.rules import Rule, unmask
@@ -647,14 +647,7 @@ class ClassifierSystem(Learner):
         Raises:
             ValueError: Naming the bad field, for anything missing, mistyped or out of range.
         """
-        if not isinstance(d, Mapping):
-            raise ValueError(f"an LCS state must be a dict, got {type(d).__name__}")
-        for key in ("config", "classifiers"):
-            if key not in d:
-                raise ValueError(f"LCS state: missing key {key!r}")
-        unknown = sorted(str(k) for k in d if k not in ("config", "classifiers", "state"))
-        if unknown:
-            raise ValueError(f"LCS state: unknown key(s) {unknown}")
+        check_module_keys(dict(d) if isinstance(d, Mapping) else d, "LCS state")
         cfg = LCSConfig.from_dict(d["config"])
         classifiers = d["classifiers"]
         if not isinstance(classifiers, list):

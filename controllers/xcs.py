@@ -70,7 +70,7 @@ from typing import Any
 import numpy as np
 
 from controllers import _xcs_kernels as X
-from controllers._config import check_finite, check_int, check_learner_args
+from controllers._config import check_finite, check_int, check_learner_args, check_module_keys
 from controllers.learner import Learner, register
 from controllers.rules import Rule, unmask
 from controllers.xcs_config import CROSSOVERS, SELECTIONS, XCSConfig
@@ -485,14 +485,7 @@ class XCSClassifierSystem(Learner):
             ValueError: Naming the bad field (``config.beta``, ``classifiers[3].fitness``,
                 ``state.action_set[0]``, ...).
         """
-        if not isinstance(d, Mapping):
-            raise ValueError(f"an XCS module must be a dict, got {type(d).__name__}")
-        for key in ("config", "classifiers"):
-            if key not in d:
-                raise ValueError(f"XCS module: missing key {key!r}")
-        unknown = sorted(str(k) for k in d if k not in ("config", "classifiers", "state"))
-        if unknown:
-            raise ValueError(f"XCS module: unknown key(s) {unknown}")
+        check_module_keys(dict(d) if isinstance(d, Mapping) else d, "XCS module")
         cfg = XCSConfig.from_dict(d["config"])
         self = cls(cfg, rng, backend=backend)
         self._load_classifiers(d["classifiers"])

@@ -204,7 +204,9 @@ def test_full_length_preset_learns(preset):
     res = run_episode(preset, seed=SEEDS[0])
     assert res.metrics["cycles"] == PRESETS[preset].cycles
     n = PRESETS[preset].cycles - PRESETS[preset].config().training.phase1_cycles
-    chance = run_episode(preset, seed=SEEDS[0], controller="random", cycles=min(n, 5000))
+    # chance has no modules to train: it runs the cycles that are judged, without phase 1
+    chance = run_episode(preset, seed=SEEDS[0], controller="random", cycles=min(n, 5000),
+                         overrides=["training.phase1_cycles=0"])  # fmt: skip
     assert res.metrics["performance"] > chance.metrics["performance"] + 0.1
 
 
