@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import numbers
+from collections.abc import Mapping
 from dataclasses import asdict, fields
 from typing import Any
 
@@ -45,6 +46,25 @@ def check_module_keys(d: Any, what: str) -> None:
     unknown = sorted(str(k) for k in d if k not in ("config", "classifiers", "state"))
     if unknown:
         raise ValueError(f"{what}: unknown key(s) {unknown}")
+
+
+def check_classifier_entry(entry: Any, where: str, keys: tuple[str, ...], example: str) -> None:
+    """One saved classifier is a dict with exactly ``keys``, its ``rule`` rule text.
+
+    Raises:
+        ValueError: ``"<where>: missing key 'rule'"`` and the like; ``example`` shows the
+            rule text expected.
+    """
+    if not isinstance(entry, Mapping):
+        raise ValueError(f"{where}: must be a dict with keys {list(keys)}")
+    for key in keys:
+        if key not in entry:
+            raise ValueError(f"{where}: missing key {key!r}")
+    extra = sorted(str(k) for k in entry if k not in keys)
+    if extra:
+        raise ValueError(f"{where}: unknown key(s) {extra}")
+    if not isinstance(entry["rule"], str):
+        raise ValueError(f"{where}.rule: must be rule text like {example!r}")
 
 
 def check_learner_args(config: Any, config_class: type, rng: Any) -> None:

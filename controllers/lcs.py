@@ -58,7 +58,13 @@ from typing import Any
 import numpy as np
 
 from controllers import _kernels as K
-from controllers._config import check_finite, check_int, check_learner_args, check_module_keys
+from controllers._config import (
+    check_classifier_entry,
+    check_finite,
+    check_int,
+    check_learner_args,
+    check_module_keys,
+)
 from controllers.lcs_config import EFFECTOR_CHOICES, LCSConfig
 from controllers.learner import Learner, register
 from controllers.rules import Rule, unmask
@@ -661,16 +667,7 @@ class ClassifierSystem(Learner):
         rules, strengths = [], []
         for i, entry in enumerate(classifiers):
             where = f"classifiers[{i}]"
-            if not isinstance(entry, Mapping):
-                raise ValueError(f"{where}: must be a dict with 'rule' and 'strength'")
-            for key in ("rule", "strength"):
-                if key not in entry:
-                    raise ValueError(f"{where}: missing key {key!r}")
-            extra = sorted(str(k) for k in entry if k not in ("rule", "strength"))
-            if extra:
-                raise ValueError(f"{where}: unknown key(s) {extra}")
-            if not isinstance(entry["rule"], str):
-                raise ValueError(f"{where}.rule: must be rule text like '*1*;011 -> 010'")
+            check_classifier_entry(entry, where, ("rule", "strength"), "*1*;011 -> 010")
             try:
                 rule = Rule.parse(
                     entry["rule"],

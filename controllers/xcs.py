@@ -70,7 +70,13 @@ from typing import Any
 import numpy as np
 
 from controllers import _xcs_kernels as X
-from controllers._config import check_finite, check_int, check_learner_args, check_module_keys
+from controllers._config import (
+    check_classifier_entry,
+    check_finite,
+    check_int,
+    check_learner_args,
+    check_module_keys,
+)
 from controllers.learner import Learner, register
 from controllers.rules import Rule, unmask
 from controllers.xcs_config import CROSSOVERS, SELECTIONS, XCSConfig
@@ -584,16 +590,7 @@ class XCSClassifierSystem(Learner):
         ci, cf = self._ci, self._cf
         for i, entry in enumerate(classifiers):
             where = f"classifiers[{i}]"
-            if not isinstance(entry, Mapping):
-                raise ValueError(f"{where}: must be a dict with keys {list(_CLASSIFIER_KEYS)}")
-            for key in _CLASSIFIER_KEYS:
-                if key not in entry:
-                    raise ValueError(f"{where}: missing key {key!r}")
-            extra = sorted(str(k) for k in entry if k not in _CLASSIFIER_KEYS)
-            if extra:
-                raise ValueError(f"{where}: unknown key(s) {extra}")
-            if not isinstance(entry["rule"], str):
-                raise ValueError(f"{where}.rule: must be rule text like '1*0* -> 0101'")
+            check_classifier_entry(entry, where, _CLASSIFIER_KEYS, "1*0* -> 0101")
             try:
                 rule = Rule.parse(
                     entry["rule"],
