@@ -189,17 +189,6 @@ class ClassifierSystem(Learner):
     # --------------------------------------------------------------------- properties
 
     @property
-    def learning(self) -> bool:
-        """Whether strengths, the GA and covering change the population (True by default)."""
-        return self._learning
-
-    @learning.setter
-    def learning(self, value: bool) -> None:
-        if not isinstance(value, bool | np.bool_):
-            raise TypeError(f"learning must be True or False, got {value!r}")
-        self._learning = bool(value)
-
-    @property
     def rules(self) -> list[Rule]:
         """The population's rules, in population order."""
         return [self.rule(i) for i in range(self.config.population_size)]

@@ -61,14 +61,24 @@ class Learner(ABC):
     def reset(self) -> None:
         """End an episode: forget per-episode state, keep what was learned."""
 
+    _learning: bool = True
+
     @property
-    @abstractmethod
     def learning(self) -> bool:
-        """Whether the learner changes itself (False: frozen, it only exploits)."""
+        """Whether the learner changes itself (True by default). False freezes it: it only
+        exploits (no exploration, covering, GA or update) and keeps its population."""
+        return self._learning
 
     @learning.setter
-    @abstractmethod
-    def learning(self, value: bool) -> None: ...
+    def learning(self, value: bool) -> None:
+        if not isinstance(value, bool | np.bool_):
+            raise TypeError(f"learning must be True or False, got {value!r}")
+        self._learning = bool(value)
+        self._learning_changed()
+
+    def _learning_changed(self) -> None:
+        """Called after :attr:`learning` is set (a kind mirrors it into its kernel state)."""
+        return None
 
     @property
     @abstractmethod

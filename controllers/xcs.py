@@ -255,17 +255,7 @@ class XCSClassifierSystem(Learner):
         iv[X.I_NA] = 0
         self._fv[X.V_RACC] = 0.0
 
-    @property
-    def learning(self) -> bool:
-        """False freezes the system: it exploits only (no exploration, update, covering, GA
-        or deletion) and changes nothing but its last step's record; True by default."""
-        return self._learning
-
-    @learning.setter
-    def learning(self, value: bool) -> None:
-        if not isinstance(value, bool | np.bool_):
-            raise TypeError(f"learning must be True or False, got {value!r}")
-        self._learning = bool(value)
+    def _learning_changed(self) -> None:
         self._iv[X.I_LEARN] = int(self._learning)
 
     @property
