@@ -49,22 +49,24 @@ ROOT = README.parent
 
 
 def test_every_reference_to_a_repository_file_resolves():
-    """Code and docs point at files inside the repository (docs/architecture.md, ...),
-    never at the design guide outside it."""
+    """Code and docs point at files inside the repository: the one architecture document
+    is docs/architecture.md, and no path climbs out of the repository."""
     pattern = re.compile(r"\b((?:docs|tests|animat|controllers|robot|sim2real|contract|models)"
                          r"/[\w./-]+\.(?:md|py|dbc|xml|png|json))")  # fmt: skip
+    arch_doc = re.compile(r"[\w./-]*architecture\.md", re.IGNORECASE)
+    climbs_out = re.compile(r"\.\./\w")
     missing, outside = [], []
     files = [*ROOT.glob("*.md"), *ROOT.glob("docs/**/*.md")]
     for pkg in ("animat", "controllers", "robot", "sim2real", "contract", "models", "tests"):
         files += list((ROOT / pkg).rglob("*.py"))
     for path in files:
         text = path.read_text()
-        if "ARCHITECTURE.md" in text.replace("docs/architecture.md", "") or "../shared" in text:
-            if path.name != "test_readme.py":
-                outside.append(str(path.relative_to(ROOT)))
+        wrong_doc = [m for m in arch_doc.findall(text) if m != "docs/architecture.md"]
+        if wrong_doc or climbs_out.search(text):
+            outside.append(str(path.relative_to(ROOT)))
         for ref in pattern.findall(text):
             if not (ROOT / ref.rstrip(".")).exists() and "*" not in ref:
                 missing.append(f"{path.relative_to(ROOT)}: {ref}")
-    assert (ROOT / "docs" / "architecture.md").exists()
+    assert (ROOT / "docs/architecture.md").exists()
     assert not outside, outside
     assert not missing, missing
