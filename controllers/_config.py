@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import re
 from collections.abc import Mapping
 from dataclasses import asdict, fields
 from typing import Any
@@ -31,6 +32,29 @@ class ValidatedConfig:
         """All fields as a JSON-able dict."""
         return asdict(self)
 
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> Any:
+        """Build from :meth:`to_dict`'s output; every field must be present.
+
+        Raises:
+            ValueError: naming the missing, unknown or bad field as ``config.<name>``.
+        """
+        name = cls.__name__
+        if not isinstance(d, Mapping):
+            raise ValueError(f"config: must be a dict of {name} fields, got {type(d).__name__}")
+        names = [f.name for f in fields(cls)]
+        for key in d:
+            if key not in names:
+                raise ValueError(f"config.{key}: unknown field; {name} has {', '.join(names)}")
+        for n in names:
+            if n not in d:
+                raise ValueError(f"config.{n}: missing (every {name} field is saved)")
+        try:
+            return cls(**{n: d[n] for n in names})
+        except (TypeError, ValueError) as exc:
+            m = re.search(rf"{name}\.(\w+)", str(exc))
+            raise ValueError(f"config.{m.group(1) if m else '?'}: {exc}") from None
+
 
 def check_module_keys(d: Any, what: str) -> None:
     """A saved learner module has ``config`` and ``classifiers`` (and maybe ``state``).
@@ -38,7 +62,7 @@ def check_module_keys(d: Any, what: str) -> None:
     Raises:
         ValueError: ``"<what>: missing key 'config'"`` and the like.
     """
-    if not isinstance(d, dict):
+    if not isinstance(d, Mapping):
         raise ValueError(f"an {what} must be a dict, got {type(d).__name__}")
     for key in ("config", "classifiers"):
         if key not in d:
@@ -116,27 +140,6 @@ def _coerce(owner: str, name: str, value: Any, kind: str) -> Any:
             return value
         raise TypeError(f"{owner}.{name} must be a string, got {type(value).__name__}")
     raise AssertionError(kind)  # pragma: no cover - every field has one of the kinds above
-
-
-def config_from_dict(cls: type, d: Any) -> Any:
-    """Build a config dataclass from its ``to_dict`` output; every field must be present.
-
-    Raises:
-        ValueError: naming a missing, unknown or bad field (``config: ...``).
-    """
-    if not isinstance(d, dict):
-        raise ValueError(f"config must be a dict of {cls.__name__} fields, got {type(d).__name__}")
-    names = [f.name for f in fields(cls)]
-    unknown = sorted(str(k) for k in d if k not in names)
-    if unknown:
-        raise ValueError(f"config: unknown field(s) {unknown}; known fields are {names}")
-    missing = [n for n in names if n not in d]
-    if missing:
-        raise ValueError(f"config: missing field(s) {missing}")
-    try:
-        return cls(**{n: d[n] for n in names})
-    except (TypeError, ValueError) as exc:
-        raise ValueError(f"config: {exc}") from None
 
 
 def check_int(x: Any, where: str, lo: int | None, hi: int | None) -> int:

@@ -44,7 +44,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers._kernels import check_backend, numba_available
+# the backend switch is the strength kernels' (one environment variable, one numba probe)
+from controllers._kernels import check_backend
+from controllers._kernels import default_backend as default_backend
+from controllers._kernels import numba_available as numba_available
 
 # ci columns
 C_CARE, C_VAL, C_ACT, C_NUM, C_EXP, C_TS, C_SPEC = range(7)
@@ -997,8 +1000,3 @@ def get_backend(name: str) -> tuple:
             register_jitable(g[fname])
         _COMPILED[name] = (jit(step_loops), jit(reward_loops))
     return _COMPILED[name]
-
-
-def default_backend() -> str:
-    """``"numba"`` when available and not disabled, else ``"numpy"``."""
-    return "numba" if numba_available() else "numpy"

@@ -642,7 +642,7 @@ class ClassifierSystem(Learner):
         Raises:
             ValueError: Naming the bad field, for anything missing, mistyped or out of range.
         """
-        check_module_keys(dict(d) if isinstance(d, Mapping) else d, "LCS state")
+        check_module_keys(d, "LCS state")
         cfg = LCSConfig.from_dict(d["config"])
         classifiers = d["classifiers"]
         if not isinstance(classifiers, list):

@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
-from controllers._config import ValidatedConfig, config_from_dict
+from controllers._config import ValidatedConfig
 from controllers.rules import MAX_BITS
 
 PAYMENTS = ("winner", "action_set")
@@ -182,12 +180,3 @@ class LCSConfig(ValidatedConfig):
     def pass_through_enabled(self) -> bool:
         """Whether ``*`` (pass-through) is allowed in actions."""
         return self.pass_through and self.action_bits == self.condition_bits
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> LCSConfig:
-        """Build from :meth:`to_dict`'s output; every field must be present.
-
-        Raises:
-            ValueError: Naming a missing, unknown or bad field (``config.<name>``).
-        """
-        return config_from_dict(cls, dict(d) if isinstance(d, Mapping) else d)

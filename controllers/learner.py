@@ -153,9 +153,8 @@ def make_learner(config: Any, rng: np.random.Generator, *, backend: str | None =
     for cls in KINDS.values():
         if isinstance(config, cls.config_class):
             return cls(config, rng, backend=backend)
-    raise TypeError(
-        f"a learner config is an LCSConfig or an XCSConfig, got {type(config).__name__}"
-    )
+    known = " or ".join(cls.config_class.__name__ for cls in KINDS.values())
+    raise TypeError(f"a learner config is an {known}, got {type(config).__name__}")
 
 
 def sized(config: Any, condition_bits: int, action_bits: int, **only_if_field: Any) -> Any:

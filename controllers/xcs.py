@@ -481,7 +481,7 @@ class XCSClassifierSystem(Learner):
             ValueError: Naming the bad field (``config.beta``, ``classifiers[3].fitness``,
                 ``state.action_set[0]``, ...).
         """
-        check_module_keys(dict(d) if isinstance(d, Mapping) else d, "XCS module")
+        check_module_keys(d, "XCS module")
         cfg = XCSConfig.from_dict(d["config"])
         self = cls(cfg, rng, backend=backend)
         self._load_classifiers(d["classifiers"])

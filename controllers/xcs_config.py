@@ -2,10 +2,7 @@
 
 from __future__ import annotations
 
-import re
-from collections.abc import Mapping
-from dataclasses import dataclass, fields
-from typing import Any
+from dataclasses import dataclass
 
 from controllers._config import ValidatedConfig
 from controllers.rules import MAX_BITS
@@ -186,25 +183,3 @@ class XCSConfig(ValidatedConfig):
     def error_threshold(self) -> float:
         """The error threshold in payoff units: ``epsilon_0 * payoff_range``."""
         return self.epsilon_0 * self.payoff_range
-
-    @classmethod
-    def from_dict(cls, d: Mapping[str, Any]) -> XCSConfig:
-        """Build from :meth:`to_dict`'s output; every field must be present.
-
-        Raises:
-            ValueError: Naming the missing, unknown or bad field as ``config.<name>``.
-        """
-        if not isinstance(d, Mapping):
-            raise ValueError(f"config: must be a dict of XCSConfig fields, got {type(d).__name__}")
-        names = [f.name for f in fields(cls)]
-        for key in d:
-            if key not in names:
-                raise ValueError(f"config.{key}: unknown field; XCSConfig has {', '.join(names)}")
-        for name in names:
-            if name not in d:
-                raise ValueError(f"config.{name}: missing (every XCSConfig field is saved)")
-        try:
-            return cls(**{n: d[n] for n in names})
-        except (TypeError, ValueError) as exc:
-            m = re.search(r"XCSConfig\.(\w+)", str(exc))
-            raise ValueError(f"config.{m.group(1) if m else '?'}: {exc}") from None

@@ -28,8 +28,10 @@ def check_range(
     lo: float | None = None,
     hi: float | None = None,
     lo_open: bool = False,
+    whole: str = "",
 ) -> None:
-    """Raise :class:`ConfigError` unless ``lo <= value <= hi`` (``lo < value`` if ``lo_open``)."""
+    """Raise :class:`ConfigError` unless ``lo <= value <= hi`` (``lo < value`` if ``lo_open``)
+    and, given ``whole`` (a unit such as ``"cycles"``), ``value`` is a whole number of it."""
     key = f"{owner}.{name}" if owner else name
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{key} must be a number, got {value!r}")
@@ -40,6 +42,8 @@ def check_range(
         raise ConfigError(f"{key} must be {op} {lo}, got {value!r}")
     if hi is not None and value > hi:
         raise ConfigError(f"{key} must be <= {hi}, got {value!r}")
+    if whole and not float(value).is_integer():
+        raise ConfigError(f"{key} takes a whole number of {whole}, got {value!r}")
 
 
 def check_choice(owner: str, name: str, value: str, choices: typing.Iterable[str]) -> None:

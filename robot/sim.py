@@ -170,12 +170,16 @@ class SimRobot(RobotInterface):
         """Put the robot, at rest, at a uniformly random place 0.3 m or more from the walls."""
         lim = self.config.arena.half_size - 0.3
         x, y = (float(v) for v in self._rng_respawn.uniform(-lim, lim, size=2))
+        self._place_robot(x, y)
+        self._forward()
+
+    def _place_robot(self, x: float, y: float) -> None:
+        """Put the robot at rest at arena position ``(x, y)`` (call ``_forward`` after)."""
         d = self.data
         d.qpos[self._qx] = x - self._origin[0]
         d.qpos[self._qy] = y - self._origin[1]
         d.qvel[self._vx] = 0.0
         d.qvel[self._vy] = 0.0
-        self._forward()
 
     def _close(self) -> None:
         self.data = None  # type: ignore[assignment]
@@ -227,11 +231,7 @@ class SimRobot(RobotInterface):
                 raise ValueError(
                     f"the robot must stay inside the arena walls: |x|, |y| <= {h - 0.1:.2f} m"
                 )
-            d = self.data
-            d.qpos[self._qx] = x - self._origin[0]
-            d.qpos[self._qy] = y - self._origin[1]
-            d.qvel[self._vx] = 0.0
-            d.qvel[self._vy] = 0.0
+            self._place_robot(x, y)
         else:
             if name not in self._mocap:
                 raise ValueError(self._unknown(name))

@@ -70,9 +70,7 @@ class BodyConfig:
         check_range("robot", "speed", self.speed, 0, 1.0, lo_open=True)
         check_range("robot", "x", self.x)
         check_range("robot", "y", self.y)
-        check_range("robot", "respawn_every", self.respawn_every, 0)
-        if not float(self.respawn_every).is_integer():
-            raise ConfigError("robot.respawn_every takes a whole number of cycles")
+        check_range("robot", "respawn_every", self.respawn_every, 0, whole="cycles")
 
 
 @dataclass(frozen=True)
@@ -322,9 +320,7 @@ class SensorConfig:
             check_range("sensors", "distance_levels", v, 0, lo_open=True)
         check_range("sensors", "noise_std", self.noise_std, 0, 10)
         check_range("sensors", "flip_prob", self.flip_prob, 0, 1)
-        check_range("sensors", "latency", self.latency, 0, 1000)
-        if isinstance(self.latency, float) and not self.latency.is_integer():
-            raise ConfigError(f"sensors.latency takes a whole number of cycles, got {self.latency}")
+        check_range("sensors", "latency", self.latency, 0, 1000, whole="cycles")
 
 
 @dataclass(frozen=True)

@@ -181,6 +181,19 @@ def test_reward_goes_to_the_action_set_split_equally():
         assert np.allclose(gain[:expect], 3.0 / expect) and np.allclose(gain[expect:], 0.0)
 
 
+def test_an_overruled_strength_lcs_is_paid_all_the_same():
+    """The paper's black-box reward: ``executed=False`` pays the action set as usual."""
+    kw = dict(condition_bits=2, action_bits=1, bid_noise=0.0, bid_tax=0.0, cover_threshold=0.0)
+    paid = []
+    for executed in (True, False):
+        lcs = from_rules(["1*;** -> 1", "1*;** -> 0"], [10.0, 1.0], **kw)
+        lcs.step([0b10])
+        before = lcs.strength.copy()
+        lcs.reward(3.0, executed=executed)
+        paid.append(lcs.strength - before)
+    assert paid[0][0] > 0 and np.array_equal(paid[0], paid[1])
+
+
 def test_bids_and_taxes():
     lcs = from_rules(
         ["1*;** -> 1", "0*;** -> 0", "**;** -> 0"],
@@ -769,6 +782,7 @@ def test_weight_is_the_strongest_acting_strength_and_telemetry_ranks_rules_that_
     assert t["matched"] == 2 and t["winner"] == "1***;**** -> 0101"
     # only the two classifiers that acted are ranked, although the strongest (9) never did
     assert [r for r, _ in t["top_rules"]] == ["1***;**** -> 0101", "1***;**** -> 0101"]
+    assert [v for _, v in t["top_rules"]] == [lcs.strength[1], lcs.strength[0]]  # best first
     assert lcs.experience.tolist() == [1, 1, 0, 0]
     rows = lcs.rule_table()
     assert rows[3] == {"rule": "0000;0000 -> 0001", "strength": 9.0, "experience": 0}

@@ -176,6 +176,16 @@ def test_reward_must_be_finite(bad):
     assert xcs.to_dict() == before
 
 
+def test_a_reward_for_a_move_it_did_not_make_changes_nothing():
+    xcs = XCSClassifierSystem(XCSConfig(condition_bits=6, action_bits=1), rng())
+    xcs.step(5)
+    before = xcs.to_dict()
+    xcs.reward(1000.0, executed=False)
+    assert xcs.to_dict() == before
+    xcs.reward(1000.0)
+    assert xcs.to_dict() != before  # a performed move is learned from
+
+
 def test_constructor_checks_its_arguments():
     with pytest.raises(TypeError, match="XCSConfig"):
         XCSClassifierSystem({"condition_bits": 4}, rng())  # type: ignore[arg-type]
