@@ -134,12 +134,16 @@ class Architecture(Controller):
                 )
             self.learners[coord] = learners[coord]
         self.params = dict(params or {})
+        _check_params(self.params)
         if self.architecture in STAY_BELOW:  # the effective value travels with the rule set
             self.params["stay_below"] = float(
                 self.params.get("stay_below", STAY_BELOW[self.architecture])
             )
         self.stay_below = self.params.get("stay_below", 0.0)
         self.last = Decision(STAY)
+        # where each module's stimulus field starts in its message (absent: all zeros)
+        self._stimulus_shift = tuple(s.bits - s.inputs[0][1] for s in self.specs)
+        self._names = tuple(s.name for s in self.specs)
 
     @staticmethod
     def coordinator_bits(n_modules: int) -> tuple[int, int]:
@@ -189,9 +193,9 @@ class Architecture(Controller):
     def _propose(self, messages: Mapping[str, int]) -> dict[str, Proposal]:
         """Step every active module; its proposals by name, in module order."""
         out = {}
-        for s in self.specs:
+        for s, shift in zip(self.specs, self._stimulus_shift, strict=True):
             msg = _message(messages, s.inputs)
-            if (msg >> (s.bits - s.inputs[0][1])) == 0:  # stimulus absent
+            if (msg >> shift) == 0:  # stimulus absent
                 continue
             out[s.name] = Proposal(self.learners[s.name].step([msg]), s.behaviour)
         return out
@@ -307,20 +311,30 @@ class Hierarchical(Architecture):
         code = self.learners["coordinator"].step([msg])
         n = len(self.specs)
         excitation = {}
-        vx = vy = wsum = 0.0
+        motors, weights = [], []
         for k, s in enumerate(self.specs):
-            level = self.levels[(code >> (2 * (n - 1 - k))) & 3]
-            excitation[s.name] = level
+            excitation[s.name] = self.levels[(code >> (2 * (n - 1 - k))) & 3]
             p = proposals.get(s.name)
-            if p is None:
+            motors.append(None if p is None else p.motor)
+            weights.append(0.0 if p is None else self.learners[s.name].weight())
+        motor = self.fuse(motors, weights, tuple(excitation.values()))
+        return Decision(motor, proposals, (*proposals, "coordinator"), excitation=excitation)
+
+    def fuse(self, motors: Sequence[int | None], weights: Sequence[float],
+             levels_per_module: Sequence[float]) -> int:  # fmt: skip
+        """The move of the modules' proposals (module order; None: no proposal): the nearest
+        direction to their average, each weighted by weight x excitation level (STAY when
+        no weight is left)."""
+        vx = vy = wsum = 0.0
+        for motor, weight, level in zip(motors, weights, levels_per_module, strict=True):
+            if motor is None:
                 continue
-            w = self.learners[s.name].weight() * level
-            ux, uy = motor_vector(p.motor)
+            w = weight * level
+            ux, uy = motor_vector(motor)
             vx += w * ux
             vy += w * uy
             wsum += w
-        motor = STAY if wsum <= 0 else nearest_direction(vx / wsum, vy / wsum, self.stay_below)
-        return Decision(motor, proposals, (*proposals, "coordinator"), excitation=excitation)
+        return STAY if wsum <= 0 else nearest_direction(vx / wsum, vy / wsum, self.stay_below)
 
 
 class Switch(Architecture):
@@ -340,17 +354,18 @@ class Switch(Architecture):
         if len(proposals) == 1:
             (only,) = proposals
             return Decision(proposals[only].motor, proposals, (only,), in_control=only)
-        names = [s.name for s in self.specs]
+        names = self._names
         n = len(names)
         activity = 0
         for k, name in enumerate(names):
             if name in proposals:
                 activity |= 1 << (n - 1 - k)
         choice = self.learners["switch"].step([activity]) & activity
-        chosen = [nm for k, nm in enumerate(names) if choice >> (n - 1 - k) & 1]
+        chosen = [k for k in range(n) if choice >> (n - 1 - k) & 1]
         if not chosen:
-            chosen = [nm for nm in names if nm in proposals]
-        best = max(chosen, key=lambda nm: (self.learners[nm].weight(), -names.index(nm)))
+            chosen = [k for k in range(n) if names[k] in proposals]
+        # the chosen module backed most strongly; a tie goes to the earlier module
+        best = names[max(chosen, key=lambda k: (self.learners[names[k]].weight(), -k))]
         overruled = tuple(nm for nm in proposals if nm != best)
         return Decision(proposals[best].motor, proposals, (*proposals, "switch"), in_control=best,
                         overruled=overruled)  # fmt: skip
@@ -453,7 +468,6 @@ def from_dict(
     params = layout.get("params") or {}
     if not isinstance(params, Mapping):
         raise ValueError("layout.params: must be an object")
-    _check_params(params)
     return cls(specs, rs.modules, params)
 
 

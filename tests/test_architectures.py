@@ -161,10 +161,17 @@ def test_rule_set_round_trip_continues_identically(kind):
     state = json.loads(json.dumps(arch.to_dict()))
     assert state["architecture"] == kind and "layout" in state
     clone = A.from_dict(state, np.random.default_rng(9))
+    assert json.loads(json.dumps(clone.to_dict())) == state  # nothing lost in loading
     arch2 = A.from_dict(state, np.random.default_rng(9))
     assert drive(clone, 300, np.random.default_rng(1)) == drive(
         arch2, 300, np.random.default_rng(1)
     )
+
+
+def test_parameters_are_checked_when_built_so_a_built_rule_set_always_loads():
+    with pytest.raises(ValueError, match="stay_below"):
+        A.build("vectorial", TWO, LCSConfig(population_size=30), np.random.default_rng(0),
+                params={"stay_below": 3})  # fmt: skip
 
 
 def test_from_dict_errors():
@@ -205,6 +212,7 @@ def test_a_switch_tells_an_overruled_module_its_move_was_not_performed():
     arch.reward(1.0)
     assert light.to_dict()["classifiers"] == before_light  # XCS learns nothing from food's move
     assert food.to_dict()["classifiers"] != before_food  # the module in control is paid
+    assert arch.learners["switch"].paid == (1.0, True)  # and the switch, for its choice
 
 
 class LCSLike:
