@@ -27,7 +27,7 @@ import numpy as np
 from animat.episode import CycleRecord, EpisodeInfo, Hook
 from animat.episode_csv import EpisodeCsv
 from animat.metrics import EpisodeMetrics
-from animat.runner import episode_loop, resolve_config
+from animat.runner import controller_reads, episode_loop, resolve_config
 from animat.tasks import make_task
 from controllers import RandomController
 from robot.sim import SimRobot
@@ -64,13 +64,14 @@ def bench_sim(preset: str = "light-circle", cycles: int = 3000, repeats: int = 5
     """Run the interleaved measurement; returns medians in microseconds and the ratio."""
     cfg = resolve_config(preset)
     task = make_task(cfg)
+    reads = controller_reads(cfg)
     cyc, phys, raw = [], [], []
     with tempfile.TemporaryDirectory() as tmp:
         for rep in range(repeats):
             with SimRobot(cfg, seed=rep) as robot:
                 robot.profile = True
                 side = _RawSteps()
-                hooks = [EpisodeMetrics(cycles, ("light",)), EpisodeCsv(f"{tmp}/e.csv"), side]
+                hooks = [EpisodeMetrics(cycles, reads), EpisodeCsv(f"{tmp}/e.csv"), side]
                 ctrl = RandomController(np.random.default_rng(rep))
                 t0 = time.perf_counter()
                 episode_loop(preset, cfg, robot, ctrl, task, cycles, rep, hooks)

@@ -51,7 +51,6 @@ from __future__ import annotations
 
 import argparse
 import importlib.metadata
-import json
 import statistics
 import time
 from collections.abc import Callable
@@ -59,6 +58,7 @@ from typing import Any
 
 import numpy as np
 
+from animat.files import write_json
 from controllers import _kernels, _xcs_kernels
 from controllers.lcs import ClassifierSystem
 from controllers.lcs_config import LCSConfig
@@ -66,9 +66,20 @@ from controllers.xcs import XCSClassifierSystem
 from controllers.xcs_config import XCSConfig
 
 
-def multiplexer6(x: int) -> int:
-    """The 6-multiplexer: the two high bits address one of the four low bits (MSB first)."""
-    return (x >> (3 - (x >> 4))) & 1
+def multiplexer(address_bits: int) -> Callable[[int], int]:
+    """The ``k + 2**k``-multiplexer on an int (MSB first): the ``k`` high bits address one
+    of the ``2**k`` low bits. ``multiplexer(2)`` is the 6-, ``multiplexer(3)`` the
+    11-multiplexer."""
+    width = 1 << address_bits
+
+    def mux(x: int) -> int:
+        return (x >> (width - 1 - (x >> width))) & 1
+
+    return mux
+
+
+#: The 6-multiplexer: the two high bits address one of the four low bits (MSB first).
+multiplexer6 = multiplexer(2)
 
 
 #: The 6-multiplexer LCS of the benchmark and the acceptance tests (Wilson's test bed).
@@ -124,18 +135,6 @@ def _cycle_run(backend: str, seed: int, cycles: int) -> tuple[float, float]:
 # ----------------------------------------------------------------------------------------
 # (c) the accuracy learner beside xcsf
 # ----------------------------------------------------------------------------------------
-
-
-def multiplexer(address_bits: int) -> Callable[[int], int]:
-    """The ``k + 2**k``-multiplexer on an int (MSB first): the ``k`` high bits address one
-    of the ``2**k`` low bits. ``multiplexer(2)`` is the 6-, ``multiplexer(3)`` the
-    11-multiplexer."""
-    width = 1 << address_bits
-
-    def mux(x: int) -> int:
-        return (x >> (width - 1 - (x >> width))) & 1
-
-    return mux
 
 
 #: The XCS multiplexer problems: address bits, population size N, learning steps.
@@ -534,8 +533,7 @@ def main(argv: list[str] | None = None, *, quick: bool | None = None) -> int:
             fig.savefig(args.png, dpi=120)
             print(f"wrote {args.png}")
     if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(res, fh, indent=1)
+        write_json(args.json, res, indent=1)
         print(f"wrote {args.json}")
     return 0
 

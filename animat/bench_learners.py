@@ -31,6 +31,8 @@ from typing import Any
 import numpy as np
 
 from animat.files import write_json
+from animat.reproduce import _reach as _reach_level
+from animat.reproduce import _say
 from controllers import Controller, Decision
 
 #: xcsf's settings beside ours (the issue's measurement): population, exploration.
@@ -189,17 +191,14 @@ def warm_up() -> None:
 
 def _reach(curve: Sequence[float], final: float, block: int, offset: int) -> float:
     """First cycle (block end, ``offset`` added) whose block reaches 90 % of ``final``."""
-    for k, v in enumerate(curve):
-        if v >= 0.9 * final:
-            return offset + (k + 1) * block
-    return math.nan
+    return _reach_level(curve, 0.9 * final, block, offset)
 
 
 def run_one(system: System, seed: int, scale: float = 1.0) -> dict[str, Any]:
     """Run one system on one seed (in a worker process); returns its numbers."""
     from animat.presets import module_specs
     from animat.reproduce import Experiment, scaled_sets
-    from animat.runner import curve, resolve_config, run_episode
+    from animat.runner import curve, performance_ratio, resolve_config, run_episode
 
     kind_sets = () if system.kind in ("strength", "xcsf") else (
         "lcs.kind=accuracy", "coordinator.kind=accuracy")  # fmt: skip
@@ -211,7 +210,7 @@ def run_one(system: System, seed: int, scale: float = 1.0) -> dict[str, Any]:
         controller = XcsfController(module_specs(cfg, "monolithic")[0].inputs, seed)
     t0 = time.perf_counter()
     res = run_episode(
-        system.preset, cycles=cycles, seed=seed, overrides=sets, controller=controller,
+        system.preset, cycles=cycles, seed=seed, config=cfg, controller=controller,
         progress=False,
     )  # fmt: skip
     m = res.metrics
@@ -228,7 +227,7 @@ def run_one(system: System, seed: int, scale: float = 1.0) -> dict[str, Any]:
         "performance": perf,
         "ceiling": m["ceiling"],
         "ceiling_without_distance": m.get("ceiling_without_distance"),
-        "ratio": perf / m["ceiling"] if perf is not None and m["ceiling"] else None,
+        "ratio": performance_ratio(m),
         "behaviours": m["behaviours"],
         "danger_rate": m.get("danger_rate"),
         "reach_90": _reach(c, perf or 0.0, block, offset),
@@ -327,12 +326,6 @@ def aggregate(runs: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
         row["cycles_per_s"] = statistics.median(r["cycles_per_s"] for r in rs)
         out.append(row)
     return out
-
-
-def _say(log, text: str) -> None:
-    if log is not None:
-        log.write(text + "\n")
-        log.flush()
 
 
 def _progress(log, i, n, r, t0) -> None:

@@ -14,16 +14,10 @@ import json
 import os
 from typing import Any
 
+from animat.files import write_atomic
+
 #: Export formats and the file suffix each is inferred from.
 FORMATS = {"json": ".json", "bin": ".bin", "c": ".h"}
-
-
-def write_bytes_atomic(path: str, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file and a rename."""
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-    os.replace(tmp, path)
 
 
 def infer_format(out: str) -> str:
@@ -72,7 +66,7 @@ def export_ruleset(
         data = ruleset_to_c(blob, prefix=prefix).encode("ascii")
     parent = os.path.dirname(os.path.abspath(out))
     os.makedirs(parent, exist_ok=True)
-    write_bytes_atomic(out, data)
+    write_atomic(out, data)
     return {
         "format": fmt,
         "path": out,

@@ -23,8 +23,9 @@ from typing import Any
 import numpy as np
 
 from animat.episode import CycleRecord, EpisodeInfo, Hook
-from contract import motor_vector
-from controllers.architectures import Hierarchical, nearest_direction
+from animat.metrics import eval_start
+from contract import STAY
+from controllers.architectures import Hierarchical
 
 
 class _FusionProbe(Hook):
@@ -35,13 +36,14 @@ class _FusionProbe(Hook):
             raise ValueError("fusion_ceiling needs a hierarchical preset (arch.name=hierarchical)")
         self.ctrl = info.controller
         self.task = info.task
-        self.start = info.cycles - max(1, int(np.ceil(info.cfg.task.eval_fraction * info.cycles)))
+        self.names = tuple(s.name for s in self.ctrl.specs)
+        self.start = eval_start(info.cycles, info.cfg.task.eval_fraction)
         self.rows: list[tuple[tuple[int | None, ...], tuple[float, ...], int]] = []
 
     def on_cycle(self, record: CycleRecord) -> None:
         if record.index < self.start or not record.judgement.behaviour:
             return
-        names = [s.name for s in self.ctrl.specs]
+        names = self.names
         props = tuple(
             (p.motor if (p := record.decision.proposals.get(n)) is not None else None)
             for n in names
@@ -51,17 +53,15 @@ class _FusionProbe(Hook):
         self.rows.append((props, weights, self.task.correct_moves(record.scene)))
 
 
-def _fused(props, weights, levels, code, stay_below) -> int:
+def _fused(ctrl: Hierarchical, props, weights, code: int) -> int:
+    """The move ``ctrl`` makes of the proposals ``props`` (module order; None: none) when
+    its coordinator answers ``code`` (2 bits per module, the first module's highest)."""
+    present = [m for m in props if m is not None]
+    if len(present) < 2:  # the coordinator is not asked
+        return present[0] if present else STAY
     n = len(props)
-    present = [k for k in range(n) if props[k] is not None]
-    if len(present) < 2:
-        return props[present[0]] if present else 0
-    vx = vy = wsum = 0.0
-    for k in present:
-        w = weights[k] * levels[(code >> (2 * (n - 1 - k))) & 3]
-        ux, uy = motor_vector(props[k])
-        vx, vy, wsum = vx + w * ux, vy + w * uy, wsum + w
-    return 0 if wsum <= 0 else nearest_direction(vx / wsum, vy / wsum, stay_below)
+    levels = [ctrl.levels[(code >> (2 * (n - 1 - k))) & 3] for k in range(n)]
+    return ctrl.fuse(props, weights, levels)
 
 
 def fusion_ceiling(
@@ -80,7 +80,7 @@ def fusion_ceiling(
     for props, weights, mask in probe.rows:
         row = counts.setdefault(props, np.zeros(4**n))
         for code in range(4**n):
-            row[code] += (mask >> _fused(props, weights, ctrl.levels, code, ctrl.stay_below)) & 1
+            row[code] += (mask >> _fused(ctrl, props, weights, code)) & 1
     best = sum(row.max() for row in counts.values())
     m = res.metrics
     return {

@@ -206,7 +206,8 @@ class Recorder(Hook):
             (0: never).
 
     Raises:
-        ValueError: when ``path`` does not end in ``.rrd`` or ``chunk`` is not positive.
+        ValueError: when ``path`` does not end in ``.rrd``, ``chunk`` is not a whole number
+            >= 1 or ``snapshot_every`` not one >= 0.
     """
 
     def __init__(
@@ -224,9 +225,9 @@ class Recorder(Hook):
         path = os.fspath(path)
         if not path.endswith(".rrd"):
             raise ValueError(f"a recording is a .rrd file, got {path!r} (e.g. --record run.rrd)")
-        for what, v in (("chunk", chunk), ("snapshot_every", snapshot_every + 1)):
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{what} must be a whole number >= 1, got {v!r}")
+        for what, v, least in (("chunk", chunk, 1), ("snapshot_every", snapshot_every, 0)):
+            if isinstance(v, bool) or not isinstance(v, int) or v < least:
+                raise ValueError(f"{what} must be a whole number >= {least}, got {v!r}")
         self.path = path
         self.name = name
         self.cycles = cycles

@@ -20,6 +20,7 @@ Everything except the timings is a deterministic function of the seeds and ``--s
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import sys
@@ -101,8 +102,7 @@ def higher(diff: np.ndarray) -> str:
         return "yes"
     if mean <= 0 or mean + half < 0:
         return "no"
-    t90 = _t(diff.size - 1, _T95, 1.645) * diff.std(ddof=1) / math.sqrt(diff.size)
-    if -EQUIVALENCE < mean - t90 and mean + t90 < EQUIVALENCE:
+    if _inside_band(diff):
         return "no"  # equal within the band
     return "inconclusive"
 
@@ -113,15 +113,21 @@ def equivalent(diff: np.ndarray) -> str:
     interval excludes 0, else ``inconclusive``."""
     if diff.size < 2:
         return "inconclusive"
-    mean = float(diff.mean())
-    sd = float(diff.std(ddof=1))
-    t90 = _t(diff.size - 1, _T95, 1.645) * sd / math.sqrt(diff.size)
-    if -EQUIVALENCE < mean - t90 and mean + t90 < EQUIVALENCE:
+    if _inside_band(diff):
         return "yes"
+    mean = float(diff.mean())
     _, half = ci95(diff)
     if mean - half > 0 or mean + half < 0:
         return "no"
     return "inconclusive"
+
+
+def _inside_band(diff: np.ndarray) -> bool:
+    """Whether the 90 % t-interval of the paired differences (at least 2) lies inside
+    +-:data:`EQUIVALENCE` (two one-sided tests at 5 %)."""
+    mean = float(diff.mean())
+    t90 = _t(diff.size - 1, _T95, 1.645) * float(diff.std(ddof=1)) / math.sqrt(diff.size)
+    return -EQUIVALENCE < mean - t90 and mean + t90 < EQUIVALENCE
 
 
 # ---------------------------------------------------------------------------------------
@@ -233,7 +239,7 @@ def run_one(exp: Experiment, seed: int, scale: float) -> dict[str, Any]:
     cfg = resolve_config(exp.preset, sets)
     t0 = time.perf_counter()
     res = run_episode(
-        exp.preset, cycles=cycles, seed=seed, overrides=sets, controller=exp.controller,
+        exp.preset, cycles=cycles, seed=seed, config=cfg, controller=exp.controller,
         progress=False,
     )  # fmt: skip
     m = res.metrics
@@ -702,8 +708,9 @@ def figures(runs: Runs, out_dir: str) -> list[str]:
         ax.legend(fontsize=8)
         path = os.path.join(out_dir, name)
         fig.tight_layout()
-        fig.savefig(path + ".tmp.png", dpi=110)
-        os.replace(path + ".tmp.png", path)
+        png = io.BytesIO()
+        fig.savefig(png, format="png", dpi=110)
+        write_atomic(path, png.getvalue())
         plt.close(fig)
         made.append(path)
 
@@ -754,6 +761,8 @@ def figures(runs: Runs, out_dir: str) -> list[str]:
 
 def report(runs: Runs, cl: list[dict], figs: list[str], meta: dict) -> str:
     """The markdown report."""
+    from animat.runner import performance_ratio
+
     lines = [
         "# animat: results against the paper",
         "",
@@ -786,7 +795,7 @@ def report(runs: Runs, cl: list[dict], figs: list[str], meta: dict) -> str:
     for key, rs in runs.by_exp.items():
         perf = [r["performance"] for r in rs]
         ceil = [r["ceiling"] for r in rs]
-        ratio = [p / c if p is not None and c else None for p, c in zip(perf, ceil, strict=True)]
+        ratio = [performance_ratio(r) for r in rs]
         wall = float(np.median([r["wall_s"] for r in rs]))
         lines.append(f"| {key} | {_fmt(perf)} | {_fmt(ceil)} | {_fmt(ratio)} | {wall:.1f} |")
     if figs:

@@ -88,9 +88,15 @@ class EpisodeResult:
     files: dict[str, str] = field(default_factory=dict)
 
 
-def _reads(cfg: RunConfig) -> tuple[str, ...]:
+def controller_reads(cfg: RunConfig) -> tuple[str, ...]:
     """Every modality the preset's controllers read (the monolithic LCS reads them all)."""
     return tuple(m for m, _ in module_specs(cfg, "monolithic")[0].inputs)
+
+
+def _progress(total: int, label: str, enabled: bool | None) -> list[Hook]:
+    """A :class:`ProgressBar` hook when it draws (``enabled``; None: on a terminal), else none."""
+    bar = ProgressBar(total, label, enabled)
+    return [bar] if bar.enabled else []
 
 
 class _Ground:
@@ -231,8 +237,8 @@ def run_episode(
         if tr.phase2_cycles:
             events[offset + tr.phase2_cycles + 1] = lambda: setattr(ctrl, "learning", False)
     n_loop = n - offset
-    metrics_hook = EpisodeMetrics(n_loop, _reads(cfg))
-    own: list[Hook] = [metrics_hook, ProgressBar(n_loop, p.name, progress)]
+    metrics_hook = EpisodeMetrics(n_loop, controller_reads(cfg))
+    own: list[Hook] = [metrics_hook, *_progress(n_loop, p.name, progress)]
     if out_dir is not None:
         own.append(EpisodeCsv(os.path.join(out_dir, "episode.csv")))
     with SimRobot(cfg, seed=seed) as robot:
@@ -326,8 +332,8 @@ def _phase_one(name, cfg, ctrl, seed, out_dir, progress) -> dict[str, Any]:
     for spec in ctrl.modules:
         world = single_stimulus_world(cfg, spec.behaviour)
         label = f"{name} phase 1: {spec.name}"
-        metrics_hook = EpisodeMetrics(n, _reads(world))
-        hooks: list[Hook] = [metrics_hook, ProgressBar(n, label, progress)]
+        metrics_hook = EpisodeMetrics(n, controller_reads(world))
+        hooks: list[Hook] = [metrics_hook, *_progress(n, label, progress)]
         if out_dir is not None:
             hooks.append(EpisodeCsv(os.path.join(out_dir, f"phase1_{spec.name}.csv")))
         with SimRobot(world, seed=seed) as robot:

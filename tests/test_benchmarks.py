@@ -61,3 +61,38 @@ def test_the_fusion_ceiling_bounds_the_coordinator_it_replaces():
     assert r["performance"] - 0.05 <= r["fusion"] <= 1.0
     with pytest.raises(ValueError, match="hierarchical"):
         fusion_ceiling("light-circle", cycles=20)
+
+
+def test_the_fusion_makes_the_hierarchical_move_of_the_code_the_coordinator_chose():
+    """Every cycle the coordinator is asked, the fusion's move for the code it answered is
+    the controller's move (a wrong bit order or weighting fails)."""
+    from animat.fusion import _fused
+    from animat.runner import make_controller, resolve_config, run_episode
+    from controllers.architectures import Hierarchical
+
+    cfg = resolve_config("two-lights-hierarchical")
+    ctrl = make_controller("lcs", cfg, np.random.default_rng([1, 1]))
+    assert isinstance(ctrl, Hierarchical) and len(ctrl.specs) == 2
+    coord, decide = ctrl.learners["coordinator"], ctrl.decide
+    codes, checked, mixed = [], [], set()
+
+    def step(messages, _step=coord.step):
+        codes.append(_step(messages))
+        return codes[-1]
+
+    def checked_decide(messages):
+        codes.clear()
+        d = decide(messages)
+        if codes:  # the coordinator answered: weights as the decision read them
+            names = [s.name for s in ctrl.specs]
+            props = tuple(p.motor if (p := d.proposals.get(n)) is not None else None for n in names)
+            weights = tuple(ctrl.learners[n].weight() if p is not None else 0.0
+                            for n, p in zip(names, props, strict=True))  # fmt: skip
+            checked.append(_fused(ctrl, props, weights, codes[0]) == d.motor)
+            mixed.add(len(set(d.excitation.values())) > 1)
+        return d
+
+    coord.step, ctrl.decide = step, checked_decide
+    run_episode("two-lights-hierarchical", cycles=1500, seed=1, controller=ctrl, progress=False)
+    assert len(checked) > 100 and all(checked)
+    assert True in mixed  # the modules got different levels: the bit order mattered

@@ -391,6 +391,27 @@ def test_lcs_telemetry_is_recorded(tmp_path):
     assert rerun_cli("rrd", "verify", str(tmp_path / "lcs.rrd")).returncode == 0
 
 
+class TwoActedLCS(FakeLCS):
+    """FakeLCS with a second rule that has acted, listed last, at a constant strength 35:
+    weaker than ``1***`` (10 + cycle) from cycle 26 on, stronger before."""
+
+    def rule_tables(self):
+        rows = super().rule_tables()["light"]
+        return {"light": [*rows, {"rule": "0***;* -> 1000", "strength": 35.0, "experience": 2}]}
+
+
+def test_rule_snapshots_list_the_acted_rules_strongest_first(tmp_path):
+    rec = Recorder(tmp_path / "two.rrd", name="light-circle", chunk=25, snapshot_every=20)
+    run_episode("light-circle", cycles=40, controller=TwoActedLCS(), progress=False, hooks=[rec])
+    snap = read_rrd(tmp_path / "two.rrd")["/lcs/light/rules"]
+    assert list(snap["cycle"]) == [20, 40]
+    rows = [[ln for ln in doc[0].splitlines() if ln.startswith("| `")] for doc in
+            snap["TextDocument:text"]]  # fmt: skip
+    assert "cycle 20: 2 of 3 rules have acted" in snap["TextDocument:text"][0][0]
+    assert rows[0] == ["| `0***;* -> 1000` | 35 | 2 |", "| `1***;* -> 0101` | 30 | 3 |"]
+    assert rows[1] == ["| `1***;* -> 0101` | 50 | 3 |", "| `0***;* -> 1000` | 35 | 2 |"]
+
+
 def test_heat_world_records_the_danger_radius(tmp_path):
     rec = Recorder(tmp_path / "heat.rrd", name="heat-light")
     run_episode("heat-light", cycles=15, controller="oracle", progress=False, hooks=[rec])
@@ -471,6 +492,10 @@ def test_recorder_rejects_bad_arguments(tmp_path):
         Recorder(tmp_path / "x.csv")
     with pytest.raises(ValueError, match="chunk"):
         Recorder(tmp_path / "x.rrd", chunk=0)
+    for bad in (-1, 2.5, True):  # the message names the value passed
+        with pytest.raises(ValueError, match=rf"snapshot_every must be .* >= 0, got {bad!r}$"):
+            Recorder(tmp_path / "x.rrd", snapshot_every=bad)
+    Recorder(tmp_path / "x.rrd", snapshot_every=0).close()  # 0: never
     rec = Recorder(tmp_path / "x.rrd")
     rec.close()  # never started: nothing to write
     rec.close()
@@ -522,7 +547,9 @@ def test_a_real_learners_telemetry_and_rule_snapshots_are_recorded(tmp_path, kin
     assert len(scalars(rrd["/lcs/lcs/matched"])) == 100
     assert list(rrd["/lcs/lcs/rules"]["cycle"]) == [50, 100]
     table = rrd["/lcs/lcs/rules"]["TextDocument:text"][-1][0]
-    assert "rules have acted" in table and ("| strength |" in table or "| prediction |" in table)
+    assert "rules have acted" in table
+    ours, other = ("strength", "prediction") if kind == "strength" else ("prediction", "strength")
+    assert f"| {ours} |" in table and f"| {other} |" not in table
     if kind == "accuracy":
         assert {"/lcs/lcs/macro", "/lcs/lcs/micro", "/lcs/lcs/explore"} <= set(rrd)
     ranks = rrd["/lcs/lcs/top_values"]["Scalars:scalars"]
