@@ -34,6 +34,7 @@ from sim2real.protocol import (
     FAULT_NONE,
     INIT,
     MODALITIES,
+    RAW_FRAMES,
     SIDES,
     STATE_NAMES,
     InvalidFrame,
@@ -51,6 +52,8 @@ class NodeError(RuntimeError):
 
 #: ``Decision.Status`` code -> what it means.
 _STATUS_TEXT = {code: DECISION_TEXT[name] for name, code in DECISIONS.items()}
+#: Raw range frame (DBC message) -> its ``Observation.raw`` modality.
+_RAW_MODALITY = {frame: name for name, frame in RAW_FRAMES.items()}
 
 
 class CanRobot(RobotInterface):
@@ -255,10 +258,8 @@ class CanRobot(RobotInterface):
             self.node_status = sig
         elif name == "SensorMsgs":
             self._sensor = sig
-        elif name == "RawUs":
-            self._raw["us"] = tuple(sig[s] for s in SIDES)
-        elif name == "RawIr":
-            self._raw["ir"] = tuple(sig[s] for s in SIDES)
+        elif name in _RAW_MODALITY:
+            self._raw[_RAW_MODALITY[name]] = tuple(sig[s] for s in SIDES)
         return name, sig
 
     def _wait(

@@ -17,19 +17,21 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
-from controllers import Rule
+from controllers.xcs_config import XCSConfig
 from sim2real.packing import (
     AS_SIZE_FRAC_BITS,
     FITNESS_FRAC_BITS,
     KIND_CODES,
     PREDICTION_FRAC_BITS,
     STRENGTH_FRAC_BITS,
-    accuracy_numbers,
-    check_header,
+    AccuracyLayout,
+    AccuracyRecord,
+    StrengthLayout,
+    StrengthRecord,
     header_crc,
+    header_version,
+    module_records,
     pack_ruleset,
-    rule_flags,
-    strength_to_fixed,
     unpack_ruleset,
 )
 
@@ -89,59 +91,46 @@ def _config_defines(macro: str, config: Mapping[str, Any]) -> list[str]:
     return out
 
 
-def _strength_tables(m: str, M: str, mod: Mapping[str, Any]) -> tuple[list[str], list[_Array]]:
-    """The ``#define`` s and arrays of a strength module."""
-    cfg = mod["config"]
-    n, cb, ab = int(cfg["n_conditions"]), int(cfg["condition_bits"]), int(cfg["action_bits"])
-    pop = len(mod["classifiers"])
+def _strength_tables(
+    m: str, M: str, config: Mapping[str, Any], lay: StrengthLayout, records: list[StrengthRecord]
+) -> tuple[list[str], list[_Array]]:
+    """The ``#define`` s and arrays of a strength module (its config adds nothing)."""
+    n, cb, ab = lay
+    pop = len(records)
     ct, at = _c_type(cb), _c_type(ab)
-    care_rows, val_rows, acare, aval, flags, strength = [], [], [], [], [], []
-    for entry in mod["classifiers"]:
-        rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=n)
-        care, value, a_care, a_value = rule.masks()
-        care_rows.append("{" + ", ".join(_c_int(c, cb) for c in care) + "}")
-        val_rows.append("{" + ", ".join(_c_int(v, cb) for v in value) + "}")
-        acare.append(_c_int(a_care, ab))
-        aval.append(_c_int(a_value, ab))
-        flags.append(f"0x{rule_flags(rule):x}u")
-        strength.append(f"{strength_to_fixed(entry['strength'])}u")
+    care_rows = ["{" + ", ".join(_c_int(c, cb) for c in r.care) + "}" for r in records]
+    val_rows = ["{" + ", ".join(_c_int(v, cb) for v in r.value) + "}" for r in records]
     defines = [f"#define {M}_N_CONDITIONS {n}"]
     arrays = [
         (f"const {ct} {m}_care[{pop}][{n}]", care_rows, 4),
         (f"const {ct} {m}_value[{pop}][{n}]", val_rows, 4),
-        (f"const {at} {m}_action_care[{pop}]", acare, 12),
-        (f"const {at} {m}_action_value[{pop}]", aval, 12),
-        (f"const uint32_t {m}_flags[{pop}]", flags, 8),
-        (f"const uint32_t {m}_strength_q16[{pop}]", strength, 8),
+        (f"const {at} {m}_action_care[{pop}]", [_c_int(r.action_care, ab) for r in records], 12),
+        (f"const {at} {m}_action_value[{pop}]", [_c_int(r.action_value, ab) for r in records], 12),
+        (f"const uint32_t {m}_flags[{pop}]", [f"0x{r.flags:x}u" for r in records], 8),
+        (f"const uint32_t {m}_strength_q16[{pop}]", [f"{r.strength}u" for r in records], 8),
     ]
     return defines, arrays
 
 
-def _accuracy_tables(m: str, M: str, mod: Mapping[str, Any]) -> tuple[list[str], list[_Array]]:
+def _accuracy_tables(
+    m: str, M: str, config: Mapping[str, Any], lay: AccuracyLayout, records: list[AccuracyRecord]
+) -> tuple[list[str], list[_Array]]:
     """The ``#define`` s and arrays of an accuracy module (one zero entry per array when
     it has no classifiers: C has no empty arrays)."""
-    cfg = mod["config"]
-    cb, ab = int(cfg["condition_bits"]), int(cfg["action_bits"])
+    cb, ab = lay
     ct, at = _c_type(cb), _c_type(ab)
-    cols: list[list[str]] = [[] for _ in range(10)]
-    micro = 0
-    for entry in mod["classifiers"]:
-        rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=1)
-        (care,), (value,), _, action = rule.masks()
-        pred, err, fit, asz, num, exp, ts = accuracy_numbers(entry)
-        micro += num
-        row = [_c_int(care, cb), _c_int(value, cb), _c_int(action, ab), _c_int32(pred)]
-        row += [f"{x}u" for x in (err, fit, asz, num, exp, ts)]
-        for col, x in zip(cols, row, strict=True):
-            col.append(x)
-    dim = max(len(mod["classifiers"]), 1)
-    if not mod["classifiers"]:
-        cols = [["0"] for _ in cols]
-    used = int(cfg["n_actions"]) or 1 << ab
+    rows = [
+        [_c_int(r.care, cb), _c_int(r.value, cb), _c_int(r.action, ab), _c_int32(r.prediction)]
+        + [f"{x}u" for x in r[4:]]  # error .. time_stamp, unsigned
+        for r in records
+    ] or [["0"] * len(AccuracyRecord._fields)]
+    cols = [list(col) for col in zip(*rows, strict=True)]
+    dim = len(rows)
+    micro = sum(r.numerosity for r in records)
     defines = [
         f"#define {M}_N_CONDITIONS 1",
         f"#define {M}_MICRO {micro}",
-        f"#define {M}_ACTIONS_USED {used}",
+        f"#define {M}_ACTIONS_USED {XCSConfig.from_dict(config).actions_used}",
     ]
     names = [
         (ct, "care", 12),
@@ -197,8 +186,8 @@ def ruleset_to_c(source: Mapping[str, Any] | bytes, prefix: str = "animat") -> s
     if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", prefix or ""):
         raise ValueError(f"prefix must be a C identifier like 'animat', got {prefix!r}")
     blob = bytes(source) if isinstance(source, bytes | bytearray) else pack_ruleset(source)
-    rs = unpack_ruleset(blob)
-    version = check_header(blob)[0]
+    rs = unpack_ruleset(blob)  # checks the header too
+    version = header_version(blob)
     P = prefix.upper()
     crc = header_crc(blob)
     guard = f"{P}_RULESET_H"
@@ -241,7 +230,8 @@ def ruleset_to_c(source: Mapping[str, Any] | bytes, prefix: str = "animat") -> s
         seen.add(ident)
         cfg = mod["config"]
         M = f"{P}_{ident.upper()}"
-        defines, arrays = _TABLES[mod["kind"]](f"{prefix}_{ident}", M, mod)
+        lay, records = module_records(name, mod)
+        defines, arrays = _TABLES[mod["kind"]](f"{prefix}_{ident}", M, cfg, lay, records)
         head.append(f"/* module {idx}: {_c_string(name)} ({mod['kind']}) */")
         head += [
             f"#define {M}_INDEX {idx}",

@@ -56,6 +56,7 @@ from typing import Any
 
 import can
 
+from contract import MODALITY_WIDTHS
 from robot.interface import Observation, RobotInterface
 from sim2real.onboard import OnboardRuntime, RewardOutcome, RewardRefused
 from sim2real.packing import MAX_BINARY_SIZE
@@ -69,9 +70,11 @@ from sim2real.protocol import (
     FAULT_ROBOT,
     INIT,
     MODALITIES,
+    RAW_FRAMES,
     RAW_MAX,
     READY,
     RUNNING,
+    SIDES,
     STATE_NAMES,
     InvalidFrame,
     Protocol,
@@ -228,16 +231,16 @@ class RobotNode:
         if self._started:
             raise RuntimeError("this RobotNode was already started; make a new one")
         obs = self.robot.observe()
-        known = {name: bits for name, _sig, bits in MODALITIES}
         for name, width in obs.widths.items():
-            if name not in known:
+            if name not in MODALITY_WIDTHS:
                 raise ValueError(
                     f"the robot reports modality {name!r}, which robot.dbc's SensorMsgs does not "
-                    f"carry (it has {', '.join(known)})"
+                    f"carry (it has {', '.join(MODALITY_WIDTHS)})"
                 )
-            if width != known[name]:
+            if width != MODALITY_WIDTHS[name]:
                 raise ValueError(
-                    f"modality {name!r} has {width} bits; SensorMsgs carries {known[name]}"
+                    f"modality {name!r} has {width} bits; SensorMsgs carries "
+                    f"{MODALITY_WIDTHS[name]}"
                 )
         self._obs = obs
         self._started = True
@@ -584,10 +587,10 @@ class RobotNode:
             return
         self._echo = seq
         p = self.proto
-        for name, frame in (("us", "RawUs"), ("ir", "RawIr")):
+        for name, frame in RAW_FRAMES.items():
             if name in obs.raw:
                 d = [min(max(float(v), 0.0), RAW_MAX[name]) for v in obs.raw[name]]
-                self._send(p.encode(frame, North=d[0], East=d[1], South=d[2], West=d[3]))
+                self._send(p.encode(frame, **dict(zip(SIDES, d, strict=False))))
         msgs = obs.messages
         sig: dict[str, int] = {}
         present = 0

@@ -160,7 +160,7 @@ class OnboardRuntime:
         self._learning = bool(learning)
         self._seed = int(seed)
         if restart and self._ruleset is not None:
-            self._controller = build_controller(self._ruleset, self._seed)
+            self._controller = self.build(self._ruleset)
             self._forget()
             self._rewarded.clear()
         if self._controller is not None:

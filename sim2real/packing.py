@@ -367,6 +367,54 @@ def _nbytes(bits: int) -> int:
     return (bits + 7) // 8
 
 
+class StrengthRecord(NamedTuple):
+    """The fields of one strength record, as the binary holds them.
+
+    Attributes:
+        care: Per condition, the bits it cares for (set where the condition has 0 or 1).
+        value: Per condition, the bits that must be 1.
+        action_care: The action's care bits (clear for a pass-through ``*``).
+        action_value: The action's value bits.
+        flags: :func:`rule_flags`.
+        strength: The strength, unsigned Q16.16.
+    """
+
+    care: tuple[int, ...]
+    value: tuple[int, ...]
+    action_care: int
+    action_value: int
+    flags: int
+    strength: int
+
+
+class AccuracyRecord(NamedTuple):
+    """The fields of one accuracy (XCS) record, as the binary holds them (record order).
+
+    Attributes:
+        care: The bits the condition cares for.
+        value: The bits that must be 1.
+        action: The action.
+        prediction: Signed Q16.16.
+        error: Unsigned Q16.16.
+        fitness: Q1.31.
+        as_size: The action-set size estimate, Q20.12.
+        numerosity: The numerosity.
+        experience: The experience.
+        time_stamp: The time stamp.
+    """
+
+    care: int
+    value: int
+    action: int
+    prediction: int
+    error: int
+    fitness: int
+    as_size: int
+    numerosity: int
+    experience: int
+    time_stamp: int
+
+
 class StrengthLayout(NamedTuple):
     """The record layout of a strength module: its sizes and the bytes they take."""
 
@@ -421,6 +469,33 @@ class StrengthLayout(NamedTuple):
                 f"{what}: bad sizes ({n} conditions of {cb} bits, {ab}-bit actions)",
             )
 
+    def fields(self, entry: Mapping[str, Any], where: str) -> StrengthRecord:
+        """The fields of a classifier's record (``where`` names it in errors).
+
+        Raises:
+            ValueError: If its strength does not fit the record (naming ``where``).
+        """
+        n, cb, ab = self
+        rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=n)
+        care, value, a_care, a_value = rule.masks()
+        try:
+            strength = strength_to_fixed(entry["strength"])
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+        return StrengthRecord(
+            tuple(care), tuple(value), a_care, a_value, rule_flags(rule), strength
+        )
+
+    def pack(self, rec: StrengthRecord) -> bytes:
+        """A record's bytes."""
+        _n, cb, ab = self
+        out = bytearray()
+        for c, v in zip(rec.care, rec.value, strict=True):
+            out += ((c << cb) | v).to_bytes(self.cond_bytes, "little")
+        out += ((rec.action_care << ab) | rec.action_value).to_bytes(self.act_bytes, "little")
+        out += rec.flags.to_bytes(self.flag_bytes, "little")
+        return bytes(out + _STRENGTH.pack(rec.strength))
+
 
 class AccuracyLayout(NamedTuple):
     """The record layout of an accuracy (XCS) module: its sizes and the bytes they take."""
@@ -468,6 +543,31 @@ class AccuracyLayout(NamedTuple):
                 "bad_layout", f"{what}: bad sizes (conditions of {cb} bits, {ab}-bit actions)"
             )
 
+    def fields(self, entry: Mapping[str, Any], where: str) -> AccuracyRecord:
+        """The fields of a classifier's record (``where`` names it in errors).
+
+        Raises:
+            ValueError: If one of its numbers does not fit the record (naming ``where``,
+                the field and what to change).
+        """
+        cb, ab = self
+        rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=1)
+        (care,), (value,), _, action = rule.masks()
+        try:
+            numbers = accuracy_numbers(entry)
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+        return AccuracyRecord(care, value, action, *numbers)
+
+    def pack(self, rec: AccuracyRecord) -> bytes:
+        """A record's bytes."""
+        cb, _ab = self
+        return (
+            ((rec.care << cb) | rec.value).to_bytes(self.cond_bytes, "little")
+            + rec.action.to_bytes(self.act_bytes, "little")
+            + _ACCURACY.pack(*rec[3:])
+        )
+
 
 def rule_flags(rule: Rule) -> int:
     """A rule's flag bits: negated conditions, internal-source conditions, internal rule."""
@@ -475,25 +575,6 @@ def rule_flags(rule: Rule) -> int:
     flags = sum(int(neg) << j for j, neg in enumerate(rule.negated))
     flags |= sum(int(src) << (n + j) for j, src in enumerate(rule.sources))
     return flags | int(rule.internal) << (2 * n)
-
-
-def _strength_table(name: str, module: Mapping[str, Any]) -> tuple[StrengthLayout, bytes]:
-    """The records of a strength module."""
-    lay = StrengthLayout.of(module["config"])
-    n, cb, ab = lay
-    out = bytearray()
-    for i, entry in enumerate(module["classifiers"]):
-        rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=n)
-        care, value, a_care, a_value = rule.masks()
-        for c, v in zip(care, value, strict=True):
-            out += ((c << cb) | v).to_bytes(lay.cond_bytes, "little")
-        out += ((a_care << ab) | a_value).to_bytes(lay.act_bytes, "little")
-        out += rule_flags(rule).to_bytes(lay.flag_bytes, "little")
-        try:
-            out += _STRENGTH.pack(strength_to_fixed(entry["strength"]))
-        except ValueError as exc:
-            raise ValueError(f"modules.{name}.classifiers[{i}]: {exc}") from None
-    return lay, bytes(out)
 
 
 def accuracy_numbers(entry: Mapping[str, Any]) -> tuple[int, ...]:
@@ -527,21 +608,24 @@ def accuracy_numbers(entry: Mapping[str, Any]) -> tuple[int, ...]:
     )
 
 
-def _accuracy_table(name: str, module: Mapping[str, Any]) -> tuple[AccuracyLayout, bytes]:
-    """The records of an accuracy module."""
-    lay = AccuracyLayout.of(module["config"])
-    cb, ab = lay
-    out = bytearray()
-    for i, entry in enumerate(module["classifiers"]):
-        rule = Rule.parse(entry["rule"], condition_bits=cb, action_bits=ab, n_conditions=1)
-        (care,), (value,), _, action = rule.masks()
-        out += ((care << cb) | value).to_bytes(lay.cond_bytes, "little")
-        out += action.to_bytes(lay.act_bytes, "little")
-        try:
-            out += _ACCURACY.pack(*accuracy_numbers(entry))
-        except ValueError as exc:
-            raise ValueError(f"modules.{name}.classifiers[{i}]: {exc}") from None
-    return lay, bytes(out)
+def module_records(
+    name: str, module: Mapping[str, Any]
+) -> tuple[StrengthLayout | AccuracyLayout, list[StrengthRecord] | list[AccuracyRecord]]:
+    """A module's record layout and the fields of its records, as the binary holds them.
+
+    Raises:
+        ValueError: If a number does not fit its record (naming the module, the classifier
+            and the field).
+    """
+    lay = _CODECS[module.get("kind", DEFAULT_KIND)].layout.of(module["config"])
+    where = f"modules.{name}.classifiers"
+    return lay, [lay.fields(e, f"{where}[{i}]") for i, e in enumerate(module["classifiers"])]
+
+
+def _table(name: str, module: Mapping[str, Any]) -> tuple[StrengthLayout | AccuracyLayout, bytes]:
+    """A module's record layout and its table (the records' bytes)."""
+    lay, records = module_records(name, module)
+    return lay, b"".join(lay.pack(r) for r in records)  # type: ignore[arg-type]
 
 
 def _masks(blob: bytes, pos: int, nbytes: int, bits: int, bad: str) -> tuple[int, int]:
@@ -676,21 +760,20 @@ class _Codec(NamedTuple):
     """How the records of one learner kind pack and unpack.
 
     Attributes:
-        layout: The kind's layout class (``of(config)``, ``from_shape(shape)``).
-        table: ``(module name, module) -> (layout, records)``.
+        layout: The kind's layout class (``of(config)``, ``from_shape(shape)``; its
+            ``fields(entry, where)`` encodes a record, ``pack(fields)`` writes its bytes).
         classifiers: ``(table, config, binary) -> classifiers``, checked.
         min_population: The fewest records a table of the kind has.
     """
 
     layout: type[StrengthLayout] | type[AccuracyLayout]
-    table: Callable[[str, Mapping[str, Any]], tuple[Any, bytes]]
     classifiers: Callable[[_Table, dict[str, Any], bytes], list[dict[str, Any]]]
     min_population: int
 
 
 _CODECS = {
-    "strength": _Codec(StrengthLayout, _strength_table, _strength_classifiers, 1),
-    "accuracy": _Codec(AccuracyLayout, _accuracy_table, _accuracy_classifiers, 0),
+    "strength": _Codec(StrengthLayout, _strength_classifiers, 1),
+    "accuracy": _Codec(AccuracyLayout, _accuracy_classifiers, 0),
 }
 assert set(_CODECS) == set(KIND_CODES)
 
@@ -743,7 +826,7 @@ def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
                 f"{', '.join(KIND_CODES)} modules)"
             )
         configs.append(dict(mod["config"]))
-        lay, table = _CODECS[kind].table(name, mod)
+        lay, table = _table(name, mod)
         pop = len(mod["classifiers"])
         descs.append(
             _DESC.pack(
@@ -795,6 +878,12 @@ def binary_crc(blob: bytes) -> int:
 def header_crc(blob: bytes) -> int:
     """The CRC-32 a binary's header holds (the rule set's identity in exports and C)."""
     return struct.unpack_from("<I", blob, _CRC_OFFSET)[0]
+
+
+def header_version(blob: bytes) -> int:
+    """The format version a binary's header holds (read, not checked: see
+    :func:`check_header`)."""
+    return _HEADER.unpack_from(blob)[1]
 
 
 # ----------------------------------------------------------------------------------------

@@ -164,10 +164,12 @@ def _modalities() -> tuple[tuple[str, str, int], ...]:
 MODALITIES: tuple[tuple[str, str, int], ...] = _modalities()
 #: Sides of the raw range frames, in the order of ``Observation.raw`` (N, E, S, W).
 SIDES = ("North", "East", "South", "West")
+#: The raw range frames: ``Observation.raw`` modality -> DBC message (in publication order).
+RAW_FRAMES = {"us": "RawUs", "ir": "RawIr"}
 #: The largest distance (m) each raw range frame carries, by modality: the DBC's range.
 RAW_MAX = {
-    name: float(load_dbc().get_message_by_name(message).get_signal_by_name("North").maximum)
-    for name, message in (("us", "RawUs"), ("ir", "RawIr"))
+    name: float(load_dbc().get_message_by_name(message).get_signal_by_name(SIDES[0]).maximum)
+    for name, message in RAW_FRAMES.items()
 }
 
 #: ``Reward.Module`` value meaning "the whole controller" (one scalar payoff).

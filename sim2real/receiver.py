@@ -123,7 +123,11 @@ class DeployReceiver:
         return True
 
     def poll(self, now: float) -> None:
-        """Advance the transfer; judge it once complete, failed or past its deadline."""
+        """Advance the transfer; judge it once complete, failed or past its deadline.
+
+        One verdict per transfer: a complete payload is judged even when polled past the
+        deadline, and a transport error takes precedence over the deadline.
+        """
         x = self._xfer
         if x is None:
             return
@@ -133,12 +137,12 @@ class DeployReceiver:
         if payload is not None:
             self._xfer = None
             self._reply(self._judge(payload, x.size, x.crc))
-        if link.errors and not link.stack.is_rx_active():
+        elif link.errors and not link.stack.is_rx_active():
             self._xfer = None
             err = link.errors[-1]
             reason = "transfer_timeout" if "timed out" in str(err).lower() else "transport_error"
             self._reply(Verdict(False, reason, link.bytes_received, x.crc, str(err)))
-        if now > x.deadline:
+        elif now > x.deadline:
             self._xfer = None
             got = link.bytes_received
             text = f"received {got} of {x.size} bytes in {self.timeout_s:g} s"

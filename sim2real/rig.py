@@ -11,7 +11,6 @@ frames never leave the process (never ``udp_multicast``, whose traffic leaves lo
 
 from __future__ import annotations
 
-import functools
 import os
 import threading
 import time
@@ -85,6 +84,20 @@ class Rig:
         """Close the robot (which tears down the rest)."""
         self.robot.close()
 
+    def _teardown(self) -> None:
+        """Stop the node and listeners, then shut the buses (once; closing the robot)."""
+        if self.closed:
+            return
+        self.closed = True
+        try:
+            self.node.stop()
+            if self.notifier is not None:
+                self.notifier.stop()  # stops its listeners too: the log file is complete
+        finally:
+            for b in (self.host_bus, self.node_bus, self.monitor):
+                if b is not None:
+                    b.shutdown()
+
     def bus_stats(self) -> dict[str, Any]:
         """Frames on the bus, drops, retransmissions and node counters."""
         c = self.counter
@@ -99,21 +112,6 @@ class Rig:
             "retries": self.robot.stats["retries"],
             "node": dict(self.node.stats),
         }
-
-
-def _teardown(rig: Rig) -> None:
-    """Stop the rig's node and listeners, then shut its buses (once; closing the robot)."""
-    if rig.closed:
-        return
-    rig.closed = True
-    try:
-        rig.node.stop()
-        if rig.notifier is not None:
-            rig.notifier.stop()  # stops its listeners too: the log file is complete
-    finally:
-        for b in (rig.host_bus, rig.node_bus, rig.monitor):
-            if b is not None:
-                b.shutdown()
 
 
 def virtual_rig(
@@ -199,7 +197,7 @@ def virtual_rig(
             timeout_s=timeout_s,
             retry_s=retry_s,
             control_period=robot.control_period,
-            on_close=functools.partial(_teardown, rig),
+            on_close=rig._teardown,
         )
         if ruleset is not None:
             rig.deployed_crc = rig.robot.deploy(ruleset, timeout_s=max(timeout_s, 10.0))
@@ -207,6 +205,6 @@ def virtual_rig(
         if rig.robot is not None:
             rig.robot.close()
         else:
-            _teardown(rig)
+            rig._teardown()
         raise
     return rig

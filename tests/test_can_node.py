@@ -352,10 +352,12 @@ def test_garbage_leaves_the_node_running_with_regular_heartbeats(sim):
     assert all((b - a) % 256 == 1 for a, b in zip(counters, counters[1:], strict=False))
     assert all(s["State"] == STATES["ready"] for _, s in hbs)
     # and every 100 ms, judged by their number over the span rather than by single gaps,
-    # which a loaded machine stretches: at least half the schedule's, and never more than
-    # it allows (one per 0.1 s, plus scheduling jitter)
+    # which a loaded machine stretches: the node schedules them without drift (each one
+    # 0.1 s after the one before was due, a late one followed by an early one), so only a
+    # stall of a whole period loses one; at least 80 % of the schedule's (a 200 ms heartbeat
+    # gives 50 %), and never more than it allows (one per 0.1 s, plus scheduling jitter)
     span = hbs[-1][0] - hbs[0][0]
-    assert 0.5 * span / 0.1 <= len(hbs) - 1 <= 1.5 * span / 0.1 + 2
+    assert 0.8 * span / 0.1 <= len(hbs) - 1 <= 1.5 * span / 0.1 + 2
 
 
 def test_frames_for_another_node_are_ignored(sim):

@@ -10,13 +10,26 @@ import pytest
 from contract import MODALITY_WIDTHS
 from sim2real.protocol import (
     DBC_PATH,
+    DECIDE_ERROR,
+    DECIDE_NO_RULESET,
+    DECIDE_OFF,
+    DECIDE_OK,
     DECISION_TEXT,
     DECISIONS,
+    ESTOP,
+    FAULT,
+    FAULT_BUS,
     FAULT_NAMES,
+    FAULT_NONE,
+    FAULT_ROBOT,
+    FAULTS,
+    INIT,
     MODALITIES,
+    READY,
     REASON_NAMES,
     REASON_TEXT,
     REASONS,
+    RUNNING,
     STATE_NAMES,
     STATES,
     InvalidFrame,
@@ -93,19 +106,65 @@ def test_modalities_are_the_contracts_and_match_the_sensor_frame():
     assert documented == [signal for _name, signal, _bits in MODALITIES]
 
 
-def test_codes_are_the_dbcs_value_tables():
-    db = load_dbc()
+#: Per value table: the codes the protocol exports, by their names in the DBC.
+CODE_TABLES = {
+    ("Heartbeat", "State"): STATES,
+    ("CycleStatus", "State"): STATES,
+    ("Heartbeat", "FaultCode"): FAULTS,
+    ("Decision", "Status"): DECISIONS,
+    ("DeployResult", "Reason"): REASONS,
+}
+STATE_CONSTANTS = {"init": INIT, "ready": READY, "running": RUNNING, "fault": FAULT, "estop": ESTOP}
+#: Per value table: the named constants the protocol exports.
+CODE_CONSTANTS = {
+    ("Heartbeat", "State"): STATE_CONSTANTS,
+    ("CycleStatus", "State"): STATE_CONSTANTS,
+    ("Heartbeat", "FaultCode"): {
+        "none": FAULT_NONE,
+        "bus_error": FAULT_BUS,
+        "robot_error": FAULT_ROBOT,
+    },
+    ("Decision", "Status"): {
+        "ok": DECIDE_OK,
+        "no_ruleset": DECIDE_NO_RULESET,
+        "onboard_off": DECIDE_OFF,
+        "error": DECIDE_ERROR,
+    },
+}
 
-    def table(message, signal):
-        sig = db.get_message_by_name(message).get_signal_by_name(signal)
-        return {str(v): int(k) for k, v in sig.choices.items()}
 
-    assert STATES == table("Heartbeat", "State") == table("CycleStatus", "State")
-    assert STATE_NAMES == {code: name for name, code in STATES.items()}
-    assert FAULT_NAMES == {v: k for k, v in table("Heartbeat", "FaultCode").items()}
-    assert DECISIONS == table("Decision", "Status")
-    assert REASONS == table("DeployResult", "Reason")
-    assert REASON_NAMES[REASONS["crc_mismatch"]] == "crc_mismatch"
+def _dbc_signal(message, signal):
+    """A signal of the DBC as cantools reads it (not through ``sim2real.protocol``)."""
+    db = cantools.database.load_file(str(DBC_PATH), strict=True)
+    return db.get_message_by_name(message).get_signal_by_name(signal)
+
+
+@pytest.mark.parametrize("message,signal", list(CODE_CONSTANTS))
+def test_exported_constants_are_the_dbcs_values_by_name(message, signal):
+    sig = _dbc_signal(message, signal)
+    for name, code in CODE_CONSTANTS[message, signal].items():
+        assert code == sig.choice_to_number(name), f"{message}.{signal} {name!r}"
+
+
+@pytest.mark.parametrize("message,signal", list(CODE_TABLES))
+def test_code_tables_hold_every_value_of_the_dbc_by_name(message, signal):
+    sig = _dbc_signal(message, signal)
+    table = CODE_TABLES[message, signal]
+    assert sorted(table) == sorted(str(v) for v in sig.choices.values())
+    assert table == {name: sig.choice_to_number(name) for name in table}
+
+
+@pytest.mark.parametrize(
+    "names,message,signal",
+    [
+        (STATE_NAMES, "Heartbeat", "State"),
+        (FAULT_NAMES, "Heartbeat", "FaultCode"),
+        (REASON_NAMES, "DeployResult", "Reason"),
+    ],
+)
+def test_code_names_are_the_dbcs_names_by_code(names, message, signal):
+    sig = _dbc_signal(message, signal)
+    assert names == {sig.choice_to_number(str(v)): str(v) for v in sig.choices.values()}
 
 
 def test_every_code_has_a_text_for_people():
