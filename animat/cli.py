@@ -7,6 +7,7 @@ stderr and exit code 2, never a traceback; set ``ANIMAT_DEBUG=1`` to see the tra
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
 import re
@@ -72,12 +73,16 @@ def cmd_config(args) -> int:
 
 
 def cmd_run(args) -> int:
-    from animat.runner import run_episode
+    from animat.interrupts import check
+    from animat.runner import check_run_folder, run_episode
+
+    check()  # a signal during the imports stops the run here (signals wait: hold_signals)
 
     out = args.out or os.path.join("runs", f"{args.preset}-seed{args.seed}")
     hooks = []
     if args.record and args.no_record:
         raise UserError("--record FILE.rrd and --no-record exclude each other; pick one")
+    check_run_folder(out)  # before any work: a folder it may write (a run owns its folder)
     if not args.no_record:
         from animat.presets import get_preset
         from animat.recording import Recorder
@@ -127,6 +132,15 @@ def cmd_run(args) -> int:
 
 
 def cmd_view(args) -> int:
+    import warnings
+
+    # the reader's warnings about an old or damaged file would add lines to the one line
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", module=r"rerun(\.|$)")
+        return _view(args)
+
+
+def _view(args) -> int:
     from animat import viewer
 
     if args.web:
@@ -253,7 +267,8 @@ def build_parser() -> argparse.ArgumentParser:
         help="write the rerun recording here (default: OUT/episode.rrd)",
     )
     p.add_argument("--no-record", action="store_true", help="do not write a rerun recording")
-    p.set_defaults(func=cmd_run)
+    # Signals wait for the run's safe points: between two cycles, after the files.
+    p.set_defaults(func=cmd_run, hold_signals=True)
 
     p = sub.add_parser("view", help="open a rerun recording (native viewer, or --web)")
     p.add_argument("recording", metavar="FILE.rrd", help="a recording, e.g. runs/X/episode.rrd")
@@ -335,13 +350,60 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; returns its exit status (0, 2 for a user's mistake, 130 after a
+    Ctrl-C, 143 after SIGTERM).
+
+    SIGINT and SIGTERM stop the command at a safe point (:mod:`animat.interrupts`); a signal
+    that arrives after the command's work is done still makes the status 130 or 143, never
+    0. Called as the program (``argv`` None), the last instants, after the status is known,
+    leave a signal its default action (the process ends by it: the shell says 130 or 143).
+    """
+    from animat.interrupts import Guard, exit_status
+
+    guard = Guard()
+    guard.install()
+    guard.depth += 1  # until the command runs: no import is interrupted halfway
+    code, stopped = 1, False
+    try:
+        try:
+            code = _command(argv, guard)
+        finally:
+            guard.depth += 1  # from here a signal is only noted; the status tells it
+    except KeyboardInterrupt as exc:  # a Ctrl-C or SIGTERM (interrupts.Terminated)
+        code, stopped = exit_status(exc), True
+    except BaseException:
+        if guard.signum is None:
+            raise
+        # what the interrupt broke on its way (an extension module's import turns it into
+        # an ImportError): the interrupt is the news
+        code, stopped = 128 + int(guard.signum), True
+    finally:
+        if argv is None:
+            with contextlib.suppress(OSError, ValueError):
+                sys.stdout.flush()
+                sys.stderr.flush()
+        guard.uninstall(default=argv is None)
+    if guard.signum is not None:  # raised above, or noted after the command's work
+        code, stopped = 128 + int(guard.signum), True
+    if stopped:
+        what = "terminated (SIGTERM)" if code == 143 else "interrupted"
+        print(f"animat: {what}; the files written so far are complete", file=sys.stderr)
+    return code
+
+
+def _command(argv: Sequence[str] | None, guard) -> int:
+    """Parse ``argv`` and run the command; a user's mistake becomes one line and 2.
+
+    Signals wait while the arguments are parsed (and the modules that takes imported); a
+    command that ``hold_signals`` (``run``) keeps them waiting for its own safe points, the
+    others take them at once."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    if not getattr(args, "hold_signals", False):
+        guard.depth -= 1
+        guard.check()
     try:
         return int(args.func(args) or 0)
-    except KeyboardInterrupt:
-        print("animat: interrupted; the files written so far are complete", file=sys.stderr)
-        return 130
     except (UserError, ValueError, TypeError, FileNotFoundError, PermissionError) as exc:
         if os.environ.get("ANIMAT_DEBUG"):
             raise

@@ -4,9 +4,10 @@ The episode loop (:mod:`animat.runner`) knows three things besides the robot: th
 controller's :class:`~controllers.Decision`, the task's :class:`~animat.tasks.Judgement`
 and the hooks. A hook is a :class:`Hook`: it gets one :class:`EpisodeInfo` when the loop
 starts, one :class:`CycleRecord` after every cycle, and ``close()`` at the end (also when
-the loop is interrupted). ``metrics()`` lets a hook add to ``metrics.json``. The episode's
-CSV (:mod:`animat.episode_csv`), its metrics (:mod:`animat.metrics`) and its rerun
-recording (:mod:`animat.recording`) are hooks.
+the loop is interrupted; ``abort()`` instead when it stopped before its first cycle).
+``metrics()`` lets a hook add to ``metrics.json``, ``outputs()`` names the files it wrote.
+The episode's CSV (:mod:`animat.episode_csv`), its metrics (:mod:`animat.metrics`) and its
+rerun recording (:mod:`animat.recording`) are hooks.
 """
 
 from __future__ import annotations
@@ -86,6 +87,15 @@ class Hook:
 
     def close(self) -> None:  # noqa: B027 - optional
         """The loop ended (also after an interruption); release and finish files."""
+
+    def abort(self) -> None:
+        """The loop stopped before its first cycle (an interrupt or an error at start-up):
+        release, and leave no file behind. By default :meth:`close`."""
+        self.close()
+
+    def outputs(self) -> list[str]:
+        """The files this hook wrote (a run keeps them in its folder); none by default."""
+        return []
 
     def metrics(self) -> dict[str, Any]:
         """Entries to add to the run's ``metrics.json`` (after the loop)."""

@@ -46,7 +46,9 @@ step costs about 300 us a step); ``python -m animat.bench_record`` measures it.
 ``close`` (called by the runner in a ``finally``, also on Ctrl-C or an exception) sends the
 last partial chunk, flushes the stream, writes the rrd footer and renames the temporary
 file into place, so an interrupted run leaves a valid recording of every cycle it
-completed. A Ctrl-C while a chunk is being sent is held back until it is sent.
+completed. A Ctrl-C or SIGTERM while a chunk is being sent, or while the file is finished, is
+held back until it is done (:func:`animat.interrupts.deferred`); an episode stopped before
+its first cycle leaves no file (:meth:`Recorder.abort`).
 
 :func:`replay` re-creates a recording from a finished run's ``episode.csv`` and
 ``metrics.json`` (for runs made without recording).
@@ -57,8 +59,6 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-import signal
-import threading
 import uuid
 from collections.abc import Callable, Mapping, Sequence
 from itertools import chain
@@ -73,6 +73,8 @@ from rerun.components import LineStrip2DBatch
 from rerun.encodings import Vec2DBatch
 
 from animat.episode import CycleRecord, EpisodeInfo, Hook
+from animat.files import check_writable
+from animat.interrupts import deferred
 from contract import DIRECTION_VECTORS, N_MOTOR, SIDES, motor_direction, motor_moves, motor_text
 
 #: Rerun application id of every animat recording.
@@ -206,8 +208,9 @@ class Recorder(Hook):
             (0: never).
 
     Raises:
-        ValueError: when ``path`` does not end in ``.rrd``, ``chunk`` is not a whole number
-            >= 1 or ``snapshot_every`` not one >= 0.
+        ValueError: when ``path`` does not end in ``.rrd`` or cannot be written (a folder, a
+            path below a file, a folder that takes no files), ``chunk`` is not a whole
+            number >= 1 or ``snapshot_every`` not one >= 0.
     """
 
     def __init__(
@@ -225,6 +228,7 @@ class Recorder(Hook):
         path = os.fspath(path)
         if not path.endswith(".rrd"):
             raise ValueError(f"a recording is a .rrd file, got {path!r} (e.g. --record run.rrd)")
+        check_writable(path, "name a .rrd file in a folder that takes files (e.g. run.rrd)")
         for what, v, least in (("chunk", chunk, 1), ("snapshot_every", snapshot_every, 0)):
             if isinstance(v, bool) or not isinstance(v, int) or v < least:
                 raise ValueError(f"{what} must be a whole number >= {least}, got {v!r}")
@@ -294,20 +298,45 @@ class Recorder(Hook):
         self._buf.append((record.cycle, j.behaviour, tel, row))
 
     def close(self) -> None:
-        """Send what is buffered, flush the stream, finish the file. Safe to call twice."""
+        """Send what is buffered, flush the stream, finish the file. Safe to call twice.
+
+        Ctrl-C and SIGTERM wait until the file is in place, and until the stream's last
+        reference is gone (its ``__del__`` flushes again: an interrupt raised in there would
+        be swallowed).
+        """
         if self._closed or self.rec is None:
             self._closed = True
             return
         self._closed = True
-        rec = self.rec
-        with _defer_sigint():
+        with deferred():
+            rec = self.rec
             try:
                 self.flush()
             finally:
+                self.rec = None
                 rec.flush()
                 rec.disconnect()
-                self.rec = None
+                del rec
                 os.replace(self._tmp, self.path)
+
+    def abort(self) -> None:
+        """The episode stopped before its first cycle: close the stream, leave no file."""
+        if self._closed:
+            return
+        self._closed = True
+        with deferred():
+            rec, self.rec = self.rec, None
+            try:
+                if rec is not None:
+                    rec.disconnect()
+                del rec
+            finally:
+                with contextlib.suppress(OSError, AttributeError):
+                    os.remove(self._tmp)
+
+    def outputs(self) -> list[str]:
+        """The recording, once :meth:`close` has put it in place."""
+        return [self.path] if self._closed and os.path.isfile(self.path) else []
 
     # -- building blocks (also used by replay) -----------------------------------------------
 
@@ -356,28 +385,35 @@ class Recorder(Hook):
         self._perf_tail = np.zeros((0, 2), dtype=bool)  # (correct, governed) of recent cycles
         self._series_done: set[str] = set()
 
-        rid = self.rec_id or recording_id(self.name, seed, controller, self.cycles, config)
-        self.rec_id = rid
-        rec = rr.RecordingStream(APP_ID, recording_id=rid)
-        folder = os.path.dirname(os.path.abspath(self.path))
-        os.makedirs(folder, exist_ok=True)
-        self._tmp = f"{self.path}.tmp{os.getpid()}"
-        blueprint = default_blueprint(self.half_size, self.period, telemetry is not None)
-        rec.save(self._tmp, default_blueprint=blueprint)
-        self.rec = rec
-        rec.send_recording_name(f"{self.name} seed {seed} ({controller})")
-        rec.send_property(
-            "run",
-            rr.AnyValues(
-                preset=self.name,
-                seed=seed,
-                controller=controller,
-                cycles=-1 if self.cycles is None else self.cycles,
-                control_period_s=self.period,
-                config=json.dumps(config, sort_keys=True),
-            ),
-        )
-        self._log_static()
+        # Signals wait while the stream opens (rerun makes and drops a blueprint stream in
+        # there, whose __del__ would swallow an interrupt).
+        with deferred():
+            rid = self.rec_id or recording_id(self.name, seed, controller, self.cycles, config)
+            self.rec_id = rid
+            rec = rr.RecordingStream(APP_ID, recording_id=rid)
+            folder = os.path.dirname(os.path.abspath(self.path))
+            os.makedirs(folder, exist_ok=True)
+            self._tmp = f"{self.path}.tmp{os.getpid()}"
+            blueprint = default_blueprint(self.half_size, self.period, telemetry is not None)
+            try:
+                rec.save(self._tmp, default_blueprint=blueprint)
+            except RuntimeError as exc:  # rerun's error for a file it cannot create
+                first = str(exc).strip().splitlines()[0] if str(exc).strip() else "unknown error"
+                raise ValueError(f"cannot write the recording {self.path} ({first})") from None
+            self.rec = rec
+            rec.send_recording_name(f"{self.name} seed {seed} ({controller})")
+            rec.send_property(
+                "run",
+                rr.AnyValues(
+                    preset=self.name,
+                    seed=seed,
+                    controller=controller,
+                    cycles=-1 if self.cycles is None else self.cycles,
+                    control_period_s=self.period,
+                    config=json.dumps(config, sort_keys=True),
+                ),
+            )
+            self._log_static()
 
     def add(
         self,
@@ -421,11 +457,12 @@ class Recorder(Hook):
     def flush(self) -> None:
         """Send the buffered cycles as columns (one ``send_columns`` call per entity).
 
-        A Ctrl-C meanwhile is held back until the chunk is sent, so no chunk is half sent.
+        A Ctrl-C or SIGTERM meanwhile is held back until the chunk is sent, so no chunk is
+        half sent.
         """
         if self.rec is None or not self._buf:
             return
-        with _defer_sigint():
+        with deferred():
             buf = self._buf
             self._buf = []
             n = len(buf)
@@ -795,33 +832,6 @@ def rule_snapshot(name: str, cycle: int, rows: Sequence[Mapping[str, Any]]) -> s
     return "\n".join(lines)
 
 
-@contextlib.contextmanager
-def _defer_sigint():
-    """Hold back SIGINT (Ctrl-C) until the block is done, then deliver it.
-
-    Only in the main thread (the only one Python runs signal handlers in); elsewhere, or
-    when another handler than Python's own is installed, the block runs as is.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    try:
-        previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    except (ValueError, OSError):
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-        if caught and previous is not signal.SIG_IGN:
-            if callable(previous):
-                previous(signal.SIGINT, None)
-            else:
-                raise KeyboardInterrupt
-
-
 def _segments(points: np.ndarray) -> pa.Array:
     """Arrow line strips of 2 points each from an ``(n, 2, 2)`` array (rerun's converter
     loops in Python per strip; this builds the same array in one go)."""
@@ -864,7 +874,7 @@ def replay(run_dir: str | os.PathLike, out: str | os.PathLike | None = None) -> 
     """
     import dataclasses
 
-    from animat.episode_csv import read_episode
+    from animat.episode_csv import read_episode, read_text
     from robot.config import from_dict
     from robot.sim import SimRobot
     from robot.worlds import WorldConfig
@@ -877,15 +887,15 @@ def replay(run_dir: str | os.PathLike, out: str | os.PathLike | None = None) -> 
     for f, p in paths.items():
         if not os.path.isfile(p):
             raise FileNotFoundError(f"{run_dir} has no {f}; {hint}")
+    text = read_text(paths["metrics.json"], "metrics file")
     try:
-        with open(paths["metrics.json"], encoding="utf-8") as fh:
-            metrics = json.load(fh)
+        metrics = json.loads(text)
         config = metrics["config"]
         world_keys = {f.name for f in dataclasses.fields(WorldConfig)}
         world = from_dict(WorldConfig, {k: v for k, v in config.items() if k in world_keys})
         preset, seed = str(metrics["preset"]), int(metrics["seed"])
         controller = str(metrics.get("controller", "unknown"))
-    except (json.JSONDecodeError, KeyError, TypeError, AttributeError, ValueError) as exc:
+    except (KeyError, TypeError, AttributeError, ValueError, OverflowError, RecursionError) as exc:
         raise ValueError(f"{paths['metrics.json']} is not a run's metrics file ({exc})") from None
     episode = read_episode(paths["episode.csv"])
     rows = episode.rows

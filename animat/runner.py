@@ -6,12 +6,23 @@ loop (:func:`episode_loop`) and writes the run's files to ``out_dir`` (see
 when the controller learns, ``ruleset.json``, each through a temporary name and a rename,
 also when the run is interrupted. The loop knows only the controller's decision, the
 task's judgement and its hooks (:mod:`animat.episode`).
+
+Interrupts (:mod:`animat.interrupts`): from the hooks' start to the last file written, a
+Ctrl-C or SIGTERM is held back and stops the loop at the next cycle's start, so every hook
+and file holds the same whole cycles; then the files are written and the interrupt is
+raised again. A run stopped before its first cycle leaves no files.
+
+A run owns its folder (:func:`check_run_folder`): it writes into a missing, empty or
+previous run's folder, replaces the previous run's files and removes those it does not
+write again; it refuses any other folder.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
+import re
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
@@ -19,9 +30,10 @@ from typing import Any
 
 import numpy as np
 
+from animat import interrupts
 from animat.episode import CycleRecord, EpisodeInfo, Hook
 from animat.episode_csv import EpisodeCsv
-from animat.files import write_json
+from animat.files import check_folder, write_json
 from animat.metrics import EpisodeMetrics
 from animat.oracle import OracleController
 from animat.presets import RunConfig, get_preset, module_specs, resolve
@@ -93,6 +105,14 @@ def controller_reads(cfg: RunConfig) -> tuple[str, ...]:
     return tuple(m for m, _ in module_specs(cfg, "monolithic")[0].inputs)
 
 
+def ruleset_made_for(preset: str, cfg: RunConfig) -> dict[str, Any]:
+    """What a rule set trained by this run was made for, its envelope's ``made_for``: the
+    preset, its world and the inputs its controllers read (``[[modality, bits], ...]``)."""
+    inputs = module_specs(cfg, "monolithic")[0].inputs
+    return {"preset": preset, "world": get_preset(preset).world,
+            "inputs": [[m, b] for m, b in inputs]}  # fmt: skip
+
+
 def _progress(total: int, label: str, enabled: bool | None) -> list[Hook]:
     """A :class:`ProgressBar` hook when it draws (``enabled``; None: on a terminal), else none."""
     bar = ProgressBar(total, label, enabled)
@@ -127,7 +147,12 @@ def episode_loop(
     events: Mapping[int, Callable[[], None]] | None = None,
 ) -> tuple[int, BaseException | None]:
     """Run ``n`` cycles; returns the cycles completed and the exception that stopped the
-    loop early (a Ctrl-C or an error), if any; the hooks are closed either way.
+    loop early (a Ctrl-C, SIGTERM or an error), if any; the hooks are closed either way
+    (aborted when it stopped before its first cycle, :meth:`Hook.abort`).
+
+    Signals are held back from the hooks' start to their end (:func:`interrupts.deferred`):
+    one stops the loop at the start of the next cycle, so every hook saw the same whole
+    cycles.
 
     Args:
         body: the body the controller talks to (default: ``robot``; a CAN robot whose node
@@ -139,37 +164,51 @@ def episode_loop(
     """
     body = robot if body is None else body
     events = events or {}
-    obs = body.observe()
-    info = EpisodeInfo(name, cfg, seed, n, offset, robot, ctrl, task, tuple(robot.sources),
-                       tuple(obs.messages), dict(obs.widths))  # fmt: skip
-    for h in hooks:
-        h.on_start(info)
-    ground = _Ground(robot)
-    r_before, before, hungry = ground.now()
     done, stopped = 0, None
-    try:
-        for t in range(n):
-            cycle = offset + t + 1
-            if cycle in events:
-                events[cycle]()
-            seen = obs.messages if fill is None else {**fill, **obs.messages}
-            decision = ctrl.decide(seen)
-            obs = body.step(decision.motor)
-            r_after, after, hungry_after = ground.now()
-            scene = Scene(r_before, r_after, before, after, hungry)
-            judgement = task.judge(decision, scene)
-            # per learner when the task judged each module, else one payoff for all
-            ctrl.reward(judgement.payoffs or judgement.reward)
-            record = CycleRecord(cycle, t, seen, decision, obs, scene, judgement)
+    started: list[Hook] = []
+    with interrupts.deferred():
+        try:
+            interrupts.check()
+            obs = body.observe()
+            info = EpisodeInfo(name, cfg, seed, n, offset, robot, ctrl, task,
+                               tuple(robot.sources), tuple(obs.messages),
+                               dict(obs.widths))  # fmt: skip
             for h in hooks:
-                h.on_cycle(record)
-            r_before, before, hungry = r_after, after, hungry_after
-            done = t + 1
-    except BaseException as exc:  # Ctrl-C or an error: keep what was done
-        stopped = exc
-    finally:
-        for h in hooks:
-            h.close()
+                started.append(h)  # one whose start failed is aborted too
+                h.on_start(info)
+            ground = _Ground(robot)
+            r_before, before, hungry = ground.now()
+            guard = interrupts.current()  # the one holding signals back (main thread)
+            for t in range(n):
+                if guard is not None and guard.signum is not None:
+                    guard.stop()  # a held-back Ctrl-C or SIGTERM stops the loop here
+                cycle = offset + t + 1
+                if cycle in events:
+                    events[cycle]()
+                seen = obs.messages if fill is None else {**fill, **obs.messages}
+                decision = ctrl.decide(seen)
+                obs = body.step(decision.motor)
+                r_after, after, hungry_after = ground.now()
+                scene = Scene(r_before, r_after, before, after, hungry)
+                judgement = task.judge(decision, scene)
+                # per learner when the task judged each module, else one payoff for all
+                ctrl.reward(judgement.payoffs or judgement.reward)
+                record = CycleRecord(cycle, t, seen, decision, obs, scene, judgement)
+                for h in hooks:
+                    h.on_cycle(record)
+                r_before, before, hungry = r_after, after, hungry_after
+                done = t + 1
+        except BaseException as exc:  # Ctrl-C, SIGTERM or an error: keep what was done
+            stopped = exc
+        finally:
+            for h in started:  # each one, whatever another one's close raised
+                try:
+                    if done or stopped is None:
+                        h.close()
+                    else:
+                        getattr(h, "abort", h.close)()
+                except BaseException as exc:
+                    stopped = stopped if stopped is not None else exc
     return done, stopped
 
 
@@ -209,17 +248,22 @@ def run_episode(
         raise ConfigError(f"--cycles takes a whole number >= 1, got {n!r}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"--seed takes a whole number >= 0, got {seed!r}")
+    if out_dir is not None:
+        check_run_folder(out_dir)
+    interrupts.check()  # start-up's safe points, where signals wait (`animat run`)
     rng = np.random.default_rng([seed, 1])
     ctrl = (
         controller if isinstance(controller, Controller) else make_controller(controller, cfg, rng)
     )
     task = make_task(cfg, per_module=cfg.training.rewards == "modules")
+    interrupts.check()
     t_start = time.perf_counter()
     events: dict[int, Callable[[], None]] = {}
     tr = cfg.training
     if tr.freeze_at:
         events[tr.freeze_at] = lambda: setattr(ctrl, "learning", False)
     offset, phase1 = 0, None
+    held: list[Hook] = []  # file hooks whose files are written with the run's others
     if tr.phase1_cycles:
         if not ctrl.modules or ctrl.coordinator is None:
             raise ConfigError(
@@ -232,7 +276,7 @@ def run_episode(
                 f"--cycles ({n}) must exceed training.phase1_cycles ({offset}): the cycles "
                 "after phase 1 are the switch's"
             )
-        phase1 = _phase_one(p.name, cfg, ctrl, seed, out_dir, progress)
+        phase1, held = _phase_one(p.name, cfg, ctrl, seed, out_dir, progress)
         ctrl.set_learning([s.name for s in ctrl.modules], False)
         if tr.phase2_cycles:
             events[offset + tr.phase2_cycles + 1] = lambda: setattr(ctrl, "learning", False)
@@ -240,56 +284,68 @@ def run_episode(
     metrics_hook = EpisodeMetrics(n_loop, controller_reads(cfg))
     own: list[Hook] = [metrics_hook, *_progress(n_loop, p.name, progress)]
     if out_dir is not None:
-        own.append(EpisodeCsv(os.path.join(out_dir, "episode.csv")))
-    with SimRobot(cfg, seed=seed) as robot:
-        body = interface(robot) if interface is not None else robot
-        t0 = time.perf_counter()
-        try:
-            done, stopped = episode_loop(
-                p.name, cfg, robot, ctrl, task, n_loop, seed, [*own, *hooks],
-                body=body, offset=offset, events=events,
-            )  # fmt: skip
-        finally:
-            if body is not robot:
-                body.close()
-        elapsed = time.perf_counter() - t0
-    metrics = metrics_hook.result()
-    metrics["timing"] = {
-        "loop_s": round(elapsed, 4),
-        "cycles_per_s": round(done / elapsed, 1) if elapsed > 0 else None,
-    }
-    if phase1 is not None:
-        metrics["phase1"] = phase1
-        metrics["cycles"] = offset + done
-    for h in hooks:  # hooks add entries (merged into a section that is already there)
-        for key, value in h.metrics().items():
-            if isinstance(value, dict) and isinstance(metrics.get(key), dict):
-                metrics[key].update(value)
-            else:
-                metrics[key] = value
-    if stopped is not None:
-        metrics["interrupted"] = type(stopped).__name__
-    ruleset = ctrl.to_dict()
-    result = EpisodeResult(
-        metrics,
-        metrics_hook.correct[:done],
-        metrics_hook.governed[:done],
-        metrics_hook.distance[:done],
-        ruleset,
-    )
-    if out_dir is not None:
-        os.makedirs(out_dir, exist_ok=True)
-        result.files["episode"] = os.path.join(out_dir, "episode.csv")
-        if ruleset is not None:
-            result.files["ruleset"] = os.path.join(out_dir, "ruleset.json")
-            write_json(result.files["ruleset"], ruleset, indent=1)
-    metrics["timing"]["wall_s"] = round(time.perf_counter() - t_start, 4)
-    if out_dir is not None:
-        result.files["metrics"] = os.path.join(out_dir, "metrics.json")
-        write_json(result.files["metrics"], metrics)
-    if stopped is not None:
-        raise stopped
-    return result
+        held.insert(0, EpisodeCsv(os.path.join(out_dir, "episode.csv")))
+        own.append(_HeldBack(held[0]))
+    # From the world's start to the last file written a Ctrl-C or SIGTERM waits for the next
+    # cycle's start (or the end of the writes), and is raised again after them.
+    with interrupts.deferred():
+        with SimRobot(cfg, seed=seed) as robot:
+            body = interface(robot) if interface is not None else robot
+            t0 = time.perf_counter()
+            try:
+                done, stopped = episode_loop(
+                    p.name, cfg, robot, ctrl, task, n_loop, seed, [*own, *hooks],
+                    body=body, offset=offset, events=events,
+                )  # fmt: skip
+            finally:
+                if body is not robot:
+                    body.close()
+            elapsed = time.perf_counter() - t0
+        if stopped is not None and done == 0:
+            raise stopped  # stopped before its first cycle: no files (the hooks left none)
+        metrics = metrics_hook.result()
+        metrics["timing"] = {
+            "loop_s": round(elapsed, 4),
+            "cycles_per_s": round(done / elapsed, 1) if elapsed > 0 else None,
+        }
+        if phase1 is not None:
+            metrics["phase1"] = phase1
+            metrics["cycles"] = offset + done
+        for h in hooks:  # hooks add entries (merged into a section that is already there)
+            for key, value in h.metrics().items():
+                if isinstance(value, dict) and isinstance(metrics.get(key), dict):
+                    metrics[key].update(value)
+                else:
+                    metrics[key] = value
+        if stopped is not None:
+            metrics["interrupted"] = type(stopped).__name__
+        ruleset = ctrl.to_dict()
+        if isinstance(ruleset, dict) and "made_for" not in ruleset:  # what it was made for
+            ruleset = {**ruleset, "made_for": ruleset_made_for(p.name, cfg)}
+        result = EpisodeResult(
+            metrics,
+            metrics_hook.correct[:done],
+            metrics_hook.governed[:done],
+            metrics_hook.distance[:done],
+            ruleset,
+        )
+        if out_dir is not None:
+            os.makedirs(out_dir, exist_ok=True)
+            result.files["episode"] = os.path.join(out_dir, "episode.csv")
+            for h in held:  # episode.csv, then phase 1's files
+                h.close()
+            if ruleset is not None:
+                result.files["ruleset"] = os.path.join(out_dir, "ruleset.json")
+                write_json(result.files["ruleset"], ruleset, indent=1)
+        metrics["timing"]["wall_s"] = round(time.perf_counter() - t_start, 4)
+        if out_dir is not None:
+            result.files["metrics"] = os.path.join(out_dir, "metrics.json")
+            write_json(result.files["metrics"], metrics)  # last: a run's files are all there
+            keep = [*result.files.values(), *(f for h in [*held, *hooks] for f in _outputs(h))]
+            _tidy_run_folder(out_dir, keep, bus_logs=interface is None)
+        if stopped is not None:
+            raise stopped
+        return result
 
 
 #: Two-phase training's single-stimulus worlds: cycles between two respawns of the robot.
@@ -324,18 +380,21 @@ def single_stimulus_world(cfg: RunConfig, stimulus: str) -> RunConfig:
     return replace(cfg, training=training, arch=replace(cfg.arch, name="vectorial"), **off)
 
 
-def _phase_one(name, cfg, ctrl, seed, out_dir, progress) -> dict[str, Any]:
-    """Two-phase training, phase 1: each module learns alone in its own world."""
+def _phase_one(name, cfg, ctrl, seed, out_dir, progress) -> tuple[dict[str, Any], list[Hook]]:
+    """Two-phase training, phase 1: each module learns alone in its own world. Returns its
+    metrics and the hooks of its files (``phase1_MODULE.csv``), written with the run's."""
     fill = {m: 0 for s in ctrl.modules for m, _ in s.inputs}
     n = cfg.training.phase1_cycles
     out = {}
+    held: list[Hook] = []
     for spec in ctrl.modules:
         world = single_stimulus_world(cfg, spec.behaviour)
         label = f"{name} phase 1: {spec.name}"
         metrics_hook = EpisodeMetrics(n, controller_reads(world))
         hooks: list[Hook] = [metrics_hook, *_progress(n, label, progress)]
         if out_dir is not None:
-            hooks.append(EpisodeCsv(os.path.join(out_dir, f"phase1_{spec.name}.csv")))
+            held.append(EpisodeCsv(os.path.join(out_dir, f"phase1_{spec.name}.csv")))
+            hooks.append(_HeldBack(held[-1]))
         with SimRobot(world, seed=seed) as robot:
             task = make_task(world, per_module=True)
             done, stopped = episode_loop(label, world, robot, ctrl, task, n, seed, hooks, fill=fill)
@@ -348,7 +407,100 @@ def _phase_one(name, cfg, ctrl, seed, out_dir, progress) -> dict[str, Any]:
             "cycles": n,
             "curve": curve(metrics_hook.correct, 1000),
         }
-    return out
+    return out, held
+
+
+class _HeldBack(Hook):
+    """Passes the loop's events on to a file's hook but holds back its ``close()``: the
+    runner writes that file with the run's others, and none when the run stops before its
+    first cycle."""
+
+    def __init__(self, hook: Hook):
+        self.hook = hook
+
+    def on_start(self, info: EpisodeInfo) -> None:
+        self.hook.on_start(info)
+
+    def on_cycle(self, record: CycleRecord) -> None:
+        self.hook.on_cycle(record)
+
+    def close(self) -> None:
+        pass
+
+    def abort(self) -> None:
+        pass
+
+
+def _outputs(hook: Any) -> list[str]:
+    """The files a hook wrote (:meth:`Hook.outputs`; an episode CSV's own)."""
+    files = list(hook.outputs()) if callable(getattr(hook, "outputs", None)) else []
+    if isinstance(hook, EpisodeCsv):
+        files.append(hook.path)
+    return files
+
+
+#: Files of a run folder: what ``animat run`` writes (``phase1_MODULE.csv`` in two-phase
+#: training), ``animat replay``'s ``replay.rrd`` and ``animat hil``'s bus log, and the
+#: temporary names they are written under (``NAME.tmpPID``).
+RUN_FILE = re.compile(
+    r"(metrics\.json|episode\.csv|episode\.rrd|ruleset\.json|replay\.rrd|phase1_[\w.-]+\.csv"
+    r"|bus\.blf|bus\.asc)(\.tmp(\d+))?"
+)
+BUS_LOGS = ("bus.blf", "bus.asc")
+_FOLDER_HINT = "give --out a new or empty folder, or an earlier run's"
+
+
+def check_run_folder(out_dir: str | os.PathLike) -> str:
+    """Check that a run may write into ``out_dir``; returns its absolute path.
+
+    A run owns its folder: it may be missing (it is created), empty, or an earlier run's
+    (one that holds any of :data:`RUN_FILE`'s files), whose run files the new run replaces
+    or removes once its own are written (other files there stay). Nothing is changed here.
+
+    Raises:
+        ValueError: when ``out_dir`` is a file or lies below one, cannot take new files, or
+            is a folder with other content and no run's files.
+    """
+    folder = check_folder(out_dir, _FOLDER_HINT)
+    if os.path.isdir(folder):
+        names = sorted(os.listdir(folder))
+        if names and not any(RUN_FILE.fullmatch(f) for f in names):
+            shown = ", ".join(names[:3]) + (", ..." if len(names) > 3 else "")
+            raise ValueError(
+                f"{os.fspath(out_dir)} is not empty ({shown}) and holds no run's files; a run "
+                f"replaces only an earlier run's files: {_FOLDER_HINT}"
+            )
+    return folder
+
+
+def _alive(pid: int) -> bool:
+    """Whether another process ``pid`` exists (its temporary files are its own)."""
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:
+        return True  # it exists, owned by someone else
+    return True
+
+
+def _tidy_run_folder(folder: str, keep: Sequence[str], bus_logs: bool) -> None:
+    """Remove the earlier run's files that this run did not write again (its bus log only
+    when ``bus_logs``: a hil run writes its own), and temporary files of finished processes."""
+    kept = {os.path.abspath(f) for f in keep}
+    for name in os.listdir(folder):
+        m = RUN_FILE.fullmatch(name)
+        path = os.path.abspath(os.path.join(folder, name))
+        if m is None or path in kept or not os.path.isfile(path):
+            continue
+        if m.group(3) is not None and _alive(int(m.group(3))):
+            continue  # another process is writing it
+        if m.group(3) is None and m.group(1) in BUS_LOGS and not bus_logs:
+            continue
+        with contextlib.suppress(OSError):
+            os.remove(path)
 
 
 def curve(correct: np.ndarray, window: int) -> list[float]:

@@ -12,6 +12,11 @@ that shows it always match.
   (0.0.0.0) unless told otherwise; here both servers bind 127.0.0.1 unless ``--bind``
   names another address. It prints the address to open and stops cleanly on Ctrl-C or
   SIGTERM.
+
+Stopping: a Ctrl-C or SIGTERM to ``animat view`` stops the viewer it started (SIGINT, as a
+Ctrl-C would, then SIGTERM, then a kill). The viewer inherits the signals ``animat view``
+ignores: when SIGINT is ignored (a background job of a non-interactive shell) it is stopped
+by SIGTERM at once.
 """
 
 from __future__ import annotations
@@ -28,6 +33,8 @@ import tempfile
 import time
 from collections.abc import Callable
 from urllib.parse import quote
+
+from animat import interrupts
 
 #: Default ports: the web viewer (HTTP) and its gRPC server (rerun's defaults).
 WEB_PORT = 9090
@@ -140,11 +147,13 @@ def _wait_listening(bind: str, port: int, proc: subprocess.Popen, timeout: float
     return False
 
 
-def _stop(proc: subprocess.Popen, grace: float = 5.0) -> None:
-    """Stop the viewer: SIGINT (what Ctrl-C sends), then SIGTERM, then kill."""
+def _stop(proc: subprocess.Popen, grace: float = 5.0, sigint: bool = True) -> None:
+    """Stop the viewer: SIGINT (what Ctrl-C sends; only when ``sigint``: the viewer does not
+    ignore it), then SIGTERM, then kill, each after ``grace`` seconds."""
     if proc.poll() is not None:
         return
-    sigs = [signal.SIGTERM] if sys.platform.startswith("win") else [signal.SIGINT, signal.SIGTERM]
+    sigint = sigint and not sys.platform.startswith("win")
+    sigs = [signal.SIGINT, signal.SIGTERM] if sigint else [signal.SIGTERM]
     for sig in sigs:
         with contextlib.suppress(ProcessLookupError):
             proc.send_signal(sig)
@@ -155,24 +164,6 @@ def _stop(proc: subprocess.Popen, grace: float = 5.0) -> None:
             continue
     proc.kill()
     proc.wait()
-
-
-@contextlib.contextmanager
-def _terminate_as_interrupt():
-    """Turn SIGTERM into KeyboardInterrupt while the viewer runs (main thread only)."""
-
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    try:
-        previous = signal.signal(signal.SIGTERM, handler)
-    except ValueError:  # not the main thread
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _last_line(log_path: str) -> str:
@@ -190,23 +181,30 @@ def _last_line(log_path: str) -> str:
 def _run(cmd: list[str], on_ready: Callable[[subprocess.Popen], bool]) -> int:
     """Run the viewer until it exits, Ctrl-C or SIGTERM; its log goes to a temporary file."""
     with tempfile.NamedTemporaryFile("w+", prefix="animat-view-", suffix=".log") as log:
-        with _terminate_as_interrupt():
-            proc = subprocess.Popen(
-                cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT
-            )
+        # Ctrl-C and SIGTERM raise here (a stop the user asked for: exit 0); the viewer
+        # inherits an ignored SIGINT, so then only SIGTERM reaches it.
+        sigint = signal.getsignal(signal.SIGINT) is not signal.SIG_IGN
+        proc: subprocess.Popen | None = None
+        with interrupts.guarded():
             try:
+                with interrupts.deferred():  # started and known, or not started
+                    proc = subprocess.Popen(
+                        cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT
+                    )
                 if not on_ready(proc):
-                    _stop(proc)
+                    _stop(proc, sigint=sigint)
                     raise ViewerError(
                         f"the rerun viewer did not start: {_last_line(log.name) or 'no output'}"
                     )
                 code = proc.wait()
             except KeyboardInterrupt:
-                _stop(proc)
+                if proc is not None:
+                    _stop(proc, sigint=sigint)
                 print("animat: viewer stopped", flush=True)
                 return 0
             finally:
-                _stop(proc)
+                if proc is not None:
+                    _stop(proc, sigint=sigint)
         if code != 0:
             raise ViewerError(f"the rerun viewer failed: {_last_line(log.name) or f'exit {code}'}")
     return 0

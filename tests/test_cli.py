@@ -3,9 +3,10 @@
 import csv
 import json
 import math
-import subprocess
+import os
 import sys
 
+import procs
 import pytest
 
 from animat.cli import main
@@ -202,11 +203,93 @@ def test_malformed_mjcf(tmp_path, capsys):
 
 
 def test_subprocess_error_has_no_traceback():
-    proc = subprocess.run(
-        [sys.executable, "-m", "animat", "run", "light-circle", "--set", "light.radius=-1"],
-        capture_output=True,
-        text=True,
-        timeout=120,
+    proc = procs.run(
+        [sys.executable, "-m", "animat", "run", "light-circle", "--set", "light.radius=-1"]
     )
     assert proc.returncode == 2
     assert proc.stderr.strip() == "animat: error: light.radius must be > 0, got -1.0"
+
+
+# -- output paths and run folders (issue 11) -------------------------------------------------
+
+
+@pytest.fixture
+def no_episode(monkeypatch):
+    """Any episode that starts fails the test: the checks come before it."""
+    import animat.runner
+
+    def started(*args, **kwargs):
+        raise AssertionError("the episode started before the output path was checked")
+
+    monkeypatch.setattr(animat.runner, "SimRobot", started)
+
+
+@pytest.fixture
+def a_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "run"
+    assert main(["run", "light-circle", "--cycles", "5", "--out", str(out), "--no-record"]) == 0
+    return out
+
+
+def one_line(err, needle):
+    assert needle in err and err.count("\n") == 1 and "Traceback" not in err, err
+
+
+def test_run_out_must_be_a_folder_it_can_write(tmp_path, capsys, no_episode):
+    afile = tmp_path / "afile"
+    afile.write_text("mine\n")
+    for out, needle in (
+        (afile, f"{afile} is a file, not a folder"),
+        (afile / "sub", f"{afile / 'sub'} cannot be made: {afile} is a file"),
+        ("/proc/animat-run", "cannot write to /proc"),
+    ):
+        code, _, err = run_cli(capsys, "run", "light-circle", "--out", str(out))
+        assert code == 2, err
+        one_line(err, needle)
+        assert "--out" in err
+    assert afile.read_text() == "mine\n"
+
+
+def test_record_and_replay_paths_are_checked_first(tmp_path, capsys, a_run, no_episode):
+    folder = tmp_path / "dir.rrd"
+    folder.mkdir()
+    for path, needle in (("/proc/x.rrd", "cannot write to /proc"),
+                         (str(folder), f"{folder} is a folder, not a file")):  # fmt: skip
+        code, _, err = run_cli(
+            capsys, "run", "light-circle", "--record", path, "--out", str(tmp_path / "r")
+        )
+        assert code == 2, err
+        one_line(err, needle)
+        code, _, err = run_cli(capsys, "replay", str(a_run), "-o", path)
+        assert code == 2, err
+        one_line(err, needle)
+    assert not (tmp_path / "r").exists()
+    assert sorted(os.listdir(a_run)) == ["episode.csv", "metrics.json", "ruleset.json"]
+
+
+def test_a_run_replaces_every_file_of_the_earlier_run(tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", "light-circle", "--cycles", "20", "--out", str(out), "-q"]) == 0
+    assert main(["replay", str(out)]) == 0
+    (out / "notes.txt").write_text("mine\n")  # not a run's file: it stays
+    (out / "episode.csv.tmp999999999").write_text("left by a killed run\n")
+    (out / "metrics.json.tmp1").write_text("pid 1 is alive: its file\n")
+    assert {"episode.rrd", "replay.rrd", "ruleset.json"} <= set(os.listdir(out))
+    code = main(["run", "light-circle", "--cycles", "10", "--controller", "random", "--out",
+                 str(out), "--no-record", "-q"])  # fmt: skip
+    assert code == 0
+    capsys.readouterr()
+    assert sorted(os.listdir(out)) == [
+        "episode.csv", "metrics.json", "metrics.json.tmp1", "notes.txt"
+    ]  # fmt: skip
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["controller"] == "random" and m["cycles"] == 10
+    assert len(read_csv(out / "episode.csv")) == 10
+
+
+def test_a_run_refuses_a_folder_that_is_not_a_run_folder(tmp_path, capsys, no_episode):
+    (tmp_path / "thesis.tex").write_text("mine\n")
+    code, _, err = run_cli(capsys, "run", "light-circle", "--out", str(tmp_path))
+    assert code == 2
+    one_line(err, f"{tmp_path} is not empty (thesis.tex) and holds no run's files")
+    assert os.listdir(tmp_path) == ["thesis.tex"]

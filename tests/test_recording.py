@@ -11,6 +11,7 @@ import sys
 import time
 
 import numpy as np
+import procs
 import pytest
 
 from animat.cli import main
@@ -58,9 +59,7 @@ def read_csv(path):
 
 
 def rerun_cli(*args):
-    return subprocess.run(
-        [viewer_binary(), *args], capture_output=True, text=True, timeout=120, check=False
-    )
+    return procs.run([viewer_binary(), *args])
 
 
 def run_cli(capsys, *args):
@@ -295,34 +294,36 @@ def test_an_exception_leaves_a_valid_recording(tmp_path):
 def test_sigint_to_animat_run(tmp_path):
     """A real Ctrl-C (SIGINT) to `animat run`: exit 130, a valid .rrd, the csv agrees."""
     out = tmp_path / "run"
-    proc = subprocess.Popen(
+    # Its own process group, SIGINT at its default (the suite may run as a background job,
+    # with SIGINT ignored), the group killed at the end.
+    with procs.owned(
         [sys.executable, "-m", "animat", "run", "light-circle", "--controller", "oracle",
          "--cycles", "200000", "--out", str(out), "-q"],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    deadline = time.monotonic() + 120
-    tmp = None
-    while time.monotonic() < deadline and tmp is None:
-        time.sleep(0.05)
-        if out.exists():
-            tmp = next((p for p in os.listdir(out) if p.startswith("episode.rrd.tmp")), None)
-    assert tmp is not None, "the run never started recording"
-    # Past the first chunk of 1,000 cycles: the static scene (the blueprint) is ~150 kB and a
-    # chunk ~500 kB, so a file beyond 350 kB holds the first chunk.
-    while time.monotonic() < deadline and (out / tmp).stat().st_size < 350_000:
-        time.sleep(0.05)
-    assert (out / tmp).stat().st_size >= 350_000, "the first chunk never arrived"
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=60)
+    ) as proc:  # fmt: skip
+        deadline = time.monotonic() + 120
+        tmp = None
+        while time.monotonic() < deadline and tmp is None:
+            time.sleep(0.05)
+            if out.exists():
+                tmp = next((p for p in os.listdir(out) if p.startswith("episode.rrd.tmp")), None)
+        assert tmp is not None, "the run never started recording"
+        # Past the first chunk of 1,000 cycles: the static scene (the blueprint) is ~150 kB
+        # and a chunk ~500 kB, so a file beyond 350 kB holds the first chunk.
+        while time.monotonic() < deadline and (out / tmp).stat().st_size < 350_000:
+            time.sleep(0.05)
+        assert (out / tmp).stat().st_size >= 350_000, "the first chunk never arrived"
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert "interrupted" in err
     assert rerun_cli("rrd", "verify", str(out / "episode.rrd")).returncode == 0
     rows = read_csv(out / "episode.csv")
     n = len(read_rrd(out / "episode.rrd")["/world/robot"]["cycle"])
     assert n >= 1000
-    # The runner counts a cycle after its hooks ran: a Ctrl-C landing in that gap of a few
-    # bytecodes leaves the recording one cycle ahead of the csv (see README).
-    assert n - len(rows) in (0, 1)
+    # A signal stops the loop between two cycles: every file holds the same cycles.
+    assert n == len(rows) == json.loads((out / "metrics.json").read_text())["cycles"]
+    assert not [p for p in os.listdir(out) if ".tmp" in p]
 
 
 class FakeLCS(Controller):

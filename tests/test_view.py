@@ -10,6 +10,7 @@ import sys
 import time
 import urllib.request
 
+import procs
 import pytest
 import rerun
 
@@ -95,25 +96,38 @@ def listening(pids):
     return found
 
 
-def start_web(rrd, *extra):
-    port, grpc = free_port(), free_port()
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "animat", "view", str(rrd), "--web", "--port", str(port),
-         "--grpc-port", str(grpc), *extra],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    line = proc.stdout.readline()  # blocks until the servers listen (or the command fails)
-    if "serving" not in line:
-        proc.kill()
-        out, err = proc.communicate()
-        pytest.fail(f"no address printed: {line!r} {out!r} {err!r}")
-    return proc, port, grpc, line
+@pytest.fixture
+def web(rrd):
+    """``start(*extra, ignore_sigint=False)`` serves ``rrd`` in an owned process group (the
+    group is killed at the end); returns (proc, port, grpc, the printed line)."""
+    started = []
+
+    def start(*extra, ignore_sigint=False):
+        port, grpc = free_port(), free_port()
+        proc = procs.start(
+            [sys.executable, "-m", "animat", "view", str(rrd), "--web", "--port", str(port),
+             "--grpc-port", str(grpc), *extra],
+            ignore_sigint=ignore_sigint, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        started.append(proc)
+        line = proc.stdout.readline()  # blocks until the servers listen (or the command fails)
+        if "serving" not in line:
+            procs.kill_group(proc)
+            pytest.fail(f"no address printed: {line!r} {proc.stderr.read()!r}")
+        return proc, port, grpc, line
+
+    try:
+        yield start
+    finally:
+        for proc in started:
+            procs.kill_group(proc)
 
 
 @pytest.mark.skipif(not LINUX, reason="reads sockets from /proc")
 @pytest.mark.parametrize("stop", [signal.SIGTERM, signal.SIGINT])
-def test_web_viewer_serves_on_loopback_and_stops_cleanly(rrd, stop):
-    proc, port, grpc, line = start_web(rrd)
+def test_web_viewer_serves_on_loopback_and_stops_cleanly(web, stop):
+    proc, port, grpc, line = web()
     try:
         url = re.search(r"(http://\S+)", line).group(1)
         assert url.startswith(f"http://127.0.0.1:{port}/?url=")
@@ -137,13 +151,32 @@ def test_web_viewer_serves_on_loopback_and_stops_cleanly(rrd, stop):
         out, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     assert "stopped" in out
-    deadline = time.monotonic() + 10  # the children exit with their parent: wait for it
+    assert_stopped(kids, port, grpc)
+
+
+def assert_stopped(kids, port, grpc, within=10.0):
+    deadline = time.monotonic() + within  # the children exit with their parent: wait for it
     while time.monotonic() < deadline and [k for k in kids if _alive(k)]:
         time.sleep(0.05)
     assert not [k for k in kids if _alive(k)]
     for p in (port, grpc):
         with socket.socket() as s:
             assert s.connect_ex(("127.0.0.1", p)) != 0
+
+
+@pytest.mark.skipif(not LINUX, reason="reads processes from /proc")
+def test_web_viewer_started_with_sigint_ignored_stops_on_sigterm_within_2_s(web):
+    """A background job of a non-interactive shell: SIGINT ignored, inherited by the rerun
+    server too. SIGTERM still stops both, within 2 s."""
+    proc, port, grpc, _ = web(ignore_sigint=True)
+    kids = descendants(proc.pid)
+    assert kids
+    t0 = time.monotonic()
+    proc.send_signal(signal.SIGTERM)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0 and "stopped" in out, err
+    assert_stopped(kids, port, grpc, within=max(0.0, 2.0 - (time.monotonic() - t0)))
+    assert time.monotonic() - t0 < 2.0
 
 
 def _alive(pid):
