@@ -10,8 +10,10 @@ seed give a byte-identical file.
 from __future__ import annotations
 
 import csv
+import io
 import math
 import os
+import stat
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -93,16 +95,74 @@ class Episode:
     rows: list[Row]
 
 
+#: Largest absolute position or distance (m) a row may hold: far beyond any arena.
+MAX_COORDINATE = 1e6
+#: Widest message a row may hold (bits; the widest modality has 6, a monolithic input 20).
+MAX_MESSAGE_BITS = 62
+_BITS = frozenset("01")
+
+
+def read_text(path: str | os.PathLike, what: str) -> str:
+    """A regular file's text (UTF-8), refusing a folder, FIFO or device before reading.
+
+    Raises:
+        FileNotFoundError: No such file (the message names it).
+        PermissionError: It cannot be read.
+        ValueError: It is not a regular UTF-8 file, or reading it fails.
+    """
+    name = os.fspath(path)
+    try:
+        fd = os.open(name, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no {what} {name} (no such file)") from None
+    except PermissionError:
+        raise PermissionError(f"cannot read {what} {name}: permission denied") from None
+    except OSError as exc:
+        raise ValueError(f"cannot open {what} {name}: {exc.strerror or exc}") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ValueError(f"{name} is not a regular file; {what} must be a file")
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            data = fh.read()
+    except OSError as exc:
+        raise ValueError(f"cannot read {what} {name}: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{name} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+
+
+def _number(text: str, what: str) -> float:
+    v = float(text)
+    if not math.isfinite(v) or abs(v) > MAX_COORDINATE:
+        raise ValueError(f"{what} {text!r} is not a finite number within +-{MAX_COORDINATE:g}")
+    return v
+
+
+def _bits(text: str, width: int, what: str) -> int:
+    if len(text) != width or not _BITS.issuperset(text):
+        raise ValueError(f"{what} {text[:20]!r} is not a {width}-bit string of 0 and 1")
+    return int(text, 2)
+
+
 def read_episode(path: str | os.PathLike) -> Episode:
     """Parse an ``episode.csv`` written by :class:`EpisodeCsv`.
 
+    Every cell is checked: cycles are whole numbers, positions, distances and rewards finite
+    numbers (within :data:`MAX_COORDINATE`), the motor a 4-bit string and every message a
+    bit string of its column's width (the first row's, at most :data:`MAX_MESSAGE_BITS`).
+
     Raises:
         FileNotFoundError: when the file is missing.
-        ValueError: naming the line that is malformed, or when it has no header.
+        ValueError: naming the line that is malformed, when it has no header, or when the
+            file is not a regular UTF-8 file.
     """
     path = os.fspath(path)
-    with open(path, newline="", encoding="utf-8") as fh:
-        reader = csv.reader(fh)
+    text = read_text(path, "episode file")
+    reader = csv.reader(io.StringIO(text, newline=""))
+    try:
         try:
             header = next(reader)
         except StopIteration:
@@ -110,31 +170,53 @@ def read_episode(path: str | os.PathLike) -> Episode:
                 f"{path} is empty; it must have the columns animat run writes"
             ) from None
         lines = list(reader)
+    except csv.Error as exc:
+        raise ValueError(
+            f"{path} line {reader.line_num} is not a CSV row animat run writes ({exc})"
+        ) from None
     names = tuple(c[4:] for c in header if c.startswith("msg_"))
     sources = tuple(c[5:] for c in header if c.startswith("dist_"))
     need = columns(sources, names)
     if header != need:
         raise ValueError(f"{path}: unexpected header {header[:8]}...; expected {need[:8]}...")
     col = {c: i for i, c in enumerate(header)}
-    widths = {m: len(lines[0][col[f"msg_{m}"]]) for m in names} if lines else {}
+    widths: dict[str, int] = {}
+    if lines:
+        first = lines[0]
+        for m in names:
+            k = col[f"msg_{m}"]
+            w = len(first[k]) if k < len(first) else 0
+            if not 1 <= w <= MAX_MESSAGE_BITS:
+                raise ValueError(
+                    f"{path} line 2: msg_{m} must be a bit string of 1..{MAX_MESSAGE_BITS} "
+                    "bits; it must have the columns animat run writes"
+                )
+            widths[m] = w
     rows = []
     for lineno, cells in enumerate(lines, start=2):
         try:
             if len(cells) != len(header):
                 raise ValueError(f"{len(cells)} cells for {len(header)} columns")
+            if not (cells[0].isascii() and cells[0].isdigit() and len(cells[0]) <= 15):
+                raise ValueError(f"cycle {cells[0][:20]!r} is not a whole number")
             rows.append(
                 Row(
                     cycle=int(cells[0]),
-                    robot=(float(cells[1]), float(cells[2])),
-                    motor=int(cells[3], 2),
+                    robot=(_number(cells[1], "robot_x"), _number(cells[2], "robot_y")),
+                    motor=_bits(cells[3], 4, "motor"),
                     correct=cells[4] == "1",
-                    reward=float(cells[5]),
+                    reward=_number(cells[5], "reward"),
                     behaviour=cells[6],
                     sources={
-                        s: (float(cells[col[f"{s}_x"]]), float(cells[col[f"{s}_y"]]))
+                        s: (
+                            _number(cells[col[f"{s}_x"]], f"{s}_x"),
+                            _number(cells[col[f"{s}_y"]], f"{s}_y"),
+                        )
                         for s in sources
                     },
-                    messages={m: int(cells[col[f"msg_{m}"]], 2) for m in names},
+                    messages={
+                        m: _bits(cells[col[f"msg_{m}"]], widths[m], f"msg_{m}") for m in names
+                    },
                 )
             )
         except (TypeError, ValueError) as exc:

@@ -56,6 +56,36 @@ class ValidatedConfig:
             raise ValueError(f"config.{m.group(1) if m else '?'}: {exc}") from None
 
 
+#: The deepest nesting of objects and lists a rule set may have (its own fields nest 7 deep).
+MAX_DEPTH = 64
+
+
+def check_depth(obj: Any, what: str = "rule set", limit: int = MAX_DEPTH) -> None:
+    """Refuse objects and lists nested deeper than ``limit`` (checked without recursion).
+
+    Raises:
+        ValueError: Saying how deep the nesting may be.
+    """
+    stack = [(obj, 1)]
+    pop, push = stack.pop, stack.append
+    while stack:
+        o, depth = pop()
+        if isinstance(o, dict | list | tuple):
+            children = o.values() if isinstance(o, dict) else o
+        elif isinstance(o, Mapping):
+            children = o.values()
+        else:
+            continue
+        if depth > limit:
+            raise ValueError(
+                f"{what}: objects and lists nest deeper than {limit} levels; a rule set's own "
+                "fields nest at most 7 deep"
+            )
+        for c in children:
+            if not isinstance(c, str | int | float | bool | None):
+                push((c, depth + 1))
+
+
 def check_module_keys(d: Any, what: str) -> None:
     """A saved learner module has ``config`` and ``classifiers`` (and maybe ``state``).
 
@@ -64,6 +94,7 @@ def check_module_keys(d: Any, what: str) -> None:
     """
     if not isinstance(d, Mapping):
         raise ValueError(f"an {what} must be a dict, got {type(d).__name__}")
+    check_depth(d, what)
     for key in ("config", "classifiers"):
         if key not in d:
             raise ValueError(f"{what}: missing key {key!r}")

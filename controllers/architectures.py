@@ -44,7 +44,7 @@ import numpy as np
 from contract import STAY, motor_message, motor_vector
 from controllers.base import Controller, Decision, ModuleSpec, Proposal
 from controllers.learner import Learner, make_learner, sized
-from controllers.ruleset import ruleset_from_dict, ruleset_to_dict
+from controllers.ruleset import RuleSet, ruleset_from_dict, ruleset_to_dict
 
 #: Excitation of a module for the coordinator's 2-bit codes 00, 01, 10, 11 (the default).
 EXCITATION_LEVELS = (0.25, 0.5, 0.75, 1.0)
@@ -446,6 +446,24 @@ def from_dict(
         ValueError: naming the bad field.
     """
     rs = ruleset_from_dict(d, rng, backend=backend)
+    return from_ruleset(rs)
+
+
+#: The keys of a rule set's ``layout`` and of its ``params``.
+LAYOUT_KEYS = ("modules", "coordinator", "params")
+PARAM_KEYS = ("stay_below", "excitation_levels")
+
+
+def from_ruleset(rs: RuleSet) -> Architecture:
+    """The architecture a loaded rule set (:class:`~controllers.ruleset.RuleSet`) describes.
+
+    Its ``layout`` must name the modules (each once, each with a learner of the right
+    widths), the architecture's own coordinator (or none) and only known parameters; a
+    monolithic rule set may name its ``inputs`` instead.
+
+    Raises:
+        ValueError: naming the bad field.
+    """
     if rs.architecture not in ARCHITECTURES:
         raise ValueError(
             f"architecture: expected one of {', '.join(ARCHITECTURES)}, got {rs.architecture!r}"
@@ -459,6 +477,14 @@ def from_dict(
         return Monolithic([spec], rs.modules)
     if not isinstance(layout, Mapping) or not isinstance(layout.get("modules"), list):
         raise ValueError("layout: a rule set of an architecture needs layout.modules")
+    unknown = [k for k in layout if k not in LAYOUT_KEYS]
+    if unknown:
+        raise ValueError(f"layout: unknown key(s) {unknown}; a layout has {', '.join(LAYOUT_KEYS)}")
+    if layout.get("coordinator", cls.coordinator_name) != cls.coordinator_name:
+        raise ValueError(
+            f"layout.coordinator: a {cls.architecture} architecture's is "
+            f"{cls.coordinator_name!r}, got {layout['coordinator']!r}"
+        )
     specs = [ModuleSpec.from_dict(m) for m in layout["modules"]]
     missing = [s.name for s in specs if s.name not in rs.modules]
     if cls.coordinator_name and cls.coordinator_name not in rs.modules:
@@ -468,6 +494,11 @@ def from_dict(
     params = layout.get("params") or {}
     if not isinstance(params, Mapping):
         raise ValueError("layout.params: must be an object")
+    unknown = [k for k in params if k not in PARAM_KEYS]
+    if unknown:
+        raise ValueError(
+            f"layout.params: unknown key(s) {unknown}; the parameters are {', '.join(PARAM_KEYS)}"
+        )
     return cls(specs, rs.modules, params)
 
 

@@ -706,7 +706,7 @@ class ClassifierSystem(Learner):
         unknown = sorted(str(k) for k in st if k not in (*keys, "experience"))
         if unknown:
             raise ValueError(f"state: unknown key(s) {unknown}")
-        cycle = check_int(st["cycle"], "state.cycle", 0, None)
+        cycle = check_int(st["cycle"], "state.cycle", 0, 2**62)  # the kernels' int64
         ga_clock = check_int(st["ga_clock"], "state.ga_clock", 0, cfg.ga_period)
         if not isinstance(st["learning"], bool):
             raise ValueError("state.learning: must be true or false")
@@ -746,5 +746,5 @@ class ClassifierSystem(Learner):
             if not isinstance(exp, list) or len(exp) != n:
                 raise ValueError(f"state.experience: must be a list of {n} counts")
             self.experience[:] = [
-                check_int(x, f"state.experience[{i}]", 0, None) for i, x in enumerate(exp)
+                check_int(x, f"state.experience[{i}]", 0, 2**62) for i, x in enumerate(exp)
             ]

@@ -9,7 +9,10 @@ Shape (see ``docs/architecture.md``, "Rule sets")::
 
 Each module says its learner kind; a module without ``kind`` is a strength LCS (rule sets
 written before the accuracy kind existed). :func:`ruleset_to_dict` writes it and
-:func:`ruleset_from_dict` validates and loads it, raising ``ValueError`` naming the field.
+:func:`ruleset_from_dict` validates and loads it, raising ``ValueError`` naming the field:
+also the ``layout`` of one of :mod:`controllers.architectures`' architectures (or a
+monolithic rule set's older ``inputs``), by building the architecture, and no input nests
+deeper than :data:`MAX_DEPTH` (so a crafted file cannot exhaust the interpreter's stack).
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from controllers._config import MAX_DEPTH, check_depth  # noqa: F401 - MAX_DEPTH: public here
 from controllers.learner import Learner, learner_from_dict
 
 #: The envelope's ``format`` value.
@@ -89,11 +93,18 @@ def ruleset_from_dict(
     Returns:
         The :class:`RuleSet`; modules keep the envelope's order.
 
+    An envelope of one of the architectures (``controllers.ARCHITECTURES``) that has a
+    ``layout`` (or, monolithic, the older ``inputs``) must describe that architecture
+    fully: it is built from the loaded learners (as ``controllers.from_dict`` does), so a
+    bad layout is refused here. The layout of another architecture is kept as it is.
+
     Raises:
-        ValueError: Naming the bad field (``format``, ``version``, ``modules.<name>...``).
+        ValueError: Naming the bad field (``format``, ``version``, ``modules.<name>...``,
+            ``layout...``), or for nesting deeper than :data:`MAX_DEPTH`.
     """
     if not isinstance(d, Mapping):
         raise ValueError(f"a rule set must be a dict, got {type(d).__name__}")
+    check_depth(d)
     for key in ENVELOPE_KEYS:
         if key not in d:
             raise ValueError(f"rule set: missing key {key!r}")
@@ -126,4 +137,11 @@ def ruleset_from_dict(
         except ValueError as exc:
             raise ValueError(f"modules.{name}: {exc}") from None
     extra = {k: v for k, v in d.items() if k not in ENVELOPE_KEYS}
-    return RuleSet(arch, out, extra)
+    rs = RuleSet(arch, out, extra)
+    from controllers import architectures  # here: architectures imports this module
+
+    if arch in architectures.ARCHITECTURES and (
+        "layout" in extra or (arch == "monolithic" and "inputs" in extra)
+    ):
+        architectures.from_ruleset(rs)  # the layout must build the architecture
+    return rs

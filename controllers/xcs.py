@@ -113,6 +113,10 @@ _STATE_KEYS = (
 )
 
 
+#: Largest count or clock a saved XCS may hold (its kernels count in int64).
+_MAX_COUNT = 2**62
+
+
 @register
 class XCSClassifierSystem(Learner):
     """One XCS (see the module docstring for the step, the exploration and the randomness).
@@ -612,9 +616,9 @@ class XCSClassifierSystem(Learner):
             if f == 0.0:  # XCS keeps fitness > 0; a zero-fitness niche would predict 0
                 raise ValueError(f"{where}.fitness: must be > 0 (XCS fitness lies in (0, 1])")
             num = check_int(entry["numerosity"], f"{where}.numerosity", 1, cfg.population_size)
-            exp = check_int(entry["experience"], f"{where}.experience", 0, None)
+            exp = check_int(entry["experience"], f"{where}.experience", 0, _MAX_COUNT)
             a = check_finite(entry["as_size"], f"{where}.as_size", 1.0)
-            ts = check_int(entry["time_stamp"], f"{where}.time_stamp", 0, None)
+            ts = check_int(entry["time_stamp"], f"{where}.time_stamp", 0, _MAX_COUNT)
             total += num
             if total > cfg.population_size:
                 raise ValueError(
@@ -639,7 +643,7 @@ class XCSClassifierSystem(Learner):
         iv, ci = self._iv, self._ci
         n = self.n_macro
         newest = int(ci[:n, X.C_TS].max()) if n else 0
-        time = check_int(st["time"], "state.time", newest, None)
+        time = check_int(st["time"], "state.time", newest, _MAX_COUNT)
         for key in ("learning", "explored", "pending"):
             if not isinstance(st[key], bool):
                 raise ValueError(f"state.{key}: must be true or false")
@@ -670,7 +674,7 @@ class XCSClassifierSystem(Learner):
             raise ValueError("state.pending: only a multi-step XCS (config.gamma > 0) pends")
         racc = check_finite(st["reward"], "state.reward")
         counters = [
-            check_int(st[key], f"state.{key}", 0, None)
+            check_int(st[key], f"state.{key}", 0, _MAX_COUNT)
             for key in ("covered", "ga_events", "subsumed", "deleted")
         ]
         us = st["uniforms"]

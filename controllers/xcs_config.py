@@ -138,6 +138,14 @@ class XCSConfig(ValidatedConfig):
             "theta_mna",
             f"use 0 (all {used} actions in use) or 1..{used}",
         )
+        mna = self.theta_mna or used
+        need(
+            self.population_size >= mna,
+            "population_size",
+            f"use at least {mna}, the distinct actions covering puts in every match set "
+            f"(theta_mna, 0 = all {used} in use; or lower theta_mna): with fewer, covering "
+            "deletes what it covered and never ends",
+        )
         for name in ("beta", "alpha", "tau"):
             need(0.0 < getattr(self, name) <= 1.0, name, "use a value in (0, 1]")
         need(
@@ -157,7 +165,11 @@ class XCSConfig(ValidatedConfig):
             "use 0 (single-step) or a discount in (0, 1) for multi-step tasks",
         )
         for name in ("theta_ga", "theta_del", "theta_sub"):
-            need(getattr(self, name) >= 0, name, "use a non-negative number of steps")
+            need(
+                0 <= getattr(self, name) <= 2**62,
+                name,
+                "use a non-negative number of steps, at most 2**62",
+            )
         for name in ("chi", "mu", "delta", "p_hash", "p_explr"):
             need(0.0 <= getattr(self, name) <= 1.0, name, "use a probability in [0, 1]")
         need(self.error_init >= 0.0, "error_init", "use a non-negative error (B&W: 0)")

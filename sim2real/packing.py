@@ -135,6 +135,7 @@ from __future__ import annotations
 
 import json
 import os
+import stat
 import struct
 import zlib
 from collections.abc import Callable, Mapping
@@ -146,7 +147,7 @@ import numpy as np
 from controllers import Rule, ruleset_from_dict
 from controllers.learner import DEFAULT_KIND
 from controllers.rules import MAX_BITS, unmask
-from controllers.ruleset import ENVELOPE_KEYS, RULESET_FORMAT, RULESET_VERSION
+from controllers.ruleset import ENVELOPE_KEYS, MAX_DEPTH, RULESET_FORMAT, RULESET_VERSION
 from controllers.xcs_config import MAX_ACTION_BITS, XCSConfig
 
 #: First bytes of every rule-set binary.
@@ -223,9 +224,15 @@ def validate_ruleset(ruleset: Mapping[str, Any]) -> dict[str, Any]:
 def load_ruleset(source: str | os.PathLike | Mapping[str, Any] | bytes) -> dict[str, Any]:
     """A validated rule-set dict from a path (JSON or binary), a dict or packed bytes.
 
+    A path must name a regular file (a folder, a FIFO or a device is refused before it is
+    read, so nothing blocks).
+
     Raises:
-        ValueError: The file is not JSON nor a rule-set binary, or the rule set is invalid.
-        FileNotFoundError: The path does not exist.
+        ValueError: The file is not JSON nor a rule-set binary, not a regular file, or the
+            rule set is invalid (a binary's checks raise :class:`PackError`).
+        FileNotFoundError: The path does not exist (the message names it).
+        PermissionError: The file cannot be read (the message names it).
+        TypeError: ``source`` is none of these.
     """
     if isinstance(source, bytes | bytearray):
         return unpack_ruleset(bytes(source))
@@ -236,17 +243,54 @@ def load_ruleset(source: str | os.PathLike | Mapping[str, Any] | bytes) -> dict[
             "a rule set is a path, a dict or packed bytes, got " + type(source).__name__
         )
     path = Path(source)
-    data = path.read_bytes()
+    data = read_regular_file(path, "rule set")
     if data[:4] == MAGIC:
         return unpack_ruleset(data)
     try:
         obj = json.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: neither a JSON rule set nor a rule-set binary ({exc})") from None
+    except RecursionError:
+        raise ValueError(
+            f"{path}: its JSON nests too deep to be a rule set (at most {MAX_DEPTH} levels)"
+        ) from None
     try:
         return validate_ruleset(obj)
     except ValueError as exc:
         raise ValueError(f"{path}: {exc}") from None
+
+
+def read_regular_file(path: str | os.PathLike, what: str) -> bytes:
+    """The bytes of a regular file, refusing anything else before reading it.
+
+    The file is opened without blocking and checked with ``fstat``: a folder, a FIFO, a
+    socket or a device is refused (reading a FIFO would wait for a writer forever).
+
+    Raises:
+        FileNotFoundError: No such file (the message names it and ``what``).
+        PermissionError: It cannot be read.
+        ValueError: It is not a regular file, or reading it fails.
+    """
+    name = os.fspath(path)
+    try:
+        fd = os.open(name, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+    except FileNotFoundError:
+        raise FileNotFoundError(f"no {what} file {name} (no such file)") from None
+    except PermissionError:
+        raise PermissionError(f"cannot read the {what} file {name}: permission denied") from None
+    except OSError as exc:
+        raise ValueError(f"cannot open the {what} file {name}: {exc.strerror or exc}") from None
+    try:
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode):
+            kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file"
+            raise ValueError(f"{name} is {kind}; the {what} must be a file")
+        with os.fdopen(fd, "rb", closefd=False) as fh:
+            return fh.read()
+    except OSError as exc:
+        raise ValueError(f"cannot read the {what} file {name}: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
 
 
 # ----------------------------------------------------------------------------------------
@@ -1044,6 +1088,10 @@ def unpack_ruleset(blob: bytes) -> dict[str, Any]:
             raise TypeError("configs must be a list and extra an object")
     except (UnicodeDecodeError, ValueError, KeyError, TypeError) as exc:
         raise PackError("invalid_ruleset", f"metadata is not valid: {exc}") from None
+    except RecursionError:
+        raise PackError(
+            "invalid_ruleset", f"metadata nests too deep (at most {MAX_DEPTH} levels)"
+        ) from None
     if len(configs) != n_mod:
         raise PackError(
             "invalid_ruleset", f"metadata has {len(configs)} configs for {n_mod} modules"

@@ -109,7 +109,7 @@ def accuracy_module(draw):
     """An accuracy module by the contract: unique rules, numerosities within N."""
     cb, ab = draw(st.integers(1, 12)), draw(st.integers(1, 5))
     n_actions = draw(st.integers(0, 2**ab))
-    size = draw(st.integers(1, 40))
+    size = draw(st.integers(n_actions or 2**ab, 40))  # covering needs room for every action
     cfg = XCSConfig(condition_bits=cb, action_bits=ab, population_size=size, n_actions=n_actions,
                     payoff_range=draw(st.sampled_from([3.0, 1000.0])))  # fmt: skip
     keys = draw(st.lists(st.tuples(st.text("01*", min_size=cb, max_size=cb),
@@ -420,7 +420,7 @@ def test_accuracy_record_layout_byte_by_byte():
     c1 = {"rule": "**** -> 1001", "prediction": 1.0 + 2.0**-20, "error": 0.0,
           "fitness": 1e-12, "numerosity": 1, "experience": 0, "as_size": 1.0,
           "time_stamp": 2**32 - 1}  # fmt: skip
-    rs = {"format": "animat-ruleset", "version": 1, "architecture": "monolithic",
+    rs = {"format": "animat-ruleset", "version": 1, "architecture": "test",
           "modules": {"lcs": {"kind": "accuracy", "config": cfg.to_dict(),
                               "classifiers": [c0, c1]}}, "layout": {"k": 1}}  # fmt: skip
     blob = pack_ruleset(rs)
@@ -474,12 +474,12 @@ def test_fitness_rounds_to_nearest_but_a_positive_one_never_to_zero():
 
 def _small_accuracy_binary() -> bytes:
     """3 classifiers of a 4-bit XCS with 10 actions in use and N = 10 (numerosities 2+1+3)."""
-    cfg = XCSConfig(population_size=10, n_actions=10, payoff_range=3.0)
+    cfg = XCSConfig(population_size=10, n_actions=10, theta_mna=2, payoff_range=3.0)
     rules = ["1*0* -> 0101", "0000 -> 0001", "**** -> 1001"]
     classifiers = [{"rule": r, "prediction": 1.0, "error": 0.0, "fitness": 0.5,
                     "numerosity": n, "experience": 1, "as_size": 3.0, "time_stamp": 1}
                    for r, n in zip(rules, (2, 1, 3), strict=True)]  # fmt: skip
-    return pack_ruleset({"format": "animat-ruleset", "version": 1, "architecture": "monolithic",
+    return pack_ruleset({"format": "animat-ruleset", "version": 1, "architecture": "test",
                          "modules": {"lcs": {"kind": "accuracy", "config": cfg.to_dict(),
                                              "classifiers": classifiers}},
                          "layout": {}})  # fmt: skip
@@ -738,7 +738,9 @@ def test_c_header_of_a_mixed_rule_set_compiles_clean(tmp_path):
     assert rs["modules"]["coordinator"]["classifiers"] == []
     rs["modules"]["x"] = {
         "kind": "accuracy",
-        "config": XCSConfig(condition_bits=20, action_bits=12, population_size=5).to_dict(),
+        "config": XCSConfig(
+            condition_bits=20, action_bits=12, population_size=5, theta_mna=1
+        ).to_dict(),
         "classifiers": [{"rule": "1" * 20 + " -> " + "1" * 12, "prediction": -32768.0,
                          "error": 65535.99998, "fitness": 1.0, "numerosity": 5,
                          "experience": 2**32 - 1, "as_size": 1048575.9998,

@@ -150,7 +150,7 @@ def test_onboard_learning_on_receives_the_rewards(tmp_path):
         (["--drop", "1.5"], "--drop"),
         (["--latency-ms", "-1"], "--latency-ms"),
         (["--log", "bus.txt"], ".blf or .asc"),
-        (["--ruleset", "missing.json"], "No such file"),
+        (["--ruleset", "missing.json"], "no rule set file missing.json (no such file)"),
         (["--ruleset", "bad.bin"], "CRC-32 mismatch"),
     ],
 )

@@ -612,12 +612,14 @@ def test_ruleset_envelope_round_trip_and_errors():
     a = ClassifierSystem(LCSConfig(**dict(MUX, population_size=20)), rng(1))
     b = ClassifierSystem(LCSConfig(**CHAIN8), rng(2))
     drive(b, 50)
-    env = ruleset_to_dict({"light": a, "coord": b}, "hierarchical", layout={"x": 1})
+    env = ruleset_to_dict({"light": a, "coord": b}, "custom", layout={"x": 1})
     assert env["format"] == "animat-ruleset" and env["version"] == 1
-    assert env["architecture"] == "hierarchical" and env["layout"] == {"x": 1}
+    assert env["architecture"] == "custom" and env["layout"] == {"x": 1}
     rs = ruleset_from_dict(json.loads(json.dumps(env)), {"light": rng(), "coord": rng()})
-    assert rs.architecture == "hierarchical" and list(rs.modules) == ["light", "coord"]
-    assert rs.extra == {"layout": {"x": 1}}
+    assert rs.architecture == "custom" and list(rs.modules) == ["light", "coord"]
+    assert rs.extra == {"layout": {"x": 1}}  # another architecture's layout is kept as it is
+    with pytest.raises(ValueError, match="layout: a rule set of an architecture needs"):
+        ruleset_from_dict(dict(env, architecture="hierarchical"), rng())  # one of ours: built
     assert rs.modules["coord"].to_dict() == b.to_dict()
     with pytest.raises(ValueError, match="clash"):
         ruleset_to_dict({"a": a}, "x", version=2)

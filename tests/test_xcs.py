@@ -109,6 +109,9 @@ def test_config_wrong_type_is_type_error(field, value):
         (dict(fitness_init=0.0), ["XCSConfig.fitness_init", "(0, 1]"]),
         (dict(fitness_init=1.5), ["XCSConfig.fitness_init", "(0, 1]"]),
         (dict(population_size=0), ["XCSConfig.population_size"]),
+        # fewer micro-classifiers than actions to cover: covering would never end
+        (dict(population_size=8), ["XCSConfig.population_size=8", "at least 16", "theta_mna"]),
+        (dict(population_size=3, n_actions=4), ["XCSConfig.population_size", "at least 4"]),
         (dict(theta_sub=-1), ["XCSConfig.theta_sub", "non-negative"]),
         (dict(nu=math.inf), ["XCSConfig.nu", "finite"]),
     ],
@@ -118,6 +121,16 @@ def test_config_bad_value_is_value_error_naming_the_field(kwargs, words):
         XCSConfig(**kwargs)
     for w in words:
         assert w in str(exc.value)
+
+
+def test_a_small_population_with_few_actions_to_cover_learns_without_hanging():
+    """theta_mna below the actions in use lets a population smaller than them learn."""
+    xcs = XCSClassifierSystem(XCSConfig(condition_bits=4, population_size=4, theta_mna=2),
+                              np.random.default_rng(0))  # fmt: skip
+    for t in range(50):
+        xcs.step([t % 16])
+        xcs.reward(1.0)
+    assert 0 < xcs.telemetry()["micro"] <= 4
 
 
 def test_config_accepts_numpy_scalars_round_trips_and_resizes():
