@@ -9,9 +9,10 @@ retransmission: in lockstep it republishes without stepping), up to ``timeout_s`
 The host sends its own heartbeat every 100 ms (python-can's periodic send).
 
 :class:`OnboardController` is the host-side face of a rule set running *on the node*: its
-``decide`` asks the node to decide (``Decide``/``Decision``) and its ``reward`` forwards the
-trainer's payoff (``Reward``), so ``animat.runner.run_episode`` drives an onboard rule set
-like any other controller.
+``decide`` asks the node to decide (``Decide``/``Decision``; while the node is still
+building its controller it answers ``busy`` and the host asks again, up to
+:data:`BUILD_WAIT_S`) and its ``reward`` forwards the trainer's payoff (``Reward``), so
+``animat.runner.run_episode`` drives an onboard rule set like any other controller.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from controllers import Controller, Decision
 from robot.interface import Observation, RobotInterface
 from sim2real.protocol import (
     ALL_MODULES,
+    DECIDE_BUSY,
     DECIDE_OK,
     DECISION_TEXT,
     DECISIONS,
@@ -40,6 +42,10 @@ from sim2real.protocol import (
     InvalidFrame,
     Protocol,
 )
+
+#: How long :meth:`CanRobot.decide` asks again while the node answers ``busy`` (building the
+#: controller of a large rule set takes seconds).
+BUILD_WAIT_S = 60.0
 
 
 class CanTimeoutError(TimeoutError):
@@ -182,15 +188,23 @@ class CanRobot(RobotInterface):
     def decide(self) -> int:
         """The onboard rule set's motor message for the current observation.
 
+        While the node answers ``busy`` (its controller is being built, after
+        :meth:`set_onboard`) it is asked again, for up to :data:`BUILD_WAIT_S` seconds.
+
         Raises:
-            NodeError: If the node has no rule set, onboard execution is off or the decision
-                failed (the message says which).
+            NodeError: If the node has no rule set, onboard execution is off, the decision
+                failed or the node stayed busy (the message says which).
         """
-        self._seq = (self._seq + 1) & 0xFF
-        seq = self._seq
-        msg = self.proto.encode("Decide", Seq=seq)
-        sig = self._wait(msg, lambda name, s: name == "Decision" and s["Seq"] == seq)
-        status = int(sig["Status"])
+        give_up = time.monotonic() + BUILD_WAIT_S
+        while True:
+            self._seq = (self._seq + 1) & 0xFF
+            seq = self._seq
+            msg = self.proto.encode("Decide", Seq=seq)
+            sig = self._wait(msg, lambda name, s, seq=seq: name == "Decision" and s["Seq"] == seq)
+            status = int(sig["Status"])
+            if status != DECIDE_BUSY or time.monotonic() > give_up:
+                break
+            self._pause(min(self.retry_s, 0.02))
         if status != DECIDE_OK:
             why = _STATUS_TEXT.get(status, f"status {status}")
             raise NodeError(f"node {self.node_id} cannot decide: {why}")
@@ -207,8 +221,9 @@ class CanRobot(RobotInterface):
                 )
             )
 
-    def deploy(self, ruleset: Any, timeout_s: float = 10.0) -> int:
-        """:func:`sim2real.deploy` on this robot's bus and node; returns the CRC-32."""
+    def deploy(self, ruleset: Any, timeout_s: float | None = None) -> int:
+        """:func:`sim2real.deploy` on this robot's bus and node; returns the CRC-32 (the
+        default timeout scales with the size: :func:`sim2real.deploy.deploy_timeout`)."""
         from sim2real.deploy import deploy
 
         return deploy(ruleset, self.bus, self.node_id, timeout_s=timeout_s)
@@ -218,6 +233,14 @@ class CanRobot(RobotInterface):
     def _send(self, msg: can.Message) -> None:
         self.bus.send(msg)
         self.stats["tx"] += 1
+
+    def _pause(self, seconds: float) -> None:
+        """Wait, taking in the node's frames meanwhile (heartbeats keep the status fresh)."""
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            msg = self.bus.recv(left)
+            if msg is not None:
+                self._absorb(msg)
 
     def _start_host_heartbeat(self, period: float) -> None:
         counter = [0]

@@ -1,12 +1,18 @@
 """``RobotNode``: the robot's firmware twin, serving a ``RobotInterface`` over CAN.
 
-The node runs in one background thread (:meth:`RobotNode.start`, :meth:`RobotNode.stop`)
-that owns the bus: it reads every frame, applies motor commands to the robot, publishes the
-robot's observation (``RawUs``, ``RawIr``, ``SensorMsgs``, then ``CycleStatus`` closing the
+The node runs a loop thread (:meth:`RobotNode.start`, :meth:`RobotNode.stop`) that owns
+the bus: it reads every frame, applies motor commands to the robot, publishes the robot's
+observation (``RawUs``, ``RawIr``, ``SensorMsgs``, then ``CycleStatus`` closing the
 publication) and sends a ``Heartbeat`` every 100 ms, like an ODrive axis. The rule-set
 transfer is its :class:`~sim2real.receiver.DeployReceiver`'s, the rule set running onboard
 its :class:`~sim2real.onboard.OnboardRuntime`'s; the node decodes their frames and calls them
-from its thread.
+from its loop thread. Whatever may take long runs on the node's **worker thread**, off the
+loop: checking a received rule set (unpacking, CRC, building its controller), rebuilding the
+controller for ``OnboardControl``, and at start a warm-up (:func:`~sim2real.onboard.warm_up`:
+numba's kernels are compiled or loaded then, not on the first ``Decide``). The outcome comes
+back to the loop thread, which swaps it in whole; so ``Estop`` is acted on and heartbeats go
+out on time whatever the worker does, and ``Decide`` answers ``busy`` until a rebuilt
+controller is in.
 
 **Timing modes** (``mode=``):
 
@@ -32,15 +38,23 @@ from its thread.
 - a bus error (``can.CanError`` from send or receive) puts the node into ``fault``
   (``bus_error``) with the motors stopped; it recovers by itself when the bus works again
   (back to ``ready``, motors stopped until the next command). An exception from the robot
-  is a latched ``robot_error`` fault (cleared by ``ClearFaults``).
+  is a latched ``robot_error`` fault (cleared by ``ClearFaults``);
+- an internal error -- any exception from the node's own code or the onboard controller
+  (deciding, rewarding, building) other than a documented refusal of a rule set -- is a
+  latched ``internal_error`` fault: the motors stop, an immediate heartbeat reports it, the
+  loop goes on (heartbeats, ``Estop``, publications) until ``ClearFaults`` clears it. A
+  rule set whose checks raise such an exception is refused (``DeployResult`` reason
+  ``internal_error``); the last error is :attr:`RobotNode.error`.
 
 **Speed**: ``MotorCmd.Speed`` (mm/s, 0 = the robot's own speed) goes to the robot's
 ``set_speed(m_per_s | None)``; a robot without ``set_speed`` has no speed control, and a
 command with a speed is garbage to it.
 
-**Rule sets**: ``DeployBegin`` then the binary over ISO-TP; the receiver checks version,
-sizes and CRC, has the runtime rebuild the controller and only then swaps it in (the old
-one stays active until the new one is verified), and answers ``DeployResult``.
+**Rule sets**: ``DeployBegin`` (answered ``DeployReady``, or refused at once with a
+``DeployResult``: too large, zero bytes, or ``busy`` while another transfer is in progress)
+then the binary over ISO-TP; the worker checks version, sizes and CRC and builds the
+controller, and only then is it swapped in (the old one stays active until the new one is
+verified), answered by ``DeployResult``.
 ``OnboardControl`` starts onboard execution (learning frozen or on); ``Decide`` asks the
 onboard rule set for a motor message, ``Reward`` gives it the trainer's payoff.
 """
@@ -49,22 +63,26 @@ from __future__ import annotations
 
 import logging
 import math
+import queue
+import struct
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from typing import Any
 
 import can
 
 from contract import MODALITY_WIDTHS
 from robot.interface import Observation, RobotInterface
-from sim2real.onboard import OnboardRuntime, RewardOutcome, RewardRefused
+from sim2real.onboard import Done, OnboardRuntime, RewardOutcome, RewardRefused, warm_up
 from sim2real.packing import MAX_BINARY_SIZE
 from sim2real.protocol import (
     DECIDE_OK,
     ESTOP,
     FAULT,
     FAULT_BUS,
+    FAULT_INTERNAL,
     FAULT_NAMES,
     FAULT_NONE,
     FAULT_ROBOT,
@@ -103,7 +121,10 @@ STATS = (
     "deploys_rejected",
     "decisions",
     "rewards",
+    "internal_errors",
 )
+#: How long the loop waits for frames at most while the worker or a transfer is busy.
+BUSY_POLL_S = 0.005
 
 
 def _positive(name: str, value: float) -> float:
@@ -135,6 +156,60 @@ class _Speed:
         self._current = mm_s
 
 
+class _Worker:
+    """The node's worker thread: runs jobs off the loop; their outcomes go back to the loop
+    thread (:meth:`collect`), one job at a time in the order submitted."""
+
+    def __init__(self, name: str):
+        self._jobs: queue.SimpleQueue[tuple[Callable[[], Any], Done] | None] = queue.SimpleQueue()
+        self._done: deque[tuple[Done, Any, BaseException | None]] = deque()
+        self._pending = 0  # submitted and not yet collected (the loop thread's count)
+        self._thread = threading.Thread(target=self._run, name=name, daemon=True)
+
+    @property
+    def pending(self) -> int:
+        """Jobs submitted whose outcome the loop has not collected yet."""
+        return self._pending
+
+    @property
+    def alive(self) -> bool:
+        return self._thread.is_alive()
+
+    def start(self) -> None:
+        self._thread.start()
+
+    def submit(self, job: Callable[[], Any], done: Done) -> None:
+        """Run ``job()`` on the worker; ``done(result, exc)`` is called by :meth:`collect`."""
+        self._pending += 1
+        self._jobs.put((job, done))
+
+    def _run(self) -> None:
+        while True:
+            item = self._jobs.get()
+            if item is None:
+                return
+            job, done = item
+            try:
+                result, exc = job(), None
+            except BaseException as e:  # noqa: BLE001 - every outcome goes back to the loop
+                result, exc = None, e
+            self._done.append((done, result, exc))
+            del item, job, done, result, exc
+
+    def collect(self) -> None:
+        """On the loop thread: hand every finished job's outcome to its ``done``."""
+        while self._done:
+            done, result, exc = self._done.popleft()
+            self._pending -= 1
+            done(result, exc)
+
+    def stop(self, timeout: float) -> None:
+        """Let the job under way finish (up to ``timeout``), run no more, end the thread."""
+        self._jobs.put(None)
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join(max(timeout, 0.0))
+
+
 class RobotNode:
     """The robot's firmware twin: serves ``robot`` on ``bus`` as CAN node ``node_id``.
 
@@ -147,7 +222,8 @@ class RobotNode:
         mode: ``"realtime"`` or ``"lockstep"`` (see the module docstring).
         heartbeat_s: Heartbeat period (CANSimple: 0.1 s).
         period_s: Realtime control period (default: the robot's ``control_period``).
-        deploy_timeout_s: A rule-set transfer must complete within this time.
+        deploy_timeout_s: A rule-set transfer must complete within this time, plus
+            :func:`~sim2real.transport.transfer_allowance` of its size (0.1 s per kB).
         max_ruleset_bytes: The largest rule-set binary the node accepts (its memory).
         trace_len: How many control periods :meth:`trace` keeps.
 
@@ -185,7 +261,8 @@ class RobotNode:
         self.period_s = _positive(
             "period_s", robot.control_period if period_s is None else period_s
         )
-        self._runtime = OnboardRuntime()
+        self._worker = _Worker(f"RobotNode-{node_id}-worker")
+        self._runtime = OnboardRuntime(self._worker.submit, self._onboard_error)
         self._receiver = DeployReceiver(
             self.proto,
             self._send,
@@ -193,7 +270,11 @@ class RobotNode:
             self._deployed,
             timeout_s=_positive("deploy_timeout_s", deploy_timeout_s),
             max_bytes=max_ruleset_bytes,
+            submit=self._worker.submit,
+            on_error=self._internal_error,
         )
+        self._begin_id = self.proto.frame_id("DeployBegin")
+        self._isotp_id = self.proto.frame_id("IsoTpToRobot")
         self._speed = _Speed(robot)
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -202,10 +283,15 @@ class RobotNode:
         self._trace: deque[tuple[float, int, int, int]] = deque(maxlen=trace_len)
         self.last_garbage: str = ""
         self.last_deploy_error: str = ""
+        #: The last internal error (None while there was none); its text in ``last_error``.
         self.error: BaseException | None = None
+        self.last_error: str = ""
+        #: Seconds the start-up warm-up took (None until it is done).
+        self.warm_up_s: float | None = None
         # safety state (owned by the node thread)
         self._estop = False
         self._robot_fault = False
+        self._internal_fault = False
         self._bus_fault = False
         self._rx_ok = True
         self._cmd: tuple[int, int, int] | None = None  # motor, speed, seq
@@ -244,6 +330,8 @@ class RobotNode:
                 )
         self._obs = obs
         self._started = True
+        self._worker.start()
+        self._worker.submit(warm_up, self._warmed)
         self._thread = threading.Thread(
             target=self._main, name=f"RobotNode-{self.node_id}", daemon=True
         )
@@ -251,11 +339,15 @@ class RobotNode:
         return self
 
     def stop(self, timeout: float = 5.0) -> None:
-        """Stop serving (the robot's motors are left stopped). Safe to call twice."""
+        """Stop serving (the robot's motors are left stopped), then the worker (a job under way
+        finishes first, within ``timeout``). Safe to call twice."""
+        end = time.monotonic() + timeout
         self._stop.set()
         t = self._thread
         if t is not None and t.is_alive() and t is not threading.current_thread():
             t.join(timeout)
+        if self._started:
+            self._worker.stop(end - time.monotonic())
         if t is not None and not t.is_alive():
             self._speed.apply(0)  # give the robot back at its own speed
 
@@ -271,13 +363,30 @@ class RobotNode:
         return self._thread is not None and self._thread.is_alive()
 
     @property
+    def busy(self) -> bool:
+        """Whether the worker has work under way (a rule set being checked, a controller
+        being built, the warm-up) or a transfer is being received."""
+        return self._worker.pending > 0 or self._receiver.busy
+
+    @property
+    def deploy_phase(self) -> str:
+        """Where the rule-set transfer stands: ``idle``, ``receiving`` (the bytes are coming)
+        or ``checking`` (the worker unpacks and builds it)."""
+        return self._receiver.phase
+
+    @property
     def state(self) -> str:
-        """``init``, ``ready``, ``running``, ``fault`` or ``estop``."""
+        """``init``, ``ready``, ``running``, ``fault`` or ``estop`` (``fault`` too when the
+        loop thread died, which only a bug would do)."""
+        if self._died():
+            return STATE_NAMES[FAULT]
         return STATE_NAMES[self._state_code(time.monotonic())]
 
     @property
     def fault(self) -> str:
-        """``none``, ``bus_error`` or ``robot_error``."""
+        """``none``, ``bus_error``, ``robot_error`` or ``internal_error``."""
+        if self._died():
+            return FAULT_NAMES[FAULT_INTERNAL]
         return FAULT_NAMES[self._fault_code()]
 
     @property
@@ -306,7 +415,13 @@ class RobotNode:
 
     # -- state -------------------------------------------------------------------------------
 
+    def _died(self) -> bool:
+        t = self._thread
+        return t is not None and not t.is_alive() and not self._stop.is_set()
+
     def _fault_code(self) -> int:
+        if self._internal_fault:
+            return FAULT_INTERNAL
         if self._robot_fault:
             return FAULT_ROBOT
         if self._bus_fault:
@@ -318,14 +433,14 @@ class RobotNode:
             return INIT
         if self._estop:
             return ESTOP
-        if self._robot_fault or self._bus_fault:
+        if self._robot_fault or self._internal_fault or self._bus_fault:
             return FAULT
         if self._cmd is not None and now - self._cmd_time <= self.watchdog_s:
             return RUNNING
         return READY
 
     def _blocked(self) -> bool:
-        return self._estop or self._robot_fault or self._bus_fault
+        return self._estop or self._robot_fault or self._internal_fault or self._bus_fault
 
     # -- bus I/O -----------------------------------------------------------------------------
 
@@ -350,6 +465,10 @@ class RobotNode:
             self._on_bus_error(exc)
             self._stop.wait(min(max(timeout, 0.0), 0.01))
             return None
+        except Exception as exc:
+            self._internal_error("receive", exc)
+            self._stop.wait(min(max(timeout, 0.0), 0.01))
+            return None
         self._rx_ok = True
         return msg
 
@@ -365,10 +484,18 @@ class RobotNode:
     def _main(self) -> None:
         try:
             self._loop()
-        except BaseException as exc:  # pragma: no cover - a bug; keep it visible
+        except BaseException as exc:  # pragma: no cover - the guards below catch everything
             self.error = exc
-            log.exception("node %d: stopped by an error", self.node_id)
-            raise
+            self._internal_fault = True
+            self._cmd = None
+            log.exception("node %d: loop stopped by an error", self.node_id)
+
+    def _guarded(self, what: str, fn: Callable[..., object], *args: Any) -> None:
+        """``fn(*args)``; an exception is an internal error (the loop goes on)."""
+        try:
+            fn(*args)
+        except Exception as exc:
+            self._internal_error(what, exc)
 
     def _loop(self) -> None:
         mono = time.monotonic
@@ -376,39 +503,80 @@ class RobotNode:
         now = mono()
         next_tick = now + self.period_s
         next_hb = now
-        self._publish(0)
+        self._guarded("publish", self._publish, 0)
         while not self._stop.is_set():
             now = mono()
             deadline = min(next_hb, next_tick) if realtime else next_hb
-            if self._receiver.busy:
-                deadline = min(deadline, now + 0.005)
+            if self._receiver.busy or self._worker.pending:
+                deadline = min(deadline, now + BUSY_POLL_S)
             msg = self._recv(min(max(deadline - now, 0.0), 0.05))
+            due = min(next_hb, next_tick) if realtime else next_hb
             n = 0
             while msg is not None:
-                self._handle(msg, mono())
+                t = mono()
+                self._guarded("frame", self._handle, msg, t)
                 n += 1
-                if n >= 256:
+                if n >= 256 or t >= due:  # a burst of frames waits for the period's duties
                     break
                 msg = self._recv(0.0)
             now = mono()
-            if self._cmd is not None and now - self._cmd_time > self.watchdog_s:
-                self._cmd = None
-                self.stats["watchdog_trips"] += 1
-            self._receiver.poll(now)
-            if realtime and now >= next_tick:
-                if self._blocked() or self._cmd is None:
-                    motor, speed = 0, 0
-                else:
-                    motor, speed = self._cmd[0], self._cmd[1]
-                self._step(motor, speed, self._cmd[2] if self._cmd else self._echo)
-                next_tick += self.period_s
-                if next_tick < now:
-                    next_tick = now + self.period_s
-            if now >= next_hb:
-                self._heartbeat(now)
+            self._guarded("loop", self._housekeeping, now)
+            if now >= next_hb:  # before the step: the robot's work never delays it
+                self._guarded("heartbeat", self._heartbeat, now)
                 next_hb += self.heartbeat_s
                 if next_hb < now:
                     next_hb = now + self.heartbeat_s
+            if realtime and now >= next_tick:
+                self._guarded("step", self._tick)
+                next_tick += self.period_s
+                if next_tick < now:
+                    next_tick = now + self.period_s
+
+    def _housekeeping(self, now: float) -> None:
+        """The watchdog, the worker's finished jobs, the transfer in progress."""
+        if self._cmd is not None and now - self._cmd_time > self.watchdog_s:
+            self._cmd = None
+            self.stats["watchdog_trips"] += 1
+        self._worker.collect()
+        self._receiver.poll(now)
+
+    def _tick(self) -> None:
+        """A realtime control period: the latest command (or "stay") for one step."""
+        if self._blocked() or self._cmd is None:
+            motor, speed = 0, 0
+        else:
+            motor, speed = self._cmd[0], self._cmd[1]
+        self._step(motor, speed, self._cmd[2] if self._cmd else self._echo)
+
+    def _internal_error(self, what: str, exc: BaseException) -> None:
+        """Latch the ``internal_error`` fault: motors stopped, told at once by a heartbeat."""
+        self.stats["internal_errors"] += 1
+        self.error = exc
+        self.last_error = f"{what}: {type(exc).__name__}: {exc}"[:1000]
+        first = not self._internal_fault
+        self._internal_fault = True
+        self._cmd = None
+        if first:
+            log.error(
+                "node %d: internal error in %s, motors stopped: %s", self.node_id, what, exc,
+                exc_info=(type(exc), exc, exc.__traceback__),
+            )  # fmt: skip
+        else:
+            log.debug("node %d: internal error in %s: %s", self.node_id, what, exc)
+        if first:
+            try:
+                self._heartbeat(time.monotonic())
+            except Exception:  # noqa: BLE001 - already faulted; the loop's next one may go out
+                pass
+
+    def _onboard_error(self, what: str, exc: BaseException) -> None:
+        self._internal_error(f"onboard {what}", exc)
+
+    def _warmed(self, seconds: Any, exc: BaseException | None) -> None:
+        if exc is not None:  # the kernels then load on the first Decide; nothing is unsafe
+            log.warning("node %d: warm-up failed: %r", self.node_id, exc)
+            return
+        self.warm_up_s = float(seconds)
 
     def _heartbeat(self, now: float) -> None:
         self._hb_counter = (self._hb_counter + 1) & 0xFF
@@ -441,10 +609,18 @@ class RobotNode:
         if not (msg.is_extended_id or msg.is_error_frame or self.proto.is_mine(msg)):
             self.stats["other_node"] += 1  # a standard frame in another node's id block
             return
+        if (
+            msg.arbitration_id == self._isotp_id
+            and len(msg.data) == 8
+            and not (msg.is_extended_id or msg.is_remote_frame or msg.is_fd or msg.is_error_frame)
+        ):  # the bulk of a transfer: every 8 bytes are a valid segment (the DBC's 64 bits)
+            self._on_IsoTpToRobot(None, msg, now)
+            return
         try:
             name, sig = self.proto.decode(msg, sender="Host")
         except InvalidFrame as exc:
-            self._garbage(str(exc))
+            if not self._announcement(msg, now):
+                self._garbage(str(exc))
             return
         handler = getattr(self, "_on_" + name)
         handler(sig, msg, now)
@@ -461,9 +637,10 @@ class RobotNode:
             self._heartbeat(now)
 
     def _on_ClearFaults(self, sig, msg, now) -> None:  # noqa: N802
-        if self._estop or self._robot_fault:
+        if self._estop or self._robot_fault or self._internal_fault:
             self._estop = False
             self._robot_fault = False
+            self._internal_fault = False
             self._cmd = None
             self._heartbeat(now)
 
@@ -543,6 +720,20 @@ class RobotNode:
 
     def _on_DeployBegin(self, sig, msg, now) -> None:  # noqa: N802
         self._receiver.begin(int(sig["Size"]), int(sig["Crc"]), now)
+
+    def _announcement(self, msg: can.Message, now: float) -> bool:
+        """A ``DeployBegin`` whose ``Size`` is outside the DBC's range is still answered (a
+        refusal); True when ``msg`` was one."""
+        if (
+            msg.arbitration_id != self._begin_id
+            or len(msg.data) != self.proto.length("DeployBegin")
+            or msg.is_remote_frame
+            or msg.is_fd
+        ):
+            return False
+        size, crc = struct.unpack_from("<II", bytes(msg.data))
+        self._receiver.begin(size, crc, now)
+        return True
 
     def _on_IsoTpToRobot(self, sig, msg, now) -> None:  # noqa: N802
         if not self._receiver.feed(msg):

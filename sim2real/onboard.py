@@ -7,23 +7,34 @@ onboard execution is on, whether it learns, and the seed of its random generator
 answers ``Decide`` with a motor message and a ``Decision.Status`` code, assembles the
 ``Reward`` frames of one cycle (``Count`` frames, one per module or one for the whole
 controller) into one payoff, and forgets per-episode state on ``Reset``. It owns no bus:
-:class:`sim2real.node.RobotNode` decodes the frames, calls it from its one thread and
+:class:`sim2real.node.RobotNode` decodes the frames, calls it from its loop thread and
 answers.
+
+Building a controller takes long for a large rule set (seconds for 65,535 classifiers), so
+the runtime hands a rebuild (``OnboardControl`` turning execution on or changing the seed)
+to its ``submit`` executor (the node's worker thread) and swaps the new controller in, whole,
+when it is done, on the owner's thread; meanwhile ``Decide`` answers ``busy`` (the host asks
+again) and never sees a half-built controller. An exception from the controller (deciding,
+rewarding, resetting or rebuilding) is the owner's internal error (``on_error``).
 """
 
 from __future__ import annotations
 
 import enum
+import itertools
 import logging
+import time
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any, NamedTuple
 
 import numpy as np
 
-from controllers import ARCHITECTURES, Controller, from_dict
+import controllers
+from controllers import ARCHITECTURES, Controller, LCSConfig, ModuleSpec, XCSConfig, from_dict
 from sim2real.protocol import (
     ALL_MODULES,
+    DECIDE_BUSY,
     DECIDE_ERROR,
     DECIDE_NO_RULESET,
     DECIDE_OFF,
@@ -34,6 +45,24 @@ log = logging.getLogger(__name__)
 
 #: How many completed reward cycles are remembered to recognise a retransmitted frame.
 REWARDED_MEMORY = 8
+#: The largest motor message (4 bits).
+MOTOR_MAX = 15
+
+#: ``done(result, exc)``: told a job's result (``exc`` None) or the exception it raised.
+Done = Callable[[Any, BaseException | None], object]
+#: ``submit(job, done)``: run ``job()`` (maybe on another thread), then call ``done`` on the
+#: owner's thread.
+Submit = Callable[[Callable[[], Any], Done], object]
+
+
+def run_now(job: Callable[[], Any], done: Done) -> None:
+    """The default executor: run ``job`` here and now, then hand ``done`` its outcome."""
+    try:
+        result = job()
+    except Exception as exc:
+        done(None, exc)
+    else:
+        done(result, None)
 
 
 class UnsupportedRuleset(ValueError):
@@ -85,13 +114,45 @@ def build_controller(ruleset: Mapping[str, Any], seed: int = 0) -> Controller:
     return from_dict(ruleset, np.random.default_rng(int(seed)))
 
 
+def warm_up() -> float:
+    """Have a small controller of every learner kind decide and learn a few cycles, so that
+    the compiled kernels (numba's, when it is in use) are loaded before the first ``Decide``
+    of a deployed rule set (about 0.3 s, paid once per process). Returns the seconds it took.
+    """
+    t0 = time.perf_counter()
+    spec = [ModuleSpec("warm", (("light", 4),), "")]
+    rng = np.random.default_rng(0)
+    for cfg in (LCSConfig(population_size=16), XCSConfig(population_size=16)):
+        ctrl = controllers.build("monolithic", spec, cfg, rng)
+        ctrl.learning = True
+        for light in (1, 2, 4, 8):
+            ctrl.decide({"light": light})
+            ctrl.reward(1.0)
+    return time.perf_counter() - t0
+
+
 class OnboardRuntime:
     """The rule set the node runs onboard, and its decisions and rewards.
 
     Starts with no rule set, execution off, learning frozen, seed 0.
+
+    Args:
+        submit: Runs controller rebuilds (default :func:`run_now`, synchronous); its ``done``
+            callbacks must come back on the thread that calls this runtime.
+        on_error: Told ``(what, exception)`` when the controller raises (``"decide"``,
+            ``"reward"``, ``"reset"`` or ``"rebuild"``); the default logs it.
     """
 
-    def __init__(self) -> None:
+    def __init__(
+        self,
+        submit: Submit = run_now,
+        on_error: Callable[[str, BaseException], object] | None = None,
+    ) -> None:
+        self._submit = submit
+        self._on_error = on_error
+        self._tokens = itertools.count(1)
+        self._building: int | None = None  # the token of the rebuild under way
+        self._failed = ""  # why the controller for the current settings is missing
         self._ruleset: dict[str, Any] | None = None
         self._crc = 0
         self._controller: Controller | None = None
@@ -128,6 +189,16 @@ class OnboardRuntime:
         return self._learning
 
     @property
+    def seed(self) -> int:
+        """The seed of the onboard controller's random generator."""
+        return self._seed
+
+    @property
+    def building(self) -> bool:
+        """Whether a rebuilt controller is under way (``Decide`` answers ``busy`` meanwhile)."""
+        return self._building is not None
+
+    @property
     def module_names(self) -> list[str]:
         """The active rule set's module names in envelope order (``Reward.Module`` indexes it)."""
         return list(self._ruleset["modules"]) if self._ruleset is not None else []
@@ -142,34 +213,82 @@ class OnboardRuntime:
         controller.learning = self._learning
         return controller
 
-    def install(self, ruleset: dict[str, Any], controller: Controller, crc: int) -> None:
-        """Make a verified rule set and the controller built from it the active ones."""
+    def install(
+        self, ruleset: dict[str, Any], controller: Controller, crc: int, seed: int | None = None
+    ) -> None:
+        """Make a verified rule set and the controller built from it the active ones.
+
+        ``seed`` is the one the controller was built with (None: the current one); when the
+        seed changed meanwhile and execution is on, the controller is rebuilt with the new one.
+        A rebuild of the previous rule set still under way is dropped.
+        """
+        controller.learning = self._learning
         self._controller = controller
         self._ruleset = ruleset
         self._crc = int(crc)
+        self._building = None
+        self._failed = ""
         self._forget()
+        if seed is not None and int(seed) != self._seed and self._enabled:
+            self._rebuild()
 
     def control(self, enable: bool, learning: bool, seed: int) -> None:
         """``OnboardControl``: turn execution on or off, set learning and the seed.
 
         Turning execution on, or changing the seed while on, rebuilds the controller from the
-        deployed rules (a fresh start); otherwise only the learning flag changes.
+        deployed rules (a fresh start, through ``submit``: ``Decide`` answers ``busy`` until
+        it is swapped in); otherwise only the learning flag changes.
         """
         restart = enable and (not self._enabled or seed != self._seed)
         self._enabled = bool(enable)
         self._learning = bool(learning)
         self._seed = int(seed)
         if restart and self._ruleset is not None:
-            self._controller = self.build(self._ruleset)
-            self._forget()
-            self._rewarded.clear()
+            self._rebuild()
         if self._controller is not None:
             self._controller.learning = self._learning
+
+    def _rebuild(self) -> None:
+        token = next(self._tokens)
+        self._building = token
+        self._forget()
+        self._rewarded.clear()
+        ruleset, seed = self._ruleset, self._seed
+
+        def job() -> Controller:
+            return build_controller(ruleset, seed)
+
+        def done(controller: Any, exc: BaseException | None) -> None:
+            self._built(token, controller, exc)
+
+        self._submit(job, done)
+
+    def _built(self, token: int, controller: Any, exc: BaseException | None) -> None:
+        if token != self._building:
+            return  # a newer rule set or seed came meanwhile
+        self._building = None
+        self._forget()
+        if exc is not None:
+            self._failed = f"rebuilding the controller failed: {exc!r}"
+            self._error("rebuild", exc)
+            return
+        controller.learning = self._learning
+        self._controller = controller
+        self._failed = ""
+
+    def _error(self, what: str, exc: BaseException) -> None:
+        if self._on_error is not None:
+            self._on_error(what, exc)
+        else:
+            log.warning("onboard %s failed: %r", what, exc)
 
     def decide(self, seq: int, messages: Mapping[str, int]) -> OnboardDecision:
         """``Decide``: the motor message for ``messages`` with its status.
 
         A repeated ``seq`` (a retransmission) gets the earlier answer, without deciding again.
+        While a rebuilt controller is under way the answer is ``busy`` (not remembered: the
+        same ``seq`` asked again is decided once the controller is in); after a failed rebuild
+        or when the controller raises (told to ``on_error``) it is ``error``.
         """
         last = self._last_decision
         if last is not None and last[0] == seq:
@@ -179,11 +298,18 @@ class OnboardRuntime:
             status = DECIDE_NO_RULESET
         elif not self._enabled:
             status = DECIDE_OFF
+        elif self._building is not None:
+            return OnboardDecision(0, DECIDE_BUSY, False)
+        elif self._failed:
+            status = DECIDE_ERROR
         else:
             try:
-                motor = int(self._controller.decide(messages).motor)
+                motor = self._controller.decide(messages).motor
+                if isinstance(motor, bool) or not 0 <= int(motor) <= MOTOR_MAX:
+                    raise ValueError(f"the controller chose motor message {motor!r} (0..15)")
+                motor = int(motor)
             except Exception as exc:
-                log.warning("onboard decision failed: %s", exc)
+                self._error("decide", exc)
                 motor, status = 0, DECIDE_ERROR
         answer = OnboardDecision(motor, status, False)
         self._last_decision = (seq, answer)
@@ -199,12 +325,17 @@ class OnboardRuntime:
             payoff: This frame's payoff.
 
         Raises:
-            RewardRefused: If onboard execution is off or ``module`` is out of range.
+            RewardRefused: If onboard execution is off, the controller is being rebuilt, or
+                ``module`` is out of range.
         """
         if seq in self._rewarded:
             return RewardOutcome.REPEATED
         if self._controller is None or not self._enabled:
             raise RewardRefused("Reward: onboard execution is off")
+        if self._building is not None:
+            raise RewardRefused("Reward: the onboard controller is being rebuilt")
+        if self._failed:
+            raise RewardRefused(f"Reward: {self._failed}")
         names = self.module_names
         if module != ALL_MODULES and module >= len(names):
             raise RewardRefused(f"Reward.Module={module}: the rule set has {len(names)} modules")
@@ -221,15 +352,18 @@ class OnboardRuntime:
         try:
             self._controller.reward(total)
         except Exception as exc:
-            log.warning("onboard reward failed: %s", exc)
+            self._error("reward", exc)
             return RewardOutcome.FAILED
         return RewardOutcome.GIVEN
 
     def reset(self) -> None:
         """``Reset``: the controller forgets its per-episode state; pending answers go."""
-        if self._controller is not None:
-            self._controller.reset()
         self._forget()
+        if self._controller is not None:
+            try:
+                self._controller.reset()
+            except Exception as exc:
+                self._error("reset", exc)
 
     def _forget(self) -> None:
         self._last_decision = None

@@ -92,8 +92,12 @@ INIT, READY, RUNNING, FAULT, ESTOP = (
 STATE_NAMES = _names(STATES)
 
 #: Fault codes (``Heartbeat.FaultCode``): name -> code.
-FAULTS = value_codes("Heartbeat", "FaultCode", ("none", "bus_error", "robot_error"))
-FAULT_NONE, FAULT_BUS, FAULT_ROBOT = (FAULTS[n] for n in ("none", "bus_error", "robot_error"))
+FAULTS = value_codes(
+    "Heartbeat", "FaultCode", ("none", "bus_error", "robot_error", "internal_error")
+)
+FAULT_NONE, FAULT_BUS, FAULT_ROBOT, FAULT_INTERNAL = (
+    FAULTS[n] for n in ("none", "bus_error", "robot_error", "internal_error")
+)
 #: Fault code -> name.
 FAULT_NAMES = _names(FAULTS)
 
@@ -103,11 +107,12 @@ DECISION_TEXT: dict[str, str] = {
     "no_ruleset": "no rule set deployed",
     "onboard_off": "onboard execution is off",
     "error": "the onboard decision failed",
+    "busy": "the node is building its controller; ask again",
 }
 #: Decision statuses (``Decision.Status``): name -> code.
 DECISIONS = value_codes("Decision", "Status", DECISION_TEXT)
-DECIDE_OK, DECIDE_NO_RULESET, DECIDE_OFF, DECIDE_ERROR = (
-    DECISIONS[n] for n in ("ok", "no_ruleset", "onboard_off", "error")
+DECIDE_OK, DECIDE_NO_RULESET, DECIDE_OFF, DECIDE_ERROR, DECIDE_BUSY = (
+    DECISIONS[n] for n in ("ok", "no_ruleset", "onboard_off", "error", "busy")
 )
 
 #: What each deploy reason means (``DeployResult.Reason``).
@@ -125,6 +130,9 @@ REASON_TEXT: dict[str, str] = {
     "transfer_mismatch": "the bytes received differ from those announced (size or CRC)",
     "too_large": "the announced transfer is larger than the node accepts",
     "transport_error": "ISO-TP transport error",
+    "busy": "another transfer is in progress on the node (one at a time); try again when it ends",
+    "internal_error": "the node failed while checking the rule set (it reports fault "
+    "internal_error until ClearFaults)",
 }
 #: Deploy reasons (``DeployResult.Reason``): name -> code.
 REASONS = value_codes("DeployResult", "Reason", REASON_TEXT)

@@ -200,7 +200,7 @@ def virtual_rig(
             on_close=rig._teardown,
         )
         if ruleset is not None:
-            rig.deployed_crc = rig.robot.deploy(ruleset, timeout_s=max(timeout_s, 10.0))
+            rig.deployed_crc = rig.robot.deploy(ruleset)  # the timeout scales with the size
     except BaseException:
         if rig.robot is not None:
             rig.robot.close()

@@ -8,6 +8,11 @@ for ``bus.recv`` and the node keeps serving its control loop during a transfer. 
 padded to 8 bytes (the DBC's length for ids 62/63); the receiver accepts up to
 :data:`sim2real.packing.MAX_BINARY_SIZE` bytes, so transfers above 4095 bytes use ISO-TP's
 2016 escape length format (the sender switches to it by itself).
+
+Timeouts scale with the size (:func:`transfer_allowance`): both ends allow a transfer
+:data:`MIN_TRANSFER_RATE` bytes per second on top of their base timeout, so a 1 MiB rule set
+deploys with the defaults (the virtual bus moves it at about 100 kB/s here; a 500 kbit/s
+CAN bus carries about 25 kB/s of ISO-TP payload).
 """
 
 from __future__ import annotations
@@ -20,6 +25,14 @@ import isotp
 
 from sim2real.packing import MAX_BINARY_SIZE
 from sim2real.protocol import Protocol
+
+#: The slowest rate (bytes/s) the transfer timeouts allow for, checks on the node included.
+MIN_TRANSFER_RATE = 10_000
+
+
+def transfer_allowance(size: int) -> float:
+    """Seconds a transfer of ``size`` bytes is allowed on top of a base timeout."""
+    return max(int(size), 0) / MIN_TRANSFER_RATE
 
 
 class IsoTpLink:

@@ -320,12 +320,16 @@ def test_garbage_leaves_the_node_running_with_regular_heartbeats(sim):
                 if not frames:
                     return
                 before = node.stats["rx"]
+                # a DeployBegin whose Size is out of the DBC's range is answered (refused),
+                # not ignored: counted among the rejected deploys
                 counted = node.stats["garbage"] + node.stats["other_node"]
+                counted += node.stats["deploys_rejected"]
                 for f in frames:
                     peer.send(f)
                 sent[0] += len(frames)
                 assert wait_until(lambda: node.stats["rx"] >= before + len(frames), WAIT)
-                assert node.stats["garbage"] + node.stats["other_node"] == counted + len(frames)
+                ignored = node.stats["garbage"] + node.stats["other_node"]
+                assert ignored + node.stats["deploys_rejected"] == counted + len(frames)
                 assert node.running and node.state == "ready"
 
             feed()

@@ -10,6 +10,7 @@ import pytest
 from contract import MODALITY_WIDTHS
 from sim2real.protocol import (
     DBC_PATH,
+    DECIDE_BUSY,
     DECIDE_ERROR,
     DECIDE_NO_RULESET,
     DECIDE_OFF,
@@ -19,6 +20,7 @@ from sim2real.protocol import (
     ESTOP,
     FAULT,
     FAULT_BUS,
+    FAULT_INTERNAL,
     FAULT_NAMES,
     FAULT_NONE,
     FAULT_ROBOT,
@@ -63,6 +65,7 @@ def test_dbc_loads_strictly_and_is_written_for_node_1():
         "RawIr",
         "Reward",
         "DeployBegin",
+        "DeployReady",
         "DeployResult",
         "IsoTpToRobot",
         "IsoTpToHost",
@@ -123,12 +126,14 @@ CODE_CONSTANTS = {
         "none": FAULT_NONE,
         "bus_error": FAULT_BUS,
         "robot_error": FAULT_ROBOT,
+        "internal_error": FAULT_INTERNAL,
     },
     ("Decision", "Status"): {
         "ok": DECIDE_OK,
         "no_ruleset": DECIDE_NO_RULESET,
         "onboard_off": DECIDE_OFF,
         "error": DECIDE_ERROR,
+        "busy": DECIDE_BUSY,
     },
 }
 
