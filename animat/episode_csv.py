@@ -13,13 +13,13 @@ import csv
 import io
 import math
 import os
-import stat
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from animat.episode import CycleRecord, EpisodeInfo, Hook
 from animat.files import write_atomic
 from contract import message_text
+from sim2real.packing import read_regular_file
 
 BASE_COLUMNS = ("cycle", "robot_x", "robot_y", "motor", "correct", "reward", "behaviour")
 
@@ -103,35 +103,21 @@ _BITS = frozenset("01")
 
 
 def read_text(path: str | os.PathLike, what: str) -> str:
-    """A regular file's text (UTF-8), refusing a folder, FIFO or device before reading.
+    """A regular file's text (UTF-8), refusing a folder, FIFO or device before reading
+    (:func:`sim2real.packing.read_regular_file`; ``what`` names the file in errors).
 
     Raises:
         FileNotFoundError: No such file (the message names it).
         PermissionError: It cannot be read.
         ValueError: It is not a regular UTF-8 file, or reading it fails.
     """
-    name = os.fspath(path)
-    try:
-        fd = os.open(name, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except FileNotFoundError:
-        raise FileNotFoundError(f"no {what} {name} (no such file)") from None
-    except PermissionError:
-        raise PermissionError(f"cannot read {what} {name}: permission denied") from None
-    except OSError as exc:
-        raise ValueError(f"cannot open {what} {name}: {exc.strerror or exc}") from None
-    try:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise ValueError(f"{name} is not a regular file; {what} must be a file")
-        with os.fdopen(fd, "rb", closefd=False) as fh:
-            data = fh.read()
-    except OSError as exc:
-        raise ValueError(f"cannot read {what} {name}: {exc.strerror or exc}") from None
-    finally:
-        os.close(fd)
+    data = read_regular_file(path, what)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise ValueError(f"{name} is not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        raise ValueError(
+            f"{os.fspath(path)} is not UTF-8 text ({exc.reason} at byte {exc.start})"
+        ) from None
 
 
 def _number(text: str, what: str) -> float:
@@ -160,7 +146,7 @@ def read_episode(path: str | os.PathLike) -> Episode:
             file is not a regular UTF-8 file.
     """
     path = os.fspath(path)
-    text = read_text(path, "episode file")
+    text = read_text(path, "episode")
     reader = csv.reader(io.StringIO(text, newline=""))
     try:
         try:

@@ -887,7 +887,7 @@ def replay(run_dir: str | os.PathLike, out: str | os.PathLike | None = None) -> 
     for f, p in paths.items():
         if not os.path.isfile(p):
             raise FileNotFoundError(f"{run_dir} has no {f}; {hint}")
-    text = read_text(paths["metrics.json"], "metrics file")
+    text = read_text(paths["metrics.json"], "metrics")
     try:
         metrics = json.loads(text)
         config = metrics["config"]

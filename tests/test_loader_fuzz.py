@@ -489,6 +489,13 @@ def run_fuzz(corpus, n: int, seed: int, tmp: Path, monkeypatch) -> Fuzz:
         k = int(rng.integers(0, len(corpus["small"])))
         return corpus["small"][k], corpus["small_bin"][k]
 
+    def mutated_ruleset_file() -> bytes:
+        """A rule-set file's bytes: a mutated binary or a mutated JSON tree, even odds."""
+        rs, blob = pick_ruleset()
+        if rng.random() < 0.5:
+            return mutate_binary(blob, rng)
+        return to_text(mutate_tree(rs, rng)).encode()
+
     for i in range(n):
         r = rng.random()
         if r < 0.30:  # a mutated envelope, in memory, to every dict loader
@@ -582,26 +589,14 @@ def run_fuzz(corpus, n: int, seed: int, tmp: Path, monkeypatch) -> Fuzz:
         else:  # the CLI itself: export, hil --ruleset, replay and view, in-process
             k = int(rng.integers(0, 4))
             if k == 0:
-                rs, blob = pick_ruleset()
-                data = (
-                    mutate_binary(blob, rng)
-                    if rng.random() < 0.5
-                    else to_text(mutate_tree(rs, rng)).encode()
-                )
-                rs_path.write_bytes(data)
+                rs_path.write_bytes(mutated_ruleset_file())
                 target = str(rng.choice([str(out / "c.h"), str(out / "c.json"), str(out)]))
                 argv = ["export", str(rs_path), "-o", target]
                 if rng.random() < 0.5:
                     argv += ["--format", str(rng.choice(["json", "bin", "c"]))]
                 fz.cli("animat export", argv)
             elif k == 1:
-                rs, blob = pick_ruleset()
-                data = (
-                    mutate_binary(blob, rng)
-                    if rng.random() < 0.5
-                    else to_text(mutate_tree(rs, rng)).encode()
-                )
-                rs_path.write_bytes(data)
+                rs_path.write_bytes(mutated_ruleset_file())
                 argv = [
                     "hil",
                     str(rng.choice(["light-circle", "heat-light"])),
