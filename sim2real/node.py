@@ -329,6 +329,7 @@ class RobotNode:
                     f"{MODALITY_WIDTHS[name]}"
                 )
         self._obs = obs
+        self._receiver.sends = dict(obs.widths)  # a rule set must read what the robot sends
         self._started = True
         self._worker.start()
         self._worker.submit(warm_up, self._warmed)

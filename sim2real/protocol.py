@@ -133,6 +133,8 @@ REASON_TEXT: dict[str, str] = {
     "busy": "another transfer is in progress on the node (one at a time); try again when it ends",
     "internal_error": "the node failed while checking the rule set (it reports fault "
     "internal_error until ClearFaults)",
+    "wrong_inputs": "the rule set reads messages this robot does not send, or with other "
+    "widths (made for another world)",
 }
 #: Deploy reasons (``DeployResult.Reason``): name -> code.
 REASONS = value_codes("DeployResult", "Reason", REASON_TEXT)

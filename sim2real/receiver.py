@@ -111,6 +111,9 @@ class DeployReceiver:
         self._on_verdict = on_verdict
         self._submit = submit
         self._on_error = on_error
+        #: The messages the robot sends (modality -> bits; the node sets it at start); a
+        #: rule set reading any other is refused ``wrong_inputs``. None: not checked.
+        self.sends: dict[str, int] | None = None
         self._xfer: _Transfer | None = None  # being received
         self._judging: _Transfer | None = None  # received, being checked
 
@@ -190,10 +193,10 @@ class DeployReceiver:
         if payload is not None:
             self._xfer = None
             self._judging = x
-            seed = self.runtime.seed
+            seed, sends = self.runtime.seed, self.sends
 
             def job() -> tuple[Verdict, Any, Any]:
-                return self._judge(payload, x.size, x.crc, seed)
+                return self._judge(payload, x.size, x.crc, seed, sends)
 
             def done(result: Any, exc: BaseException | None) -> None:
                 self._judged(x, seed, result, exc)
@@ -211,8 +214,11 @@ class DeployReceiver:
             self._reply(Verdict(False, "transfer_timeout", got, x.crc, text))
 
     @staticmethod
-    def _judge(payload: bytes, size: int, crc: int, seed: int) -> tuple[Verdict, Any, Any]:
-        """Check a received binary and build its controller (any thread; touches nothing).
+    def _judge(
+        payload: bytes, size: int, crc: int, seed: int, sends: dict[str, int] | None = None
+    ) -> tuple[Verdict, Any, Any]:
+        """Check a received binary and build its controller (any thread; touches nothing);
+        with ``sends`` (modality -> bits), refuse one that reads any other message.
 
         Returns:
             ``(verdict, rule set, controller)``; the last two None when refused.
@@ -236,6 +242,17 @@ class DeployReceiver:
             return Verdict(False, "unsupported_architecture", 0, crc, str(exc)), None, None
         except (ValueError, TypeError) as exc:
             return Verdict(False, "invalid_ruleset", 0, crc, str(exc)), None, None
+        if sends is not None:
+            wrong = [
+                f"{spec.name} reads {m}:{b}"
+                for spec in controller.modules
+                for m, b in spec.inputs
+                if sends.get(m) != b
+            ]
+            if wrong:
+                robot = ", ".join(f"{m}:{b}" for m, b in sends.items())
+                text = f"{'; '.join(wrong)}, but the robot sends {robot}"
+                return Verdict(False, "wrong_inputs", 0, crc, text), None, None
         return Verdict(True, "ok", len(payload), crc), ruleset, controller
 
     def _judged(self, x: _Transfer, seed: int, result: Any, exc: BaseException | None) -> None:

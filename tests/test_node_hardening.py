@@ -278,9 +278,10 @@ def mutate(blob: bytes, rng: np.random.Generator) -> bytes:
 
 @pytest.fixture(scope="module")
 def images() -> list[bytes]:
-    """Real rule sets (tests/data/rulesets_v1), packed."""
+    """Real rule sets (tests/data/rulesets_v1), packed; the first (light-circle's) fits the
+    light-circle robot of :func:`sim`, the others read messages it does not send."""
     out = []
-    for path in sorted(DATA.glob("*.json")):
+    for path in sorted(DATA.glob("*.json"), key=lambda p: (p.name != "light-circle.json", p)):
         if path.name != "decisions.json":
             out.append(pack_ruleset(json.loads(path.read_text())))
     assert len(out) >= 5
@@ -344,6 +345,23 @@ def test_the_issues_crafted_rule_sets_are_refused_and_the_node_serves(sim, image
         outcome = _survives(rig, blob)
         assert outcome not in ("ok", "no_answer")
         assert rig.node.active_crc == good, "the old rule set stays active"
+
+
+def test_a_rule_set_reading_messages_the_robot_does_not_send_is_refused(sim, images):
+    """heat-light's rules (light and heat) on light-circle's robot (no heat sensor): refused
+    by the node itself, whatever path deployed them; one that fits is accepted after."""
+    heat = json.loads((Path(__file__).parent / "data/rulesets_v1/heat-light.json").read_text())
+    two = ModuleSpec("a", (("light", 4),), ""), ModuleSpec("b", (("light_b", 4),), "")
+    wide = controllers.build("vectorial", list(two), LCSConfig(population_size=20),
+                             np.random.default_rng(0)).to_dict()  # fmt: skip
+    with node_rig(sim) as rig:
+        for rs, word in ((heat, "danger reads heat:4"), (wide, "b reads light_b:4")):
+            with pytest.raises(DeployError) as err:
+                deploy(pack_ruleset(rs), rig.host)
+            assert err.value.reason == "wrong_inputs" and "another world" in str(err.value)
+            assert word in rig.node.last_deploy_error  # the node's log says which
+            assert rig.node.active_ruleset is None and rig.node.fault == "none"
+        assert deploy_outcome(rig, images[0]) == "ok"
 
 
 # ----------------------------------------------------------------------------------------
