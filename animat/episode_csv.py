@@ -70,6 +70,10 @@ class EpisodeCsv(Hook):
             os.makedirs(os.path.dirname(os.path.abspath(self.path)), exist_ok=True)
             write_atomic(self.path, "\n".join(self.lines) + "\n")
 
+    def outputs(self) -> list[str]:
+        """The episode file, once :meth:`close` has written it."""
+        return [self.path] if os.path.isfile(self.path) else []
+
 
 @dataclass(frozen=True)
 class Row:

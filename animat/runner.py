@@ -341,7 +341,8 @@ def run_episode(
         if out_dir is not None:
             result.files["metrics"] = os.path.join(out_dir, "metrics.json")
             write_json(result.files["metrics"], metrics)  # last: a run's files are all there
-            keep = [*result.files.values(), *(f for h in [*held, *hooks] for f in _outputs(h))]
+            written = (f for h in [*held, *hooks] for f in getattr(h, "outputs", list)())
+            keep = [*result.files.values(), *written]
             _tidy_run_folder(out_dir, keep, bus_logs=interface is None)
         if stopped is not None:
             raise stopped
@@ -429,14 +430,6 @@ class _HeldBack(Hook):
 
     def abort(self) -> None:
         pass
-
-
-def _outputs(hook: Any) -> list[str]:
-    """The files a hook wrote (:meth:`Hook.outputs`; an episode CSV's own)."""
-    files = list(hook.outputs()) if callable(getattr(hook, "outputs", None)) else []
-    if isinstance(hook, EpisodeCsv):
-        files.append(hook.path)
-    return files
 
 
 #: Files of a run folder: what ``animat run`` writes (``phase1_MODULE.csv`` in two-phase

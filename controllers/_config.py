@@ -95,12 +95,21 @@ def check_module_keys(d: Any, what: str) -> None:
     if not isinstance(d, Mapping):
         raise ValueError(f"an {what} must be a dict, got {type(d).__name__}")
     check_depth(d, what)
-    for key in ("config", "classifiers"):
+    check_keys(d, what, ("config", "classifiers"), ("state",))
+
+
+def check_keys(d: Mapping, where: str, required: tuple[str, ...], optional: tuple = ()) -> None:
+    """``d`` has every key of ``required`` and none beyond them and ``optional``.
+
+    Raises:
+        ValueError: ``"<where>: missing key 'x'"`` or ``"<where>: unknown key(s) [...]"``.
+    """
+    for key in required:
         if key not in d:
-            raise ValueError(f"{what}: missing key {key!r}")
-    unknown = sorted(str(k) for k in d if k not in ("config", "classifiers", "state"))
+            raise ValueError(f"{where}: missing key {key!r}")
+    unknown = sorted(str(k) for k in d if k not in required and k not in optional)
     if unknown:
-        raise ValueError(f"{what}: unknown key(s) {unknown}")
+        raise ValueError(f"{where}: unknown key(s) {unknown}")
 
 
 def check_classifier_entry(entry: Any, where: str, keys: tuple[str, ...], example: str) -> None:
@@ -112,12 +121,7 @@ def check_classifier_entry(entry: Any, where: str, keys: tuple[str, ...], exampl
     """
     if not isinstance(entry, Mapping):
         raise ValueError(f"{where}: must be a dict with keys {list(keys)}")
-    for key in keys:
-        if key not in entry:
-            raise ValueError(f"{where}: missing key {key!r}")
-    extra = sorted(str(k) for k in entry if k not in keys)
-    if extra:
-        raise ValueError(f"{where}: unknown key(s) {extra}")
+    check_keys(entry, where, keys)
     if not isinstance(entry["rule"], str):
         raise ValueError(f"{where}.rule: must be rule text like {example!r}")
 

@@ -62,6 +62,7 @@ from controllers._config import (
     check_classifier_entry,
     check_finite,
     check_int,
+    check_keys,
     check_learner_args,
     check_module_keys,
 )
@@ -699,13 +700,8 @@ class ClassifierSystem(Learner):
         n = cfg.population_size
         if not isinstance(st, Mapping):
             raise ValueError("state: must be a dict")
-        keys = ("cycle", "ga_clock", "learning", "pending", "action_set")
-        for key in keys:
-            if key not in st:
-                raise ValueError(f"state: missing key {key!r}")
-        unknown = sorted(str(k) for k in st if k not in (*keys, "experience"))
-        if unknown:
-            raise ValueError(f"state: unknown key(s) {unknown}")
+        check_keys(st, "state", ("cycle", "ga_clock", "learning", "pending", "action_set"),
+                   ("experience",))  # fmt: skip
         cycle = check_int(st["cycle"], "state.cycle", 0, 2**62)  # the kernels' int64
         ga_clock = check_int(st["ga_clock"], "state.ga_clock", 0, cfg.ga_period)
         if not isinstance(st["learning"], bool):

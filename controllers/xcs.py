@@ -74,6 +74,7 @@ from controllers._config import (
     check_classifier_entry,
     check_finite,
     check_int,
+    check_keys,
     check_learner_args,
     check_module_keys,
 )
@@ -634,12 +635,7 @@ class XCSClassifierSystem(Learner):
         cfg = self.config
         if not isinstance(st, Mapping):
             raise ValueError("state: must be a dict")
-        for key in _STATE_KEYS:
-            if key not in st:
-                raise ValueError(f"state: missing key {key!r}")
-        unknown = sorted(str(k) for k in st if k not in _STATE_KEYS)
-        if unknown:
-            raise ValueError(f"state: unknown key(s) {unknown}")
+        check_keys(st, "state", _STATE_KEYS)
         iv, ci = self._iv, self._ci
         n = self.n_macro
         newest = int(ci[:n, X.C_TS].max()) if n else 0
