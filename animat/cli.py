@@ -64,6 +64,14 @@ def cmd_config(args) -> int:
 
     cfg = resolve_config(args.preset, args.set)
     flat = to_dict(cfg)
+    if args.format == "toml":
+        from animat.configfile import to_toml
+
+        sys.stdout.write(to_toml(flat, args.preset))
+        return 0
+    if args.format == "json":
+        print(json.dumps(flat, indent=2))
+        return 0
     for key in keys(cfg):
         value = flat
         for part in key.split("."):
@@ -89,16 +97,26 @@ def cmd_run(args) -> int:
 
         n = get_preset(args.preset).cycles if args.cycles is None else args.cycles
         path = args.record or os.path.join(out, "episode.rrd")
-        hooks.append(Recorder(path, name=args.preset, cycles=n, controller=args.controller))
+        spec = args.controller or "lcs"
+        hooks.append(Recorder(path, name=args.preset, cycles=n, controller=spec))
+    if args.frozen and args.ruleset is None:
+        raise UserError("--frozen evaluates a rule set: add --ruleset FILE")
+    if args.force and args.ruleset is None:
+        raise UserError("--force is for --ruleset (run a rule set made for another world)")
+    if args.ruleset is not None and args.controller is not None:
+        raise UserError("--ruleset is the controller's start: leave out --controller")
     result = run_episode(
         args.preset,
         cycles=args.cycles,
         seed=args.seed,
         overrides=args.set,
-        controller=args.controller,
+        controller=args.controller or "lcs",
         out_dir=out,
         progress=None if not args.quiet else False,
         hooks=hooks,
+        ruleset=args.ruleset,
+        frozen=args.frozen,
+        force=args.force,
     )
     if hooks:
         result.files["recording"] = hooks[0].path
@@ -107,6 +125,9 @@ def cmd_run(args) -> int:
     m = result.metrics
     perf = m["performance"]
     parts = [f"{m['preset']} seed {m['seed']}: {m['cycles']} cycles, controller {m['controller']}"]
+    if "started_from" in m:
+        how = "frozen" if m["started_from"]["frozen"] else "training on"
+        parts[0] += f" ({how} from {m['started_from'].get('path', 'a rule set')})"
     parts.append(f"performance {perf:.3f}" if perf is not None else "performance n/a")
     ratio = performance_ratio(m)
     if ratio is not None:
@@ -189,7 +210,10 @@ def cmd_reproduce(args) -> int:
     from animat.reproduce import reproduce
 
     only = [k for part in args.only for k in part.split(",") if k] or None
-    res = reproduce(args.seeds, args.out, args.jobs, args.scale, only)
+    res = reproduce(
+        args.seeds, args.out, args.jobs, args.scale, only,
+        executor=args.executor, address=args.address, heartbeat_s=args.heartbeat,
+    )  # fmt: skip
     ok = sum(1 for c in res["claims"] if c["reproduces"])
     print(
         f"{ok}/{len(res['claims'])} claims reproduce; wrote {args.out}/report.md, "
@@ -197,6 +221,21 @@ def cmd_reproduce(args) -> int:
     )
     for c in res["claims"]:
         print(f"  {c['verdict']:<12}  {c['id']}: {c['ours']}")
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from animat.sweep import sweep
+
+    res = sweep(
+        args.preset, args.grid, args.seeds, args.out, first_seed=args.first_seed,
+        cycles=args.cycles, overrides=args.set, executor=args.executor, address=args.address,
+        jobs=args.jobs, heartbeat_s=args.heartbeat,
+    )  # fmt: skip
+    print(
+        f"{len(res['runs'])} runs in {res['meta']['wall_s']:.0f} s; wrote {args.out}/results.json, "
+        f"{args.out}/table.md and {args.out}/sweep.png"
+    )
     return 0
 
 
@@ -218,6 +257,31 @@ def cmd_bench(args) -> int:
 
         return run_cli(args)
     raise UserError(f"unknown benchmark {args.what!r}")
+
+
+def add_executor_args(p) -> None:
+    """``--executor``, ``--address`` and ``--heartbeat`` (``reproduce`` and ``sweep``)."""
+    p.add_argument(
+        "--executor",
+        choices=["local", "ray"],
+        default="local",
+        help="local: a process pool on this machine (default); ray: Ray workers (pip install "
+        '-e ".[ray]"), a local Ray or the cluster at --address',
+    )
+    p.add_argument(
+        "--address",
+        default=None,
+        metavar="ADDR",
+        help="with --executor ray: the cluster to join (e.g. ray://head:10001; default "
+        "RAY_ADDRESS, else a local Ray on this machine's cores)",
+    )
+    p.add_argument(
+        "--heartbeat",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="seconds between two progress lines while runs go on (cycles done; 0: none)",
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -242,11 +306,25 @@ def build_parser() -> argparse.ArgumentParser:
             help="override a config field, e.g. --set light.radius=0.8 (repeatable; "
             "`animat config PRESET` lists the keys)",
         )
+        p.add_argument(
+            "--config",
+            default=None,
+            metavar="FILE",
+            help="a config file (.toml or .json, e.g. from `animat config PRESET --format "
+            "toml`, or a run's metrics.json): its keys replace the preset's; --set wins",
+        )
         if seed:
             p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
 
     p = sub.add_parser("config", help="print a preset's resolved config, key by key")
     add_common(p, seed=False)
+    p.add_argument(
+        "--format",
+        choices=["keys", "toml", "json"],
+        default="keys",
+        help="keys: one `key = value` line each (default); toml or json: a config file for "
+        "--config",
+    )
     p.set_defaults(func=cmd_config)
 
     p = sub.add_parser("run", help="run one headless episode and write its files")
@@ -254,9 +332,24 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--cycles", type=int, default=None, help="episode length (default: preset's)")
     p.add_argument(
         "--controller",
-        default="lcs",
+        default=None,
         help="lcs (the preset's learning classifier systems; default), random, oracle "
         "(hand-written reference policy) or fixed:BITS (e.g. fixed:0101 moves east)",
+    )
+    p.add_argument(
+        "--ruleset",
+        default=None,
+        metavar="FILE",
+        help="start from this rule set (a run's ruleset.json, or a binary) and go on "
+        "training it; with --frozen only evaluate it",
+    )
+    p.add_argument(
+        "--frozen", action="store_true", help="with --ruleset: no learning (evaluate the rules)"
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="with --ruleset: run a rule set made for another world with the same inputs",
     )
     p.add_argument("--out", default=None, help="output folder (default runs/PRESET-seedS)")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
@@ -325,7 +418,27 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="KEYS",
         help="run only these experiments (comma-separated keys, e.g. light-circle,heat-light)",
     )
+    add_executor_args(p)
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser(
+        "sweep", help="run a preset over a grid of settings and seeds; write a table and a plot"
+    )
+    add_common(p, seed=False)
+    p.add_argument(
+        "--grid",
+        required=True,
+        metavar="GRID",
+        help='KEY=V1,V2;KEY=V1,V2: every combination runs, e.g. "lcs.population_size=200,300" '
+        "(a list value in brackets: arch.excitation_levels=[0,0.3,0.6,1],[0,0.5,0.8,1])",
+    )
+    p.add_argument("--seeds", type=int, default=2, help="seeds per grid point (default 2)")
+    p.add_argument("--first-seed", type=int, default=0, help="the first seed (default 0)")
+    p.add_argument("--cycles", type=int, default=None, help="episode length (default: preset's)")
+    p.add_argument("--out", default="sweep", help="output folder (default sweep/)")
+    p.add_argument("--jobs", type=int, default=None, help="workers (default: cores, or cluster)")
+    add_executor_args(p)
+    p.set_defaults(func=cmd_sweep)
 
     p = sub.add_parser(
         "bench",
@@ -343,9 +456,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     from animat.export import add_export_parser
     from animat.hil import add_hil_parser
+    from animat.plot import add_plot_parser
 
     add_export_parser(sub)
     add_hil_parser(sub, add_common)
+    add_plot_parser(sub)
     return parser
 
 
@@ -403,6 +518,10 @@ def _command(argv: Sequence[str] | None, guard) -> int:
         guard.depth -= 1
         guard.check()
     try:
+        if getattr(args, "config", None) is not None:  # a config file's keys, then --set's
+            from animat.configfile import config_file_assignments
+
+            args.set = [*config_file_assignments(args.config), *args.set]
         return int(args.func(args) or 0)
     except (UserError, ValueError, TypeError, FileNotFoundError, PermissionError) as exc:
         if os.environ.get("ANIMAT_DEBUG"):

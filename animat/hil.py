@@ -16,7 +16,6 @@ With ``ruleset`` the rule set is deployed over ISO-TP first and runs *on the nod
 
 from __future__ import annotations
 
-import functools
 import math
 import os
 import statistics
@@ -26,7 +25,10 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from animat.rulesets import check_ruleset_fits
 from robot.config import ConfigError
+
+__all__ = ["check_ruleset_fits", "run_hil"]
 
 
 def _check(name: str, value: float, lo: float, hi: float) -> float:
@@ -171,92 +173,6 @@ def run_hil(
     if out_dir is not None and log is not None:
         result.files["bus_log"] = os.fspath(log)
     return result
-
-
-def _inputs_text(inputs: Sequence[Sequence[Any]]) -> str:
-    return ", ".join(f"{m} ({b} bits)" for m, b in inputs) or "nothing"
-
-
-@functools.lru_cache(maxsize=16)
-def _robot_widths(cfg: Any) -> dict[str, int]:
-    """The messages (modality -> bits) the robot of a resolved config sends."""
-    from robot.sim import SimRobot
-
-    with SimRobot(cfg, seed=0) as sim:
-        return dict(sim.observe().widths)
-
-
-def check_ruleset_fits(
-    rs: dict[str, Any],
-    preset: str,
-    overrides: Sequence[str] = (),
-    *,
-    force: bool = False,
-    name: str = "the rule set",
-) -> None:
-    """Refuse to deploy a rule set on a preset it was not made for.
-
-    A rule set fits when its modules read what the preset's controller of the same
-    architecture reads (the modules' names and inputs, from its ``layout`` or older
-    ``inputs``) and, when it records what it was made for (``made_for``, written by
-    ``animat run``; older rule sets have none), the same world and inputs. ``force``
-    deploys a rule set that does not fit anyway, except one that reads a message the
-    preset's robot does not send (or sends with another width): that one cannot run.
-    A rule set of an architecture the controllers do not know is left to the node, which
-    refuses it (``unsupported_architecture``).
-
-    Raises:
-        ConfigError: Saying what the rule set was made for and what the preset needs.
-    """
-    import numpy as np
-
-    from animat.presets import module_specs
-    from animat.runner import resolve_config, ruleset_made_for
-    from controllers import ARCHITECTURES, from_dict
-
-    if rs.get("architecture") not in ARCHITECTURES:
-        return
-    cfg = resolve_config(preset, overrides)
-    ctrl = from_dict(rs, np.random.default_rng(0))
-    sends = _robot_widths(cfg)
-    reads = [(m, b) for spec in ctrl.modules for m, b in spec.inputs]
-    absent = [(m, b) for m, b in reads if sends.get(m) != b]
-    if absent:
-        raise ConfigError(
-            f"{name} reads {_inputs_text(absent)}, which {preset}'s robot does not send (it "
-            f"sends {_inputs_text(sends.items())}); it cannot run there, not even with --force"
-        )
-    if force:
-        return
-    problems = []
-    made = rs.get("made_for")
-    here = ruleset_made_for(preset, cfg)
-    if isinstance(made, dict):
-        if made.get("world") != here["world"]:
-            problems.append(
-                f"it was made for the world {made.get('world')!r} (preset "
-                f"{made.get('preset')!r}), {preset} runs in {here['world']!r}"
-            )
-        elif made.get("inputs") != here["inputs"]:
-            problems.append(
-                f"it was made for inputs {made.get('inputs')!r}, {preset}'s are {here['inputs']}"
-            )
-    arch = ctrl.architecture
-    want = module_specs(cfg, arch)
-    if [(s.name, s.inputs) for s in ctrl.modules] != [(s.name, s.inputs) for s in want]:
-
-        def text(specs):
-            return "; ".join(f"{s.name}: {_inputs_text(s.inputs)}" for s in specs)
-
-        problems.append(
-            f"its {arch} modules read {text(ctrl.modules)}, but {preset}'s {arch} modules "
-            f"read {text(want)}"
-        )
-    if problems:
-        raise ConfigError(
-            f"{name} does not fit {preset}: {'; and '.join(problems)}; pass --force to deploy "
-            "it anyway"
-        )
 
 
 def protocol_rates(n: int = 20000) -> dict[str, float]:

@@ -27,13 +27,12 @@ import sys
 import time
 import warnings
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
-from multiprocessing import get_context
 from typing import Any
 
 import numpy as np
 
+from animat.executors import Task, heartbeat_hooks, heartbeat_line, make_executor
 from animat.files import write_atomic, write_json
 from animat.metrics import eval_start
 from animat.presets import TWO_LIGHTS, get_preset
@@ -240,7 +239,7 @@ def run_one(exp: Experiment, seed: int, scale: float) -> dict[str, Any]:
     t0 = time.perf_counter()
     res = run_episode(
         exp.preset, cycles=cycles, seed=seed, config=cfg, controller=exp.controller,
-        progress=False,
+        progress=False, monitors=heartbeat_hooks(),
     )  # fmt: skip
     m = res.metrics
     n = len(res.correct)
@@ -285,6 +284,8 @@ class Runs:
     """All runs, by experiment key, in seed order."""
 
     by_exp: dict[str, list[dict[str, Any]]] = field(default_factory=dict)
+    #: The workers they ran on.
+    workers: int = 0
 
     def values(self, key: str, field_: str) -> list[Any]:
         return [r.get(field_) for r in self.by_exp.get(key, [])]
@@ -319,40 +320,46 @@ def with_companions(only: Sequence[str]) -> tuple[list[str], dict[str, list[str]
 
 def run_all(
     seeds: Sequence[int],
-    jobs: int,
+    jobs: int | None,
     scale: float = 1.0,
     only: Sequence[str] | None = None,
-    log=sys.stderr,
+    log: Any = "stderr",
+    executor: str = "local",
+    address: str | None = None,
+    heartbeat_s: float = 30.0,
 ) -> Runs:
-    """Run every (selected) experiment for every seed in ``jobs`` worker processes.
+    """Run every (selected) experiment for every seed on ``executor`` (:mod:`animat.executors`:
+    ``local``, a pool of ``jobs`` worker processes, or ``ray``, joining ``address``).
 
     With ``only``, the experiments that the claims about the selected ones compare them
-    with are run too (and said so on ``log``).
+    with are run too (and said so on ``log``). ``log`` gets a start line, a line per
+    finished run and, every ``heartbeat_s`` seconds, what is running (cycles done).
     """
+    log = sys.stderr if log == "stderr" else log  # this moment's (a test may capture it)
     keys = [e.key for e in EXPERIMENTS]
     if only:
         keys, added = with_companions(only)
         for k, ids in added.items():
             _say(log, f"also running {k}: claim(s) {', '.join(ids)} compare with it")
     exps = [_BY_KEY[k] for k in keys]
-    tasks = [(e, s) for e in exps for s in seeds]
+    pairs = [(e, s) for e in exps for s in seeds]
     # Longest first keeps the workers busy to the end.
-    tasks.sort(key=lambda t: -(t[0].cycles or get_preset(t[0].preset).cycles))
-    _say(log, f"running {len(exps)} experiments x {len(seeds)} seeds = {len(tasks)} runs "
-              f"on {jobs} worker(s), scale {scale:g}")  # fmt: skip
+    pairs.sort(key=lambda t: -(t[0].cycles or get_preset(t[0].preset).cycles))
+    tasks = [Task(run_one, (e, s, scale), f"{e.key} seed {s}") for e, s in pairs]
     results: dict[tuple[str, int], dict] = {}
     t0 = time.perf_counter()
-    if jobs <= 1:
-        for k, (e, s) in enumerate(tasks, 1):
-            results[(e.key, s)] = r = run_one(e, s, scale)
+
+    def beat(running, finished, elapsed):
+        _say(log, heartbeat_line(running, finished, len(tasks), elapsed))
+
+    with make_executor(executor, jobs, address, heartbeat_s, beat) as ex:
+        _say(log, f"running {len(exps)} experiments x {len(seeds)} seeds = {len(tasks)} runs "
+                  f"on {ex.describe()}, scale {scale:g}")  # fmt: skip
+        for k, (i, r) in enumerate(ex.map(tasks), 1):
+            results[(pairs[i][0].key, pairs[i][1])] = r
             _log(log, k, len(tasks), r, t0)
-    else:
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-            futs = {pool.submit(run_one, e, s, scale): (e.key, s) for e, s in tasks}
-            for k, fut in enumerate(as_completed(futs), 1):
-                results[futs[fut]] = r = fut.result()
-                _log(log, k, len(tasks), r, t0)
-    runs = Runs()
+        workers = ex.workers
+    runs = Runs(workers=workers)
     for e in exps:
         runs.by_exp[e.key] = [results[(e.key, s)] for s in seeds]
     return runs
@@ -810,21 +817,26 @@ def reproduce(
     jobs: int | None = None,
     scale: float = 1.0,
     only: Sequence[str] | None = None,
-    log=sys.stderr,
+    log: Any = "stderr",
+    executor: str = "local",
+    address: str | None = None,
+    heartbeat_s: float = 30.0,
 ) -> dict[str, Any]:
-    """Run the experiments and write ``report.md``, ``results.json`` and the figures."""
+    """Run the experiments and write ``report.md``, ``results.json`` and the figures
+    (``executor``, ``address``, ``heartbeat_s``: :func:`run_all`)."""
+    log = sys.stderr if log == "stderr" else log
     if isinstance(seeds, bool) or not isinstance(seeds, int) or seeds < 1:
         raise ValueError(f"--seeds takes a whole number >= 1, got {seeds!r}")
     if not (0 < scale <= 1.0):
         raise ValueError(f"--scale takes a number in (0, 1], got {scale!r}")
-    jobs = jobs or os.cpu_count() or 1
-    if jobs < 1:
+    if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
         raise ValueError(f"--jobs takes a whole number >= 1, got {jobs!r}")
+    make_executor(executor, jobs, address, heartbeat_s)  # its errors before any work
     os.makedirs(out_dir, exist_ok=True)
     t0 = time.perf_counter()
     seed_list = list(range(1000, 1000 + seeds))
-    runs = run_all(seed_list, jobs, scale, only, log)
-    meta = {"seeds": seed_list, "scale": scale, "jobs": jobs,
+    runs = run_all(seed_list, jobs, scale, only, log, executor, address, heartbeat_s)
+    meta = {"seeds": seed_list, "scale": scale, "jobs": runs.workers, "executor": executor,
             "wall_s": time.perf_counter() - t0}  # fmt: skip
     cl = claims(runs)
     figs = figures(runs, out_dir)

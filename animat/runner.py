@@ -223,6 +223,11 @@ def run_episode(
     config: RunConfig | None = None,
     hooks: Sequence[Hook] = (),
     interface: Callable[[SimRobot], RobotInterface] | None = None,
+    *,
+    ruleset: Mapping[str, Any] | str | os.PathLike | None = None,
+    frozen: bool = False,
+    force: bool = False,
+    monitors: Sequence[Hook] = (),
 ) -> EpisodeResult:
     """Run one headless episode of a preset and write its files to ``out_dir`` (if given).
 
@@ -240,6 +245,14 @@ def run_episode(
         interface: wraps the simulated robot in the body the controller talks to (for
             hardware-in-the-loop: a CAN robot whose node serves the SimRobot); the task
             still judges from the SimRobot's ground truth. The body is closed at the end.
+        ruleset: start from this rule set (a path to a JSON or binary rule set, or its
+            dict) instead of fresh classifier systems: training goes on from it, or with
+            ``frozen`` it is only evaluated. It must fit the preset
+            (:func:`animat.rulesets.check_ruleset_fits`; ``force`` runs one made for another
+            world anyway). Its random draws (bid noise, exploration) come from the run's seed.
+        frozen: with ``ruleset``: no learning (the rule set is evaluated as it is).
+        monitors: hooks that watch every loop of the run (two-phase training's phase 1 too)
+            and add nothing to its files (progress reports).
     """
     p = get_preset(preset)
     cfg = config if config is not None else resolve_config(preset, overrides)
@@ -252,9 +265,24 @@ def run_episode(
         check_run_folder(out_dir)
     interrupts.check()  # start-up's safe points, where signals wait (`animat run`)
     rng = np.random.default_rng([seed, 1])
-    ctrl = (
-        controller if isinstance(controller, Controller) else make_controller(controller, cfg, rng)
-    )
+    started_from = None
+    if ruleset is not None:
+        if controller != "lcs":
+            raise ConfigError("--ruleset is the controller's start: leave out --controller")
+        if tr_phase1 := cfg.training.phase1_cycles:
+            raise ConfigError(
+                f"{p.name} trains its modules alone first (training.phase1_cycles={tr_phase1}), "
+                "which would retrain the rule set's: add --set training.phase1_cycles=0"
+            )
+        ctrl, started_from = _from_ruleset(ruleset, p.name, cfg, rng, frozen, force)
+    elif frozen:
+        raise ConfigError("--frozen evaluates a rule set: add --ruleset FILE")
+    else:
+        ctrl = (
+            controller
+            if isinstance(controller, Controller)
+            else make_controller(controller, cfg, rng)
+        )
     task = make_task(cfg, per_module=cfg.training.rewards == "modules")
     interrupts.check()
     t_start = time.perf_counter()
@@ -276,7 +304,7 @@ def run_episode(
                 f"--cycles ({n}) must exceed training.phase1_cycles ({offset}): the cycles "
                 "after phase 1 are the switch's"
             )
-        phase1, held = _phase_one(p.name, cfg, ctrl, seed, out_dir, progress)
+        phase1, held = _phase_one(p.name, cfg, ctrl, seed, out_dir, progress, monitors)
         ctrl.set_learning([s.name for s in ctrl.modules], False)
         if tr.phase2_cycles:
             events[offset + tr.phase2_cycles + 1] = lambda: setattr(ctrl, "learning", False)
@@ -294,7 +322,7 @@ def run_episode(
             t0 = time.perf_counter()
             try:
                 done, stopped = episode_loop(
-                    p.name, cfg, robot, ctrl, task, n_loop, seed, [*own, *hooks],
+                    p.name, cfg, robot, ctrl, task, n_loop, seed, [*own, *hooks, *monitors],
                     body=body, offset=offset, events=events,
                 )  # fmt: skip
             finally:
@@ -319,24 +347,26 @@ def run_episode(
                     metrics[key] = value
         if stopped is not None:
             metrics["interrupted"] = type(stopped).__name__
-        ruleset = ctrl.to_dict()
-        if isinstance(ruleset, dict) and "made_for" not in ruleset:  # what it was made for
-            ruleset = {**ruleset, "made_for": ruleset_made_for(p.name, cfg)}
+        if started_from is not None:
+            metrics["started_from"] = started_from
+        out_rules = ctrl.to_dict()
+        if isinstance(out_rules, dict) and "made_for" not in out_rules:  # what it was made for
+            out_rules = {**out_rules, "made_for": ruleset_made_for(p.name, cfg)}
         result = EpisodeResult(
             metrics,
             metrics_hook.correct[:done],
             metrics_hook.governed[:done],
             metrics_hook.distance[:done],
-            ruleset,
+            out_rules,
         )
         if out_dir is not None:
             os.makedirs(out_dir, exist_ok=True)
             result.files["episode"] = os.path.join(out_dir, "episode.csv")
             for h in held:  # episode.csv, then phase 1's files
                 h.close()
-            if ruleset is not None:
+            if out_rules is not None:
                 result.files["ruleset"] = os.path.join(out_dir, "ruleset.json")
-                write_json(result.files["ruleset"], ruleset, indent=1)
+                write_json(result.files["ruleset"], out_rules, indent=1)
         metrics["timing"]["wall_s"] = round(time.perf_counter() - t_start, 4)
         if out_dir is not None:
             result.files["metrics"] = os.path.join(out_dir, "metrics.json")
@@ -347,6 +377,36 @@ def run_episode(
         if stopped is not None:
             raise stopped
         return result
+
+
+def _from_ruleset(ruleset, preset, cfg, rng, frozen, force) -> tuple[Controller, dict[str, Any]]:
+    """The controller a run starts from (``run --ruleset``), and what ``metrics.json`` says
+    of it (``started_from``: its path and sha256 when read from a file, frozen or not)."""
+    import hashlib
+    import json
+
+    from animat.rulesets import check_ruleset_fits
+
+    info: dict[str, Any] = {"frozen": bool(frozen)}
+    from sim2real import load_ruleset
+    from sim2real.packing import read_regular_file
+
+    if isinstance(ruleset, Mapping):
+        rs, name = load_ruleset(ruleset), "the rule set"
+        text = json.dumps(rs, sort_keys=True).encode()
+    else:
+        name = os.fspath(ruleset)
+        text = read_regular_file(ruleset, "rule set")
+        rs = load_ruleset(ruleset)
+        info["path"] = name
+    info["sha256"] = hashlib.sha256(text).hexdigest()
+    known = architectures.ARCHITECTURES
+    if not isinstance(rs.get("architecture"), str) or rs["architecture"] not in known:
+        raise ConfigError(f"{name} is not a rule set of the architectures {', '.join(known)}")
+    check_ruleset_fits(rs, preset, config=cfg, force=force, name=name, action="run")
+    ctrl = architectures.from_dict(rs, rng)
+    ctrl.learning = not frozen
+    return ctrl, info
 
 
 #: Two-phase training's single-stimulus worlds: cycles between two respawns of the robot.
@@ -381,7 +441,9 @@ def single_stimulus_world(cfg: RunConfig, stimulus: str) -> RunConfig:
     return replace(cfg, training=training, arch=replace(cfg.arch, name="vectorial"), **off)
 
 
-def _phase_one(name, cfg, ctrl, seed, out_dir, progress) -> tuple[dict[str, Any], list[Hook]]:
+def _phase_one(
+    name, cfg, ctrl, seed, out_dir, progress, monitors=()
+) -> tuple[dict[str, Any], list[Hook]]:
     """Two-phase training, phase 1: each module learns alone in its own world. Returns its
     metrics and the hooks of its files (``phase1_MODULE.csv``), written with the run's."""
     fill = {m: 0 for s in ctrl.modules for m, _ in s.inputs}
@@ -392,7 +454,7 @@ def _phase_one(name, cfg, ctrl, seed, out_dir, progress) -> tuple[dict[str, Any]
         world = single_stimulus_world(cfg, spec.behaviour)
         label = f"{name} phase 1: {spec.name}"
         metrics_hook = EpisodeMetrics(n, controller_reads(world))
-        hooks: list[Hook] = [metrics_hook, *_progress(n, label, progress)]
+        hooks: list[Hook] = [metrics_hook, *_progress(n, label, progress), *monitors]
         if out_dir is not None:
             held.append(EpisodeCsv(os.path.join(out_dir, f"phase1_{spec.name}.csv")))
             hooks.append(_HeldBack(held[-1]))
@@ -433,11 +495,12 @@ class _HeldBack(Hook):
 
 
 #: Files of a run folder: what ``animat run`` writes (``phase1_MODULE.csv`` in two-phase
-#: training), ``animat replay``'s ``replay.rrd`` and ``animat hil``'s bus log, and the
+#: training), ``animat replay``'s ``replay.rrd``, ``animat plot``'s ``plot.png`` and
+#: ``animat hil``'s bus log, and the
 #: temporary names they are written under (``NAME.tmpPID``).
 RUN_FILE = re.compile(
     r"(metrics\.json|episode\.csv|episode\.rrd|ruleset\.json|replay\.rrd|phase1_[\w.-]+\.csv"
-    r"|bus\.blf|bus\.asc)(\.tmp(\d+))?"
+    r"|plot\.png|bus\.blf|bus\.asc)(\.tmp(\d+))?"
 )
 BUS_LOGS = ("bus.blf", "bus.asc")
 _FOLDER_HINT = "give --out a new or empty folder, or an earlier run's"

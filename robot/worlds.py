@@ -338,7 +338,7 @@ class WorldConfig:
     light: LightConfig = field(default_factory=LightConfig)
     light_b: LightConfig = field(
         default_factory=lambda: LightConfig(
-            enabled=False, colour="blue", path="rectangle", radius=0.8, speed=0.07, phase=180
+            enabled=False, colour="blue", path="rectangle", radius=0.8, speed=0.07, phase=180.0
         )
     )
     heat: HeatConfig = field(default_factory=HeatConfig)
@@ -387,7 +387,7 @@ def _two_lights() -> WorldConfig:
             path="rectangle",
             radius=0.8,
             speed=0.07,
-            phase=180,
+            phase=180.0,
             clockwise=True,
         ),
     )

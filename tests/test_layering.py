@@ -130,3 +130,27 @@ def test_no_private_attribute_of_another_package_is_read():
 def test_the_private_read_check_sees_a_cross_package_read():
     assert "_last_as" in private_names("controllers")
     assert "_last_as" not in private_names("animat")
+
+
+#: Optional extras of ``animat``: the modules that may import them, and whether at module
+#: level (``animat.gym`` does, guarded; the others inside functions only).
+OPTIONAL = {
+    "ray": {"animat/executors.py": False, "animat/bench_executors.py": False},
+    "gymnasium": {"animat/gym.py": True, "animat/bench_gym.py": False},
+}
+
+
+def test_optional_extras_stay_optional():
+    """Ray is imported only inside ``animat.executors``' functions and gymnasium only by
+    ``animat.gym``: animat, its CLI and the local executor work without either."""
+    bad = []
+    for package in (*ALLOWED, "animat"):
+        for path in files(package):
+            rel = str(path.relative_to(ROOT))
+            for mod, line, top in imports(path):
+                if mod not in OPTIONAL:
+                    continue
+                allowed = OPTIONAL[mod]
+                if rel not in allowed or (top and not allowed[rel]):
+                    bad.append(f"{rel}:{line}: imports {mod}")
+    assert not bad, "\n".join(bad)

@@ -1,0 +1,117 @@
+"""What the executors cost: ``animat reproduce --scale S --seeds N`` on one local worker, on
+two local workers, and on Ray with two workers, both with a local Ray started and shut down
+inside the timing (as ``--executor ray`` without ``--address`` pays for it) and on a Ray
+already running (as a cluster is); interleaved, repeated; medians.
+
+    python -m animat.bench_executors [--scale 0.1] [--seeds 2] [--repeats 3] [--json FILE]
+
+It prints each repeat, then the medians, the speed-up of two local workers over one, and
+the Ray executor's overheads against the local pool (``ray / local - 1`` at equal workers),
+and checks that every executor gave the same results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import statistics
+import sys
+import tempfile
+import time
+
+
+def _results(res: dict) -> dict:
+    """A run's numbers without its timings (which differ from run to run)."""
+    return {k: [{f: v for f, v in r.items() if f != "wall_s"} for r in runs]
+            for k, runs in res["runs"].items()}  # fmt: skip
+
+
+def bench(scale: float = 0.1, seeds: int = 2, repeats: int = 3, log=sys.stderr) -> dict:
+    """Time ``reproduce`` on each executor ``repeats`` times; returns every time and the
+    medians (seconds), the speed-up and Ray's overheads.
+
+    Two rounds. First, cold: one local worker, two local workers, and Ray with two workers
+    started and shut down inside the timing. Then, with a local Ray already running in this
+    process (as a cluster is, once started): two local workers and two Ray workers, so
+    that both pay the same running Ray's daemons.
+    """
+    from animat.reproduce import reproduce
+
+    has_ray = importlib.util.find_spec("ray") is not None
+    cold = [("local, 1 worker", "local", 1), ("local, 2 workers", "local", 2)]
+    if has_ray:
+        cold.append(("ray, 2 workers, started and stopped", "ray", 2))
+    warm = [("local, 2 workers, Ray running", "local", 2),
+            ("ray, 2 workers, Ray running", "ray", 2)]  # fmt: skip
+    times: dict[str, list[float]] = {}
+    reference: list[dict] = []
+    same = True
+
+    def one_round(systems):
+        nonlocal same
+        for rep in range(repeats):
+            for name, executor, jobs in systems:
+                with tempfile.TemporaryDirectory() as out:
+                    t0 = time.perf_counter()
+                    res = reproduce(seeds, out, jobs, scale, executor=executor, log=None,
+                                    heartbeat_s=0)  # fmt: skip
+                    wall = time.perf_counter() - t0
+                times.setdefault(name, []).append(wall)
+                numbers = _results(res)
+                if not reference:
+                    reference.append(numbers)
+                same = same and numbers == reference[0]
+                if log is not None:
+                    log.write(f"repeat {rep + 1}/{repeats}: {name}: {wall:.1f} s\n")
+                    log.flush()
+
+    one_round(cold)
+    if has_ray:
+        import ray
+
+        ray.init(address="local", num_cpus=2, include_dashboard=False, configure_logging=False)
+        try:
+            one_round(warm)
+        finally:
+            ray.shutdown()
+    med = {name: statistics.median(t) for name, t in times.items()}
+    out = {"scale": scale, "seeds": seeds, "repeats": repeats, "times_s": times,
+           "median_s": med, "identical_results": same,
+           "speedup_2_over_1": med["local, 1 worker"] / med["local, 2 workers"]}  # fmt: skip
+    if has_ray:
+        out["ray_overhead_cold"] = med[cold[2][0]] / med["local, 2 workers"] - 1
+        out["ray_overhead_running"] = med[warm[1][0]] / med[warm[0][0]] - 1
+    return out
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m animat.bench_executors", description=__doc__)
+    ap.add_argument("--scale", type=float, default=0.1, help="reproduce's --scale (0.1)")
+    ap.add_argument("--seeds", type=int, default=2, help="reproduce's --seeds (2)")
+    ap.add_argument("--repeats", type=int, default=3, help="repeats; medians reported (3)")
+    ap.add_argument("--json", default=None, metavar="FILE", help="write every number here")
+    args = ap.parse_args(argv)
+    if args.repeats < 1:
+        ap.error("--repeats takes a whole number >= 1")
+    res = bench(args.scale, args.seeds, args.repeats)
+    print(f"animat reproduce --scale {args.scale:g} --seeds {args.seeds}, median of "
+          f"{args.repeats}:")  # fmt: skip
+    for name, t in res["median_s"].items():
+        print(f"  {name:<36} {t:7.1f} s")
+    print(f"  speed-up, 2 local workers over 1: {res['speedup_2_over_1']:.2f}x")
+    if "ray_overhead_cold" in res:
+        print("  Ray's overhead against the local pool (2 workers): "
+              f"{res['ray_overhead_cold']:+.1%} starting and stopping a local Ray, "
+              f"{res['ray_overhead_running']:+.1%} on a running one")  # fmt: skip
+    else:
+        print('  Ray is not installed (pip install -e ".[ray]"): no Ray figure')
+    print(f"  identical results on every executor: {'yes' if res['identical_results'] else 'NO'}")
+    if args.json:
+        from animat.files import write_json
+
+        write_json(args.json, res)
+    return 0 if res["identical_results"] else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
