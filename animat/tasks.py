@@ -28,19 +28,61 @@ radius. The *governing* behaviour of a cycle is the first active one; the cycle'
 correctness and reward are its judgement, and a behaviour's performance counts the cycles
 it governs (so a move that escapes the predator is not counted as a failure to follow the
 light). Reward: ``+task.reward`` for a correct move, ``-task.punishment`` otherwise.
+
+**The direction of a move.** On the holonomic body (``robot.body=holonomic``, the paper's)
+the robot slides in the commanded direction, and a move's direction is the commanded one.
+On the differential-drive body (``robot.body=diff``) the command is a wish: the robot first
+turns toward it, and wheel slip, gain mismatch or a lagging drive make it curve, so the
+direction that counts is that of the robot's *actual displacement* over the cycle
+(:attr:`Scene.robot` to :attr:`Scene.robot_after`): a displacement toward the light is
+correct even when the command was not, one away from it is wrong even when the command was
+right. Two kinds of cycle are judged by the commanded direction instead
+(:meth:`Task.actual`):
+
+- a **turning cycle**, a displacement shorter than :data:`TURNING_FRACTION` (25 %) of a
+  full move (``robot.speed * sim.control_period``): the robot spent the cycle turning (in
+  place when the heading error is large) or was blocked by a wall. Its displacement says
+  nothing about where it is going; its command says where it will go, the turn being what
+  the command itself causes. Judging the turn's few millimetres (or a blocked robot's
+  jitter) would punish the learner for the very turn its command asked for, and reward or
+  punish at random. Judging by the command is also what the holonomic body does with a
+  robot pushing against a wall (a displacement of 0).
+- a displacement longer than :data:`PUT_FRACTION` (3) full moves: the robot did not move
+  there, it was put there (``robot.respawn_every``, ``set_position``).
+
+A "stay" command (m = 0) is judged as a stay on either body, whatever a coasting robot
+still does. Everything that judges the performed move uses this direction: every
+behaviour's rule, :class:`Approach`'s payoff inside the capture radius, :class:`Danger`'s
+pain. The counterfactual ceiling (:meth:`Task.correct_moves`) and module proposals
+(:meth:`Task.judge_proposal`) ask which *commanded* moves would have been correct, on
+either body: the robot's position after each is predicted as one step in its commanded
+direction, the holonomic body's model of a move.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from contract import DIRECTION_VECTORS, N_MOTOR, decode_motor, motor_vector
 from controllers import Decision
 from robot.config import check_choice, check_range
 
 COS45 = math.cos(math.radians(45.0)) - 1e-9
+
+
+def nearest_direction_vector(ux: float, uy: float) -> tuple[float, float]:
+    """The unit vector of the one of the 8 directions nearest the unit vector (ux, uy)."""
+    return max(DIRECTION_VECTORS, key=lambda v: v[0] * ux + v[1] * uy)
+
+
+#: Diff body: a displacement shorter than this fraction of a full move is a turning cycle,
+#: judged by its commanded direction (module docstring).
+TURNING_FRACTION = 0.25
+#: Diff body: a displacement longer than this many full moves was a placement (a respawn),
+#: not a move, and is judged by its commanded direction.
+PUT_FRACTION = 3.0
 
 
 @dataclass(frozen=True)
@@ -83,25 +125,46 @@ class TaskConfig:
 
 @dataclass(frozen=True)
 class Scene:
-    """Ground truth of one cycle: positions at decision time and after the move."""
+    """Ground truth of one cycle: positions at decision time and after the move.
+
+    ``heading`` is the unit vector of the move's direction when it is not the commanded
+    one (the diff body's actual displacement, set by :meth:`Task.actual`); None: the
+    commanded direction.
+    """
 
     robot: tuple[float, float]
     robot_after: tuple[float, float]
     sources: Mapping[str, tuple[float, float]]
     sources_after: Mapping[str, tuple[float, float]]
     hungry: bool = False
+    heading: tuple[float, float] | None = None
 
 
-def _bearing_cos(motor: int, frm: tuple[float, float], to: tuple[float, float]) -> float | None:
-    """cos of the angle between the commanded direction and the bearing; None when staying."""
+def _move_vector(motor: int, heading: tuple[float, float] | None) -> tuple[float, float] | None:
+    """The unit vector of a move: ``heading`` if given, else the commanded direction's;
+    None when the command is "stay"."""
     direction, move = decode_motor(motor)
     if not move:
+        return None
+    return DIRECTION_VECTORS[direction] if heading is None else heading
+
+
+def _bearing_cos(
+    motor: int,
+    frm: tuple[float, float],
+    to: tuple[float, float],
+    heading: tuple[float, float] | None = None,
+) -> float | None:
+    """cos of the angle between the move's direction (``heading``, default the commanded
+    one) and the bearing; None when the command is "stay"."""
+    u = _move_vector(motor, heading)
+    if u is None:
         return None
     dx, dy = to[0] - frm[0], to[1] - frm[1]
     d = math.hypot(dx, dy)
     if d < 1e-12:
         return 1.0
-    ux, uy = DIRECTION_VECTORS[direction]
+    ux, uy = u
     return (ux * dx + uy * dy) / d
 
 
@@ -142,7 +205,7 @@ class Approach(Behaviour):
             ax, ay = scene.robot_after
             tx, ty = scene.sources_after[self.source]
             return math.hypot(tx - ax, ty - ay) < cfg.capture_radius
-        c = _bearing_cos(motor, scene.robot, target)
+        c = _bearing_cos(motor, scene.robot, target, scene.heading)
         return c is not None and c >= COS45
 
     def payoff(self, ok: bool, motor: int, scene: Scene, cfg: TaskConfig) -> float:
@@ -158,7 +221,7 @@ class Approach(Behaviour):
         target = scene.sources[self.source]
         rx, ry = scene.robot
         if math.hypot(target[0] - rx, target[1] - ry) < cfg.capture_radius:
-            c = _bearing_cos(motor, scene.robot, target)
+            c = _bearing_cos(motor, scene.robot, target, scene.heading)
             if c is None or c < COS45:
                 return cfg.capture_reward
         return cfg.reward
@@ -174,7 +237,7 @@ class Escape(Behaviour):
         return self.distance(scene) < self.range
 
     def correct(self, motor: int, scene: Scene, cfg: TaskConfig) -> bool:
-        c = _bearing_cos(motor, scene.robot, scene.sources[self.source])
+        c = _bearing_cos(motor, scene.robot, scene.sources[self.source], scene.heading)
         return c is not None and c < -1e-9
 
 
@@ -200,14 +263,14 @@ class Danger(Behaviour):
     def pain(self, motor: int, scene: Scene, cfg: TaskConfig) -> float:
         if cfg.heat_pain <= 0 or self.distance(scene) >= self.perceived:
             return 0.0
-        c = _bearing_cos(motor, scene.robot, scene.sources[self.source])
+        c = _bearing_cos(motor, scene.robot, scene.sources[self.source], scene.heading)
         return cfg.heat_pain * c if c is not None and c > 0 else 0.0
 
     def active(self, scene: Scene, cfg: TaskConfig) -> bool:
         return self.distance(scene) < self.radius
 
     def correct(self, motor: int, scene: Scene, cfg: TaskConfig) -> bool:
-        c = _bearing_cos(motor, scene.robot, scene.sources[self.source])
+        c = _bearing_cos(motor, scene.robot, scene.sources[self.source], scene.heading)
         return c is None or c <= 1e-9
 
     def payoff(self, ok: bool, motor: int, scene: Scene, cfg: TaskConfig) -> float:
@@ -251,12 +314,12 @@ class TwoLights(Behaviour):
             gx += (sx - rx) / d
             gy += (sy - ry) / d
         g = math.hypot(gx, gy)
-        direction, move = decode_motor(motor)
-        if g < self.BETWEEN and not move:
+        u = _move_vector(motor, scene.heading)
+        if g < self.BETWEEN and u is None:
             return True
-        if not move or g < 1e-9:
+        if u is None or g < 1e-9:
             return False
-        ux, uy = DIRECTION_VECTORS[direction]
+        ux, uy = u
         return (ux * gx + uy * gy) / g >= COS45
 
     def distance(self, scene: Scene) -> float:
@@ -334,9 +397,13 @@ class Task:
         cfg: the task's settings.
         judges: further behaviours by name that only judge modules' proposals (the two
             lights' own approach rules under per-module rewards).
-        step: the robot's step per cycle (m), to predict where a proposal would lead.
+        step: the robot's step per cycle (m), a full move: to predict where a proposal
+            would lead, and on the diff body the scale of a turning cycle.
         per_module: judge every module's proposal by its own behaviour (per-module
             rewards); otherwise a judgement carries the performed move's verdict only.
+        body: ``holonomic`` (a move's direction is the commanded one) or ``diff`` (the
+            performed move's direction is its actual displacement's; see the module
+            docstring and :meth:`actual`).
     """
 
     def __init__(
@@ -346,6 +413,7 @@ class Task:
         judges: Mapping[str, Behaviour] | None = None,
         step: float = 0.02,
         per_module: bool = False,
+        body: str = "holonomic",
     ):
         if not behaviours:
             raise ValueError("a task needs at least one behaviour")
@@ -357,6 +425,28 @@ class Task:
         self.painful = [b for b in behaviours if isinstance(b, Danger)]
         self.step = float(step)
         self.per_module = bool(per_module)
+        if body not in ("holonomic", "diff"):
+            raise ValueError(f"body must be holonomic or diff, got {body!r}")
+        self.body = body
+
+    def actual(self, motor: int, scene: Scene) -> Scene:
+        """The scene with the performed move's direction that counts (:attr:`Scene.heading`).
+
+        Holonomic body: ``scene`` itself (the commanded direction counts). Diff body: the
+        one of the 8 directions nearest the robot's displacement over the cycle (the
+        direction of the move it made, at the motor layer's resolution), except for a "stay"
+        command, a turning cycle (a displacement shorter than :data:`TURNING_FRACTION` of
+        a full move, :attr:`step`) and a placement (longer than :data:`PUT_FRACTION` full
+        moves), which keep the commanded direction.
+        """
+        if self.body != "diff" or not decode_motor(motor)[1]:
+            return scene
+        dx = scene.robot_after[0] - scene.robot[0]
+        dy = scene.robot_after[1] - scene.robot[1]
+        d = math.hypot(dx, dy)
+        if d < TURNING_FRACTION * self.step or d > PUT_FRACTION * self.step:
+            return scene
+        return replace(scene, heading=nearest_direction_vector(dx / d, dy / d))
 
     def predicted(self, motor: int, scene: Scene) -> Scene:
         """The scene as if the robot had made ``motor``'s move of one step (the world alike)."""
@@ -386,10 +476,12 @@ class Task:
         return None
 
     def judge_move(self, motor: int, scene: Scene) -> tuple[str, bool, float]:
-        """(governing behaviour name or "", correct, payoff) of one performed move."""
+        """(governing behaviour name or "", correct, payoff) of one performed move (on the
+        diff body by the direction of its actual displacement, :meth:`actual`)."""
         b = self.governing(scene)
         if b is None:
             return "", True, 0.0
+        scene = self.actual(motor, scene)
         ok = b.correct(motor, scene, self.cfg)
         payoff = b.payoff(ok, motor, scene, self.cfg)
         for d in self.painful:
@@ -417,7 +509,9 @@ class Task:
 
         Every one of the 16 moves is judged by the governing behaviour's rule with the
         robot's position after it predicted as one step in its direction (nothing else in
-        the world changes). All 16 bits are set when no behaviour governs.
+        the world changes). All 16 bits are set when no behaviour governs. On the diff body
+        too the question is which *commanded* moves would have been correct: a move's
+        displacement is known only for the move performed.
         """
         b = self.governing(scene)
         if b is None:
@@ -452,4 +546,5 @@ def make_task(world, cfg: TaskConfig | None = None, *, per_module: bool = False)
     elif world.light.enabled:
         behaviours.append(Approach("light", "light"))
     step = world.robot.speed * world.sim.control_period
-    return Task(behaviours, cfg, judges, step=step, per_module=per_module)
+    body = getattr(world.robot, "body", "holonomic")
+    return Task(behaviours, cfg, judges, step=step, per_module=per_module, body=body)

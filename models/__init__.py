@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 
 MODELS_DIR = os.path.dirname(os.path.abspath(__file__))
-BUILTIN = ("rob1", "rob2", "arena")
+BUILTIN = ("rob1", "rob2", "arena", "rob1_diff", "rob2_diff")
 
 
 class ModelError(ValueError):

@@ -29,6 +29,19 @@ REQUIRED = {
     "body": ("chassis",),
 }
 
+#: Named elements a differential-drive robot MJCF (``robot.body=diff``) must define.
+REQUIRED_DIFF = {
+    "joint": ("root", "wheel_left", "wheel_right"),
+    "actuator": ("wheel_left", "wheel_right"),
+    "geom": ("wheel_left", "wheel_right"),
+    "sensor": REQUIRED["sensor"] + ("compass",),
+    "body": ("chassis",),
+}
+
+#: Collision bit of the floor and of the diff body's wheels and casters (walls, obstacles
+#: and chassis use bit 1, so wheels never touch walls and the chassis never the floor).
+FLOOR_BIT = 2
+
 COLOURS = {
     "yellow": (1.0, 0.9, 0.1, 1.0),
     "red": (0.95, 0.15, 0.1, 1.0),
@@ -48,6 +61,11 @@ class BuiltWorld:
     model_path: str
     modalities: tuple[str, ...]
     sources: tuple[str, ...]
+
+
+def prefix_of(robot: mjcf.RootElement) -> str:
+    """The name prefix of an attached robot model's elements (``"rob1/"``)."""
+    return robot.model + "/"
 
 
 def _load(path: str) -> mjcf.RootElement:
@@ -88,25 +106,47 @@ def build_world(cfg: WorldConfig) -> BuiltWorld:
         )
     arena.option.timestep = cfg.sim.timestep
 
-    path = model_path(cfg.robot.model)
+    diff = cfg.robot.body == "diff"
+    name = cfg.robot.model
+    if diff and name in ("rob1", "rob2"):
+        name += "_diff"
+    path = model_path(name)
     robot = _load(path)
+    required = REQUIRED_DIFF if diff else REQUIRED
     missing = [
         f"{kind} {name}"
-        for kind, names in REQUIRED.items()
+        for kind, names in required.items()
         for name in names
         if robot.find(kind, name) is None
     ]
     if missing:
+        layout = "chassis_diff.xml" if diff else "chassis.xml"
         raise ModelError(
             f"robot MJCF {path} lacks the named elements {', '.join(missing[:6])}"
             + (" ..." if len(missing) > 6 else "")
-            + " (see models/common/chassis.xml for the required layout)"
+            + f" (see models/common/{layout} for the required layout"
+            + ("; robot.body=diff needs a differential-drive model)" if diff else ")")
         )
+    if diff:
+        floor = arena.find("geom", "floor")
+        floor.contype = floor.conaffinity = FLOOR_BIT
+        # Semi-implicit Euler for this body: implicitfast's implicit velocity-servo term on
+        # the light wheels makes the chassis run ahead of the wheel rims while it
+        # accelerates (an integration artefact); Euler rolls physically (the rims slip a
+        # little behind) and is cheaper. The wheels' armature keeps the servos stable.
+        arena.option.integrator = "Euler"
     text = robot.find("text", "modalities")
     modalities = tuple(text.data.split()) if text is not None else ("us", "ir", "touch")
+    if diff:
+        # MuJoCo allows a free joint only on a top-level body: move the model's free joint
+        # onto the attachment frame (the chassis sits at the frame's origin in x, y).
+        joint = robot.find("joint", "root")
+        joint.remove()
     frame = arena.worldbody.attach(robot)
     frame.pos = [cfg.robot.x, cfg.robot.y, 0.0]
-    prefix = robot.model + "/"
+    if diff:
+        frame.add("freejoint", name="root")
+    prefix = prefix_of(robot)
 
     sources = []
     if cfg.light.enabled:

@@ -13,6 +13,11 @@ from dataclasses import dataclass, field
 from robot.config import ConfigError, check_choice, check_range
 
 PATHS = ("circle", "rectangle", "random", "static")
+#: Robot bodies: ``holonomic`` (the paper's: slides in 8 absolute directions, never turns) or
+#: ``diff`` (differential drive: two driven wheels and two casters, turns to move).
+BODIES = ("holonomic", "diff")
+#: Frames of the sensor messages on a turning body (see :class:`SensorConfig`).
+FRAMES = ("absolute", "body")
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,11 @@ class BodyConfig:
         respawn_every: every this many cycles the robot is put, at rest, at a uniformly
             random place at least 0.3 m from the walls (0: never; a training world's
             episodes: two-phase training's predator world uses it).
+        body: ``holonomic`` (default: the paper's body, two velocity-servoed slide joints,
+            it never turns) or ``diff`` (differential drive: the same chassis and sensors on
+            a free joint, two driven wheels and two frictionless casters; the motor layer
+            turns it toward the commanded direction, then drives; see :class:`MotorConfig`).
+            ``rob1`` and ``rob2`` have both bodies (models/rob1_diff.xml, rob2_diff.xml).
     """
 
     model: str = "rob1"
@@ -63,6 +73,7 @@ class BodyConfig:
     x: float = 0.0
     y: float = 0.0
     respawn_every: int = 0
+    body: str = "holonomic"
 
     def __post_init__(self):
         if not isinstance(self.model, str) or not self.model:
@@ -71,6 +82,7 @@ class BodyConfig:
         check_range("robot", "x", self.x)
         check_range("robot", "y", self.y)
         check_range("robot", "respawn_every", self.respawn_every, 0, whole="cycles")
+        check_choice("robot", "body", self.body, BODIES)
 
 
 @dataclass(frozen=True)
@@ -282,6 +294,48 @@ class SensorConfig:
         noise_std: relative Gaussian noise on every raw reading (reading * (1 + std * n)).
         flip_prob: probability that each bit of each message is flipped.
         latency: messages reach the controller this many cycles late.
+        frame: on a turning body (``robot.body=diff``), ``absolute`` (default): the messages
+            keep the paper's world-frame N/E/S/W (light-like readings are computed in the
+            world frame; each face's rangefinders and touch report on the absolute side the
+            face points to most); ``body``: the faces as they are (N = the body's left when
+            heading east). No effect on the holonomic body, whose faces never turn.
+        delay_steps: the sensor layer reads the world as it was this many physics steps
+            before the end of the cycle (robot pose; sources as they were then); 0: now.
+
+    Sensor realism (:class:`robot.sensors.Corruptor`; every key 0 = off, the default, and
+    an off feature draws no random number). The suggested values are a datasheet's figure
+    or derived from one (the sources are in :mod:`robot.sensors`):
+
+        us_noise_abs: ultrasonic range noise, constant part of its standard deviation (m):
+            ``std = us_noise_abs + us_noise_rel * range``. Realistic: 0.003 (HC-SR04,
+            "ranging accuracy can reach 3 mm"; MaxBotix HR: "typically less than 5 mm").
+        us_noise_rel: ultrasonic range noise, the part proportional to the range (a
+            fraction). Realistic: 0.005 (0.5 % of range: echo-timing jitter and the speed
+            of sound's 0.17 %/K dependence on the air's temperature).
+        ir_noise_quad: infrared range noise (1/m): ``std = ir_noise_quad * d**2`` (a
+            Sharp GP2Y0A-class sensor's output voltage is inversely proportional to the
+            distance, so a constant voltage noise is a distance noise growing as d^2).
+            Realistic: 0.1 (about 10 mV of output noise on a GP2Y0A41SK0F: 9 mm at 0.3 m,
+            1 mm at 0.1 m).
+        light_noise_shot: light-like readings (light, heat, food, predator), shot-noise
+            coefficient (reading units): ``std = sqrt(light_noise_shot * r +
+            light_noise_floor**2)``. Realistic: 1e-4 (1 % at a light 1 m away on axis).
+        light_noise_floor: light-like readings, the noise of a dark sensor (dark current,
+            amplifier and ADC; reading units). Realistic: 0.002 (a fifth of the default
+            ``light_threshold``).
+        us_resolution: ultrasonic readings are rounded to this step (m). Realistic: 0.003
+            (HC-SR04), 0.0254 (MaxBotix LV-MaxSonar-EZ, 1 inch), 0.001 (MaxBotix HR).
+        ir_resolution: infrared readings are rounded to this step (m). Realistic: 0.005
+            (one step of a 10-bit ADC on a GP2Y0A41SK0F at 0.3 m).
+        light_bits: light-like readings go through an ADC of this many bits over
+            ``light_full_scale`` (readings above it saturate; 0: no ADC). Realistic: 10
+            (ATmega328), 12 (STM32, ESP32).
+        light_full_scale: the reading at the ADC's top code (reading units; only used when
+            ``light_bits`` > 0). Realistic: 4.0 (a unit-power light 0.5 m away on axis).
+        dropout_prob: each side's reading of each modality is lost with this probability:
+            a lost ultrasonic or infrared reading reads its range (no echo), a lost light-like
+            or touch reading reads 0. Realistic: 0.01 to 0.05 (missed echoes off soft or
+            slanted surfaces).
     """
 
     light_threshold: float = 0.01
@@ -302,6 +356,18 @@ class SensorConfig:
     noise_std: float = 0.0
     flip_prob: float = 0.0
     latency: int = 0
+    us_noise_abs: float = 0.0
+    us_noise_rel: float = 0.0
+    ir_noise_quad: float = 0.0
+    light_noise_shot: float = 0.0
+    light_noise_floor: float = 0.0
+    us_resolution: float = 0.0
+    ir_resolution: float = 0.0
+    light_bits: int = 0
+    light_full_scale: float = 4.0
+    dropout_prob: float = 0.0
+    frame: str = "absolute"
+    delay_steps: int = 0
 
     def __post_init__(self):
         check_range("sensors", "light_threshold", self.light_threshold, 0, lo_open=True)
@@ -321,6 +387,82 @@ class SensorConfig:
         check_range("sensors", "noise_std", self.noise_std, 0, 10)
         check_range("sensors", "flip_prob", self.flip_prob, 0, 1)
         check_range("sensors", "latency", self.latency, 0, 1000, whole="cycles")
+        check_choice("sensors", "frame", self.frame, FRAMES)
+        check_range("sensors", "delay_steps", self.delay_steps, 0, 5000, whole="physics steps")
+        check_range("sensors", "us_noise_abs", self.us_noise_abs, 0, self.us_range)
+        check_range("sensors", "us_noise_rel", self.us_noise_rel, 0, 1)
+        check_range("sensors", "ir_noise_quad", self.ir_noise_quad, 0, 100)
+        check_range("sensors", "light_noise_shot", self.light_noise_shot, 0, 100)
+        check_range("sensors", "light_noise_floor", self.light_noise_floor, 0, 100)
+        check_range("sensors", "us_resolution", self.us_resolution, 0, self.us_range)
+        check_range("sensors", "ir_resolution", self.ir_resolution, 0, self.ir_range)
+        check_range("sensors", "light_bits", self.light_bits, 0, 24, whole="bits")
+        check_range("sensors", "light_full_scale", self.light_full_scale, 0, lo_open=True)
+        check_range("sensors", "dropout_prob", self.dropout_prob, 0, 1)
+
+
+@dataclass(frozen=True)
+class MotorConfig:
+    """Actuator realism and the differential-drive controller (``--set motors.KEY=...``).
+
+    Every realism key defaults to 0 (off), which keeps the ideal actuators: the holonomic
+    body's velocity targets and the diff body's wheel targets are applied at once. Suggested
+    realistic values (small hobby robot; see the README section "Differential drive and
+    actuator realism"): ``time_constant`` 0.02-0.05 s (a Pololu micro metal gearmotor's
+    mechanical time constant), ``accel_limit`` 1-3 m/s^2, ``gain_left``/``gain_right`` a few
+    percent (+-0.02..0.05, motor-to-motor spread), ``friction`` 0.6-1.0 (rubber tyre on
+    lino/wood).
+
+    Attributes:
+        time_constant: first-order lag (s) of each drive's velocity target toward the motor
+            layer's command: the target follows ``1 - exp(-t / time_constant)`` (0: none).
+            Holonomic body: the x/y velocity targets; diff body: each wheel's speed.
+        accel_limit: the most a velocity target may change, in m/s per second (0: none).
+        gain_left, gain_right: diff body: fractional gain error of each wheel (0.05 = the
+            wheel turns 5 % faster than commanded); a mismatch makes the robot curve. Does
+            not apply to the holonomic body.
+        friction: diff body: wheel-floor sliding friction coefficient; 0 keeps the model's
+            own (1.0). Lower values let the wheels slip. No effect on the holonomic body
+            (its chassis does not touch the floor).
+        control_steps: the motor layer (lag, acceleration limit, heading controller) runs
+            every this many physics steps inside a cycle (only when it has work to do:
+            the diff body, or lag / acceleration limit on the holonomic body).
+        heading_gain: diff body: proportional heading control, turn rate (rad/s) per radian
+            of heading error.
+        turn_rate: diff body: the largest turn rate (rad/s).
+        turn_threshold: diff body: heading error (degrees) above which the robot brakes
+            (while it still moves) and turns in place; below it, it drives at
+            ``robot.speed * cos(error)`` while it turns. 20 degrees: a 45-degree change of
+            direction stops and turns (driving the arc instead makes the robot move for most
+            of the cycle in neither the old direction nor the new one).
+        wheel_radius, track: diff body: the wheel radius and the distance between the wheels
+            (m) the controller assumes (the models' are 0.03 m and 0.16 m).
+    """
+
+    time_constant: float = 0.0
+    accel_limit: float = 0.0
+    gain_left: float = 0.0
+    gain_right: float = 0.0
+    friction: float = 0.0
+    control_steps: int = 10
+    heading_gain: float = 15.0
+    turn_rate: float = 12.0
+    turn_threshold: float = 20.0
+    wheel_radius: float = 0.03
+    track: float = 0.16
+
+    def __post_init__(self):
+        check_range("motors", "time_constant", self.time_constant, 0, 10)
+        check_range("motors", "accel_limit", self.accel_limit, 0, 1000)
+        check_range("motors", "gain_left", self.gain_left, -0.9, 1.0)
+        check_range("motors", "gain_right", self.gain_right, -0.9, 1.0)
+        check_range("motors", "friction", self.friction, 0, 10)
+        check_range("motors", "control_steps", self.control_steps, 1, 1000, whole="physics steps")
+        check_range("motors", "heading_gain", self.heading_gain, 0, 1000, lo_open=True)
+        check_range("motors", "turn_rate", self.turn_rate, 0, 100, lo_open=True)
+        check_range("motors", "turn_threshold", self.turn_threshold, 0, 180)
+        check_range("motors", "wheel_radius", self.wheel_radius, 0, 1, lo_open=True)
+        check_range("motors", "track", self.track, 0, 2, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -345,6 +487,7 @@ class WorldConfig:
     food: FoodConfig = field(default_factory=FoodConfig)
     predator: PredatorConfig = field(default_factory=PredatorConfig)
     sensors: SensorConfig = field(default_factory=SensorConfig)
+    motors: MotorConfig = field(default_factory=MotorConfig)
 
     def __post_init__(self):
         lim = self.arena.half_size - 0.1

@@ -1,0 +1,28 @@
+"""With every new option at its default (body, actuator and sensor realism, randomisation),
+``episode.csv`` is byte-identical to what it was before they existed, for every preset.
+
+The hashes in ``tests/data/episode_hashes.json`` were written by the code as it stood
+before the reality-gap options (the differential-drive body, actuator and sensor realism,
+domain randomisation) came in; a change that moves any default breaks this test."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+
+import pytest
+
+from animat.runner import run_episode
+
+HASHES = json.loads((Path(__file__).parent / "data" / "episode_hashes.json").read_text())
+
+
+@pytest.mark.parametrize("key", sorted(HASHES))
+def test_episode_csv_is_unchanged(key, tmp_path):
+    spec = HASHES[key]
+    preset = key.split("/")[0]
+    run_episode(preset, cycles=spec["cycles"], seed=5, overrides=spec["overrides"],
+                controller=spec["controller"], out_dir=str(tmp_path), progress=False)  # fmt: skip
+    digest = hashlib.sha256((tmp_path / "episode.csv").read_bytes()).hexdigest()
+    assert digest == spec["sha256"], f"{key}: episode.csv changed"
