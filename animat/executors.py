@@ -24,8 +24,10 @@ the executor gathers the reports and calls ``on_heartbeat`` with what is running
 from __future__ import annotations
 
 import contextlib
+import math
 import os
 import queue as queue_mod
+import signal
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -132,8 +134,11 @@ def _call(index: int, task: Task) -> tuple[int, Any]:
 def _local_worker_init(reports, cache_dir: str | None) -> None:
     """A local pool worker: its numba cache, its progress sink, then the warm-up."""
     global _sink
+    # a Ctrl-C is the parent's to handle: it stops the workers itself (SIGTERM)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     if cache_dir:
         os.environ["NUMBA_CACHE_DIR"] = cache_dir
+    reports.put_nowait(("pid", os.getpid()))
 
     def sink(index, label, done, total):
         reports.put_nowait((index, label, done, total))
@@ -164,7 +169,8 @@ class Executor:
     ):
         if jobs is not None and (isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1):
             raise ValueError(f"--jobs takes a whole number >= 1, got {jobs!r}")
-        if not isinstance(heartbeat_s, int | float) or heartbeat_s < 0:
+        if (isinstance(heartbeat_s, bool) or not isinstance(heartbeat_s, int | float)
+                or not math.isfinite(heartbeat_s) or heartbeat_s < 0):  # fmt: skip
             raise ValueError(f"--heartbeat takes seconds >= 0, got {heartbeat_s!r}")
         self.jobs = jobs
         self.heartbeat_s = float(heartbeat_s)
@@ -239,6 +245,9 @@ class LocalExecutor(Executor):
             initializer=_local_worker_init,
             initargs=(reports, numba_cache_dir()),
         )
+        self._pids: set[int] = set()
+        futs: dict[Any, int] = {}
+        ok = False
         try:
             futs = {pool.submit(_call, i, t): i for i, t in enumerate(tasks)}
             pending = set(futs)
@@ -252,9 +261,15 @@ class LocalExecutor(Executor):
                     pending.discard(fut)
                     self._drain(reports, timeout=0)
                     yield fut.result()
+            ok = True
         finally:
             for fut in futs:
                 fut.cancel()
+            if not ok:  # an error, an interrupt or a closed generator: the runs stop now
+                self._drain(reports, timeout=0)
+                for pid in self._pids:
+                    with contextlib.suppress(OSError):
+                        os.kill(pid, signal.SIGTERM)
             pool.shutdown(wait=True, cancel_futures=True)
             reports.close()
             reports.join_thread()
@@ -265,9 +280,12 @@ class LocalExecutor(Executor):
             try:
                 left = deadline - time.monotonic()
                 item = reports.get(timeout=left) if left > 0 else reports.get_nowait()
-            except (queue_mod.Empty, OSError, ValueError):
+            except (queue_mod.Empty, OSError, ValueError, EOFError):
                 return
-            self._note(*item)
+            if item[0] == "pid":
+                self._pids.add(item[1])
+            else:
+                self._note(*item)
             timeout = 0
 
     def _serial(self, tasks: list[Task]) -> Iterator[tuple[int, Any]]:
@@ -360,15 +378,27 @@ class RayExecutor(Executor):
 
     def _map(self, tasks: list[Task]) -> Iterator[tuple[int, Any]]:
         ray = self._connect()
+        free_cpus = int(ray.available_resources().get("CPU", 0))
+        if free_cpus < 1:
+            raise ValueError(
+                "the Ray cluster has no free CPU for a worker (another job holds them all)"
+            )
+        n = min(self.workers, len(tasks), free_cpus)
         progress = ray.remote(num_cpus=0)(_Progress).remote()
         actor_cls = ray.remote(num_cpus=1)(_RayWorker)
-        n = min(self.workers, len(tasks))
-        self._actors = [actor_cls.remote(progress) for _ in range(n)]
-        ray.get([a.ready.remote() for a in self._actors])  # warmed up before the fan-out
+        self._actors = []
         todo = list(enumerate(tasks))[::-1]
         busy: dict[Any, Any] = {}
-        free = list(self._actors)
         try:
+            self._actors = [actor_cls.remote(progress) for _ in range(n)]
+            warming = {a.ready.remote(): a for a in self._actors}
+            free: list[Any] = []
+            while warming:  # each warms up once, before its first task
+                ready, _ = ray.wait(list(warming), num_returns=1, timeout=0.5)
+                for ref in ready:
+                    self._get(ray, ref)
+                    free.append(warming.pop(ref))
+                self._beat()
             while todo or busy:
                 while free and todo:
                     actor = free.pop()
@@ -377,8 +407,7 @@ class RayExecutor(Executor):
                 ready, _ = ray.wait(list(busy), num_returns=1, timeout=0.5)
                 for ref in ready:
                     free.append(busy.pop(ref))
-                    result = ray.get(ref)
-                    yield result
+                    yield self._get(ray, ref)
                 due = time.perf_counter() >= self._next_beat
                 if due and self.heartbeat_s and self.on_heartbeat is not None:
                     self.running = {}
@@ -386,15 +415,23 @@ class RayExecutor(Executor):
                         self._note(index, *item)
                 self._beat()
         finally:
-            for ref in busy:
-                with contextlib.suppress(Exception):
-                    ray.cancel(ref, force=True)
-            for actor in self._actors:
+            for actor in self._actors:  # the runs still going stop with their actors
                 with contextlib.suppress(Exception):
                     ray.kill(actor)
             with contextlib.suppress(Exception):
                 ray.kill(progress)
             self._actors = []
+
+    @staticmethod
+    def _get(ray, ref):
+        """``ray.get``, raising a task's own error (not Ray's wrapper around it)."""
+        try:
+            return ray.get(ref)
+        except ray.exceptions.RayTaskError as exc:
+            cause = getattr(exc, "cause", None)
+            if isinstance(cause, BaseException):
+                raise cause from None
+            raise
 
     def close(self) -> None:
         if self._ray is not None and self._started:

@@ -15,7 +15,8 @@ point runs with each seed (``--first-seed``, ``--first-seed`` + 1, ...) on the e
   seeds of the performance, performance / ceiling and each behaviour's performance;
 - ``sweep.png``: the performance of every grid point (mean, 95 % interval, each seed).
 
-Interrupted (Ctrl-C, SIGTERM), it writes the runs finished so far (``meta.interrupted``).
+Interrupted (Ctrl-C, SIGTERM), or when a run fails, it stops the runs still going and writes
+the runs finished so far (``meta.interrupted``, or ``meta.error``), then raises it.
 """
 
 from __future__ import annotations
@@ -42,40 +43,55 @@ from animat.runner import performance_ratio
 MAX_RUNS = 100_000
 
 
-def _split_values(key: str, text: str) -> list[str]:
-    """``"1,2"`` -> ``["1", "2"]``; ``"[1,2],[3,4]"`` -> ``["1,2", "3,4"]``."""
+def _split(text: str, sep: str, what: str) -> list[str]:
+    """``text`` split at ``sep`` outside brackets (brackets kept)."""
     out, depth, cur = [], 0, []
     for ch in text:
         if ch == "[":
             depth += 1
-            if depth == 1:
-                continue
         elif ch == "]":
             depth -= 1
             if depth < 0:
-                raise ValueError(f"--grid: unbalanced ']' in the values of {key}: {text!r}")
-            if depth == 0:
-                continue
-        if ch == "," and depth == 0:
-            out.append("".join(cur).strip())
+                raise ValueError(f"--grid: unbalanced ']' in {what}: {text!r}")
+        if ch == sep and depth == 0:
+            out.append("".join(cur))
             cur = []
         else:
             cur.append(ch)
     if depth:
-        raise ValueError(f"--grid: unbalanced '[' in the values of {key}: {text!r}")
-    out.append("".join(cur).strip())
-    if any(v == "" for v in out):
-        raise ValueError(f"--grid: an empty value for {key} in {text!r} (write KEY=V1,V2)")
+        raise ValueError(f"--grid: unbalanced '[' in {what}: {text!r}")
+    out.append("".join(cur))
+    return out
+
+
+def _split_values(key: str, text: str) -> list[str]:
+    """``"1,2"`` -> ``["1", "2"]``; ``"[1,2],[3,4]"`` -> ``["1,2", "3,4"]``; ``[]`` is the
+    empty value (a value wrapped whole in brackets loses them)."""
+    out = []
+    for raw in _split(text, ",", f"the values of {key}"):
+        v = raw.strip()
+        if v.startswith("[") and v.endswith("]"):
+            v = v[1:-1].strip()
+        elif v == "":
+            raise ValueError(f"--grid: an empty value for {key} in {text!r} (write KEY=V1,V2; "
+                             "[] is the empty value)")  # fmt: skip
+        out.append(v)
+    if len(set(out)) != len(out):
+        twice = sorted({v for v in out if out.count(v) > 1})
+        raise ValueError(f"--grid gives {key} the value {twice[0]!r} twice; give each once")
     return out
 
 
 def parse_grid(text: str) -> list[tuple[str, list[str]]]:
     """``"K=V1,V2;K2=V1"`` -> ``[("K", ["V1", "V2"]), ("K2", ["V1"])]`` (checked only for
-    its form here; :func:`grid_points` checks every key and value against the preset)."""
+    its form here; :func:`grid_points` checks every key and value against the preset). A
+    value in brackets may hold commas and semicolons: ``arena.obstacles=[0.5,0.5,0.1,0.1;
+    1,1,0.1,0.1],[]``."""
+    usage = '--grid takes "KEY=V1,V2;KEY=V1,V2", e.g. "lcs.population_size=200,300"'
     if not isinstance(text, str) or not text.strip():
-        raise ValueError('--grid takes "KEY=V1,V2;KEY=V1,V2", e.g. "lcs.population_size=200,300"')
+        raise ValueError(usage)
     axes: list[tuple[str, list[str]]] = []
-    for part in text.split(";"):
+    for part in _split(text, ";", "the grid"):
         if not part.strip():
             continue
         key, eq, values = part.partition("=")
@@ -86,24 +102,36 @@ def parse_grid(text: str) -> list[tuple[str, list[str]]]:
             raise ValueError(f"--grid names {key} twice; give all its values once: {key}=V1,V2")
         axes.append((key, _split_values(key, values)))
     if not axes:
-        raise ValueError('--grid takes "KEY=V1,V2;KEY=V1,V2", e.g. "lcs.population_size=200,300"')
+        raise ValueError(usage)
     return axes
 
 
 def grid_points(
-    preset: str, grid: str | Sequence[tuple[str, Sequence[str]]], base: Sequence[str] = ()
+    preset: str,
+    grid: str | Sequence[tuple[str, Sequence[str]]],
+    base: Sequence[str] = (),
+    cycles: int | None = None,
 ) -> list[dict[str, str]]:
     """Every point of the grid (``{key: value}``, in the grid's order), each checked by
-    resolving the preset's config with ``base`` then the point (a bad key or value is a
+    resolving the preset's config with ``base`` then the point (a bad key or value, or
+    ``cycles`` not beyond a point's two-phase ``training.phase1_cycles``, is a
     ``ValueError`` naming it, before anything runs)."""
+    from animat.presets import get_preset
     from animat.runner import resolve_config
+
+    n = get_preset(preset).cycles if cycles is None else cycles
 
     axes = parse_grid(grid) if isinstance(grid, str) else [(k, list(v)) for k, v in grid]
     points = [dict(zip([k for k, _ in axes], combo, strict=True))
               for combo in itertools.product(*[v for _, v in axes])]  # fmt: skip
     for point in points:
         try:
-            resolve_config(preset, [*base, *(f"{k}={v}" for k, v in point.items())])
+            cfg = resolve_config(preset, [*base, *(f"{k}={v}" for k, v in point.items())])
+            if cfg.training.phase1_cycles and n <= cfg.training.phase1_cycles:
+                raise ValueError(
+                    f"--cycles ({n}) must exceed training.phase1_cycles "
+                    f"({cfg.training.phase1_cycles}): the cycles after phase 1 are the switch's"
+                )
         except ValueError as exc:
             shown = ", ".join(f"{k}={v}" for k, v in point.items())
             raise ValueError(f"--grid point {shown}: {exc}") from None
@@ -164,12 +192,12 @@ def table(points: list[dict[str, str]], runs: list[dict[str, Any]]) -> str:
 def figure(points: list[dict[str, str]], runs: list[dict[str, Any]], path: str, title: str):
     """``sweep.png``: every grid point's performance (mean with its 95 % interval; a dot per
     seed), written atomically."""
-    import matplotlib
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.9 * len(points) + 2), 4.2))
+    fig = Figure(figsize=(max(6.0, 0.9 * len(points) + 2), 4.2))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
     x = np.arange(len(points))
     for i, point in enumerate(points):
         perf = [r["metrics"]["performance"] for r in runs if r["settings"] == point]
@@ -191,7 +219,6 @@ def figure(points: list[dict[str, str]], runs: list[dict[str, Any]], path: str, 
         fig.savefig(tmp, dpi=110)
         os.replace(tmp, path)
     finally:
-        plt.close(fig)
         if os.path.exists(tmp):
             os.remove(tmp)
 
@@ -225,7 +252,7 @@ def sweep(
                                or cycles < 1):  # fmt: skip
         raise ValueError(f"--cycles takes a whole number >= 1, got {cycles!r}")
     base = list(overrides)
-    points = grid_points(preset, grid, base)
+    points = grid_points(preset, grid, base, cycles)
     seed_list = list(range(first_seed, first_seed + seeds))
     if len(points) * len(seed_list) > MAX_RUNS:
         raise ValueError(
@@ -267,12 +294,16 @@ def sweep(
                 shown = "n/a" if perf is None else f"{perf:.3f}"
                 say(f"[{k}/{len(tasks)}] {tasks[i].label}: performance {shown} "
                     f"({time.perf_counter() - t0:.0f} s elapsed)")  # fmt: skip
-    except KeyboardInterrupt as exc:
+    except (KeyboardInterrupt, Exception) as exc:  # keep the finished runs, then raise it
         interrupted = exc
     meta["wall_s"] = round(time.perf_counter() - t0, 3)
+    if isinstance(interrupted, Exception) and not done:
+        raise interrupted  # nothing ran: nothing to keep
     runs = [done[i] for i in sorted(done)]
-    if interrupted is not None:
+    if isinstance(interrupted, KeyboardInterrupt):
         meta["interrupted"] = type(interrupted).__name__
+    elif interrupted is not None:
+        meta["error"] = f"{type(interrupted).__name__}: {interrupted}"
     result = {"meta": meta, "runs": runs}
     write_json(os.path.join(folder, "results.json"), result, indent=1)
     write_atomic(os.path.join(folder, "table.md"), table(points, runs))

@@ -7,7 +7,9 @@ import hashlib
 import importlib.util
 import io
 import json
+import os
 import sys
+import time
 
 import pytest
 
@@ -44,6 +46,52 @@ def test_parse_grid():
     ]:
         with pytest.raises(ValueError, match=says.replace("[", r"\[")):
             parse_grid(bad)
+
+
+def test_grid_values_in_brackets_and_mistakes():
+    assert parse_grid("arena.obstacles=[0.5,0.5,0.1,0.1;1,1,0.1,0.1],[]") == [
+        ("arena.obstacles", ["0.5,0.5,0.1,0.1;1,1,0.1,0.1", ""])
+    ]
+    with pytest.raises(ValueError, match="value '200' twice"):
+        parse_grid("lcs.population_size=200,200")
+    with pytest.raises(ValueError, match=r"--cycles \(100\) must exceed training.phase1_cycles"):
+        grid_points("three-switch-two-phase", "lcs.population_size=200", cycles=100)
+
+
+def _gone(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    return False
+
+
+@pytest.mark.parametrize("name", ["local", "ray"])
+def test_a_failing_task_stops_the_others_at_once(name, tmp_path):
+    """A task's error is raised as itself (not a wrapper) and the runs still going are
+    stopped, not waited for."""
+    if name == "ray" and not HAS_RAY:
+        pytest.skip("Ray is not installed (pip install -e '.[ray]')")
+    import exec_tasks
+
+    if name == "ray":  # Ray's workers do not see tests/: send the functions themselves
+        import ray.cloudpickle
+
+        ray.cloudpickle.register_pickle_by_value(exec_tasks)
+    pidfile = tmp_path / "pid"
+    tasks = [executors.Task(exec_tasks.sleep_task, (str(pidfile), 120), "sleeper"),
+             executors.Task(exec_tasks.fail_task, ("boom",), "failer")]  # fmt: skip
+    t0 = time.monotonic()
+    with executors.make_executor(name, jobs=2, heartbeat_s=0) as ex:
+        with pytest.raises(ValueError, match="^boom$"):
+            list(ex.map(tasks))
+    assert time.monotonic() - t0 < 60  # not the sleeper's 120 s
+    pid = int(pidfile.read_text())
+    for _ in range(50):
+        if _gone(pid):
+            break
+        time.sleep(0.1)
+    assert _gone(pid), "the sleeping worker still runs"
 
 
 def test_grid_points_are_the_product_and_are_checked():
