@@ -103,7 +103,7 @@ def cmd_run(args) -> int:
         raise UserError("--frozen evaluates a rule set: add --ruleset FILE")
     if args.force and args.ruleset is None:
         raise UserError("--force is for --ruleset (run a rule set made for another world)")
-    if args.ruleset is not None and args.controller is not None:
+    if args.ruleset is not None and args.controller not in (None, "lcs"):
         raise UserError("--ruleset is the controller's start: leave out --controller")
     result = run_episode(
         args.preset,
@@ -236,6 +236,24 @@ def cmd_sweep(args) -> int:
         f"{len(res['runs'])} runs in {res['meta']['wall_s']:.0f} s; wrote {args.out}/results.json, "
         f"{args.out}/table.md and {args.out}/sweep.png"
     )
+    return 0
+
+
+def cmd_transfer(args) -> int:
+    from animat.transfer import load_grid, summary_line, transfer
+
+    if args.show_grid:
+        print(json.dumps(load_grid(args.grid), indent=1))
+        return 0
+    if args.ruleset is None or args.preset is None:
+        raise UserError("transfer takes RULESET --preset PRESET (or --show-grid)")
+    res = transfer(
+        args.ruleset, args.preset, args.grid, args.seeds, args.out, first_seed=args.first_seed,
+        cycles=args.cycles, overrides=args.set, jobs=args.jobs, executor=args.executor,
+        address=args.address, heartbeat_s=args.heartbeat,
+    )  # fmt: skip
+    print(summary_line(res))
+    print(f"wrote {args.out}/report.md, {args.out}/results.json and {args.out}/transfer.png")
     return 0
 
 
@@ -439,6 +457,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=None, help="workers (default: cores, or cluster)")
     add_executor_args(p)
     p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser(
+        "transfer",
+        help="evaluate a frozen rule set over a grid of perturbed worlds and both bodies",
+    )
+    p.add_argument("ruleset", nargs="?", metavar="RULESET", help="a rule set (JSON or binary)")
+    p.add_argument("--preset", default=None, help="the preset to evaluate it on")
+    p.add_argument(
+        "--grid",
+        default="default",
+        metavar="default|FILE.json",
+        help="the perturbation grid (default: the built-in one; --show-grid prints it)",
+    )
+    p.add_argument("--show-grid", action="store_true", help="print the grid as JSON and stop")
+    p.add_argument("--seeds", type=int, default=5, help="seeds per grid point (default 5)")
+    p.add_argument("--first-seed", type=int, default=0, help="the first seed (default 0)")
+    p.add_argument("--cycles", type=int, default=None, help="episode length (default: preset's)")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE",
+        help="override a config field for every point (repeatable)",
+    )  # fmt: skip
+    p.add_argument("--jobs", type=int, default=None, help="workers (default: cores)")
+    p.add_argument("--out", default="transfer", help="output folder (default transfer/)")
+    add_executor_args(p)
+    p.set_defaults(func=cmd_transfer)
 
     p = sub.add_parser(
         "bench",

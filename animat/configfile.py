@@ -86,6 +86,9 @@ def config_assignments(tree: Mapping[str, Any], prefix: str = "") -> list[str]:
     out: list[str] = []
     for name, value in tree.items():
         key = f"{prefix}{name}"
+        if key == "randomize.ranges":  # [[KEY, LO, HI], ...] -> randomize.KEY=LO:HI
+            out.extend(_ranges(value))
+            continue
         if isinstance(value, dict):
             if prefix.count(".") > 8:
                 raise ConfigError(f"config key {key} is nested too deeply")
@@ -93,6 +96,17 @@ def config_assignments(tree: Mapping[str, Any], prefix: str = "") -> list[str]:
         else:
             out.append(f"{key}={_text(key, value)}")
     return out
+
+
+def _ranges(value: Any) -> list[str]:
+    ok = isinstance(value, list | tuple) and all(
+        isinstance(r, list | tuple) and len(r) == 3 and isinstance(r[0], str)
+        and all(isinstance(v, int | float) and not isinstance(v, bool) for v in r[1:])
+        for r in value
+    )  # fmt: skip
+    if not ok:
+        raise ConfigError('randomize.ranges takes [["KEY", LO, HI], ...]')
+    return [f"randomize.{k}={lo!r}:{hi!r}" for k, lo, hi in value]
 
 
 def config_file_assignments(path: str | os.PathLike) -> list[str]:

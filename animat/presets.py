@@ -85,6 +85,39 @@ class TrainingConfig:
 
 
 @dataclass(frozen=True)
+class RandomizeConfig:
+    """Domain randomisation: config values drawn from the run's seeded generator.
+
+    ``--set randomize.KEY=LO:HI`` draws ``KEY`` (any numeric config key) uniformly from
+    ``[LO, HI]`` (a whole-number key: a whole number from ``LO`` to ``HI``); the draws are
+    recorded in ``metrics.json`` (``randomized``).
+
+    Attributes:
+        ranges: ``((key, lo, hi), ...)``, one per randomised key (set with
+            ``randomize.KEY=LO:HI``, not directly).
+        every: draw once per episode (0, the default) or again every this many cycles (only
+            for keys the running world takes live: ``robot.SimRobot.reconfigure``).
+    """
+
+    ranges: tuple[tuple[str, float, float], ...] = ()
+    every: int = 0
+
+    def __post_init__(self):
+        check_range("randomize", "every", self.every, 0, whole="cycles")
+        for item in self.ranges:
+            if (not isinstance(item, tuple | list) or len(item) != 3
+                    or not isinstance(item[0], str)):  # fmt: skip
+                raise ConfigError("randomize.ranges holds (key, lo, hi) triples: use "
+                                  "--set randomize.KEY=LO:HI")  # fmt: skip
+            key, lo, hi = item
+            for v in (lo, hi):
+                if isinstance(v, bool) or not isinstance(v, int | float) or v != v:
+                    raise ConfigError(f"randomize.{key} takes LO:HI numbers, got {lo!r}:{hi!r}")
+            if lo > hi:
+                raise ConfigError(f"randomize.{key}={lo}:{hi}: LO must not exceed HI")
+
+
+@dataclass(frozen=True)
 class RunConfig(WorldConfig):
     """A world plus the task, the architecture, its learners and the training policy.
 
@@ -101,6 +134,7 @@ class RunConfig(WorldConfig):
     coordinator: LearnerConfig = field(
         default_factory=lambda: learner_settings("strength", population_size=100)
     )
+    randomize: RandomizeConfig = field(default_factory=RandomizeConfig)
 
     def __post_init__(self):
         super().__post_init__()
@@ -197,13 +231,92 @@ KIND_KEYS = ("lcs.kind", "coordinator.kind")
 
 def resolve(preset: Preset, overrides: Sequence[str] = ()) -> RunConfig:
     """The preset's config for the learner kinds the overrides choose, with every override
-    applied: ``lcs.kind=accuracy`` gives the preset's accuracy settings, then the rest."""
+    applied: ``lcs.kind=accuracy`` gives the preset's accuracy settings, then the rest.
+    ``randomize.KEY=LO:HI`` sets a range to draw ``KEY`` from (:class:`RandomizeConfig`;
+    :func:`randomized` draws it)."""
     kinds = {}
+    plain: list[str] = []
+    ranges: dict[str, tuple[float, float]] = {}
     for item in overrides:
         key, eq, value = item.partition("=")
-        if eq and key.strip() in KIND_KEYS:
-            kinds[key.strip().split(".")[0]] = value.strip()
-    return override(preset.config(**kinds), overrides)
+        key = key.strip()
+        if eq and key in KIND_KEYS:
+            kinds[key.split(".")[0]] = value.strip()
+        if eq and key == "randomize.ranges":
+            raise ConfigError("randomize.ranges is set key by key: --set randomize.KEY=LO:HI")
+        if eq and key.startswith("randomize.") and key not in RANDOMIZE_KEYS:
+            ranges[key.removeprefix("randomize.")] = _range(key, value)
+        else:
+            plain.append(item)
+    cfg = override(preset.config(**kinds), plain)
+    if ranges:
+        cfg = replace(cfg, randomize=replace(cfg.randomize, ranges=_check_ranges(cfg, ranges)))
+    return cfg
+
+
+#: The keys of the ``randomize`` section itself (any other ``randomize.KEY`` is a range).
+RANDOMIZE_KEYS = ("randomize.every", "randomize.ranges")
+
+
+def _range(key: str, text: str) -> tuple[float, float]:
+    lo, colon, hi = text.partition(":")
+    try:
+        if not colon:
+            raise ValueError
+        return float(lo), float(hi)
+    except ValueError:
+        raise ConfigError(
+            f"{key} takes LO:HI (two numbers, e.g. {key}=0.05:0.15), got {text!r}"
+        ) from None
+
+
+def _check_ranges(cfg: RunConfig, ranges: dict[str, tuple[float, float]]):
+    """Each randomised key must be a numeric key of the config, and both ends values it
+    takes; returns the ``ranges`` triples (whole-number keys keep whole ends)."""
+    import typing
+
+    from robot.config import keys as config_keys
+
+    known = config_keys(cfg)
+    out = []
+    for key, (lo, hi) in ranges.items():
+        if key not in known or key.startswith("randomize."):
+            raise ConfigError(
+                f"randomize.{key}: {key!r} is not a config key (`animat config PRESET` lists them)"
+            )
+        section, _, name = key.rpartition(".")
+        owner = cfg
+        for part in section.split("."):
+            owner = getattr(owner, part)
+        typ = typing.get_type_hints(type(owner))[name]
+        if typ not in (int, float):
+            raise ConfigError(f"randomize.{key}: {key} is not a number; only numeric keys draw")
+        if typ is int and not (float(lo).is_integer() and float(hi).is_integer()):
+            raise ConfigError(f"randomize.{key}: {key} takes whole numbers, got {lo:g}:{hi:g}")
+        if lo > hi:
+            raise ConfigError(f"randomize.{key}={lo:g}:{hi:g}: LO must not exceed HI")
+        for end in (lo, hi):  # both ends must be values the key takes
+            try:
+                override(cfg, [f"{key}={int(end) if typ is int else end!r}"])
+            except ConfigError as exc:
+                raise ConfigError(f"randomize.{key}={lo:g}:{hi:g}: {exc}") from None
+        out.append((key, int(lo) if typ is int else lo, int(hi) if typ is int else hi))
+    return tuple(out)
+
+
+def randomized(cfg: RunConfig, rng) -> tuple[RunConfig, dict[str, float]]:
+    """``cfg`` with every ``randomize`` range drawn once from ``rng`` (a
+    ``numpy.random.Generator``; in order of the ranges): the config and the values drawn."""
+    if not cfg.randomize.ranges:
+        return cfg, {}
+    drawn: dict[str, float] = {}
+    for key, lo, hi in cfg.randomize.ranges:
+        if isinstance(lo, int) and isinstance(hi, int):
+            drawn[key] = int(rng.integers(lo, hi + 1))
+        else:
+            drawn[key] = float(rng.uniform(lo, hi))
+    sets = [f"{k}={v!r}" for k, v in drawn.items()]
+    return override(cfg, sets), drawn
 
 
 # Learner settings per task and kind (the README's "Presets and tuning" has the measurements).

@@ -36,7 +36,7 @@ from animat.episode_csv import EpisodeCsv
 from animat.files import check_folder, write_json
 from animat.metrics import EpisodeMetrics
 from animat.oracle import OracleController
-from animat.presets import RunConfig, get_preset, module_specs, resolve
+from animat.presets import RunConfig, get_preset, module_specs, randomized, resolve
 from animat.progress import ProgressBar
 from animat.tasks import Scene, Task, make_task
 from controllers import Controller, FixedController, RandomController, architectures
@@ -264,6 +264,10 @@ def run_episode(
     if out_dir is not None:
         check_run_folder(out_dir)
     interrupts.check()  # start-up's safe points, where signals wait (`animat run`)
+    # domain randomisation: its own generator, so that the world's and the controller's
+    # draws are the same with or without it
+    rand_rng = np.random.default_rng([seed, 2])
+    cfg, drawn = randomized(cfg, rand_rng)
     rng = np.random.default_rng([seed, 1])
     started_from = None
     if ruleset is not None:
@@ -274,6 +278,7 @@ def run_episode(
                 f"{p.name} trains its modules alone first (training.phase1_cycles={tr_phase1}), "
                 "which would retrain the rule set's: add --set training.phase1_cycles=0"
             )
+        _check_learner_sections(p, cfg, overrides if config is None else None)
         ctrl, started_from = _from_ruleset(ruleset, p.name, cfg, rng, frozen, force)
     elif frozen:
         raise ConfigError("--frozen evaluates a rule set: add --ruleset FILE")
@@ -309,6 +314,8 @@ def run_episode(
         if tr.phase2_cycles:
             events[offset + tr.phase2_cycles + 1] = lambda: setattr(ctrl, "learning", False)
     n_loop = n - offset
+    draws = {k: [v] for k, v in drawn.items()}
+    redraw = _redraws(cfg, rand_rng, draws, offset, n, events)
     metrics_hook = EpisodeMetrics(n_loop, controller_reads(cfg))
     own: list[Hook] = [metrics_hook, *_progress(n_loop, p.name, progress)]
     if out_dir is not None:
@@ -318,6 +325,7 @@ def run_episode(
     # cycle's start (or the end of the writes), and is raised again after them.
     with interrupts.deferred():
         with SimRobot(cfg, seed=seed) as robot:
+            redraw.append(robot)
             body = interface(robot) if interface is not None else robot
             t0 = time.perf_counter()
             try:
@@ -349,6 +357,8 @@ def run_episode(
             metrics["interrupted"] = type(stopped).__name__
         if started_from is not None:
             metrics["started_from"] = started_from
+        if draws:
+            metrics["randomized"] = draws
         out_rules = ctrl.to_dict()
         if isinstance(out_rules, dict) and "made_for" not in out_rules:  # what it was made for
             out_rules = {**out_rules, "made_for": ruleset_made_for(p.name, cfg)}
@@ -379,18 +389,58 @@ def run_episode(
         return result
 
 
-def _from_ruleset(ruleset, preset, cfg, rng, frozen, force) -> tuple[Controller, dict[str, Any]]:
-    """The controller a run starts from (``run --ruleset``), and what ``metrics.json`` says
-    of it (``started_from``: its path and sha256 when read from a file, frozen or not)."""
+#: Config sections whose keys ``randomize.every`` may draw again during a run (the world's;
+#: the running SimRobot must take each key live, ``SimRobot.reconfigure``).
+WORLD_SECTIONS = ("sim", "robot", "arena", "light", "light_b", "heat", "food", "predator",
+                  "sensors", "motors")  # fmt: skip
+
+
+def _redraws(cfg, rng, draws, offset, n, events) -> list:
+    """With ``randomize.every``: events that draw the ranges again every that many cycles
+    and give the running world the new values (``SimRobot.reconfigure``), the draws appended
+    to ``draws``. Returns a list the runner appends the SimRobot to."""
+    holder: list = []
+    every = cfg.randomize.every
+    if not every or not cfg.randomize.ranges:
+        return holder
+    for key, _, _ in cfg.randomize.ranges:
+        if key.split(".")[0] not in WORLD_SECTIONS:
+            raise ConfigError(
+                f"randomize.every draws again during the run only the world's keys; "
+                f"{key} is set when the run starts (leave out randomize.every to draw it "
+                "once per episode)"
+            )
+
+    def redraw() -> None:
+        new, values = randomized(cfg, rng)
+        holder[0].reconfigure(new)
+        for k, v in values.items():
+            draws[k].append(v)
+
+    for cycle in range(offset + every + 1, n + 1, every):
+        events[cycle] = redraw
+    return holder
+
+
+def checked_ruleset(
+    ruleset, preset: str, cfg: RunConfig, force: bool = False
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """A rule set (a path to a JSON or binary rule set, or its dict) that fits the preset
+    (:func:`animat.rulesets.check_ruleset_fits`, ``force``: another world with the same
+    inputs), and what ``metrics.json`` says of it (``started_from``: its path and sha256).
+
+    Raises:
+        ValueError: a file that is not a rule set, or one that does not fit.
+        FileNotFoundError, PermissionError: a file that cannot be read.
+    """
     import hashlib
     import json
 
     from animat.rulesets import check_ruleset_fits
-
-    info: dict[str, Any] = {"frozen": bool(frozen)}
     from sim2real import load_ruleset
     from sim2real.packing import read_regular_file
 
+    info: dict[str, Any] = {}
     if isinstance(ruleset, Mapping):
         rs, name = load_ruleset(ruleset), "the rule set"
         text = json.dumps(rs, sort_keys=True).encode()
@@ -404,9 +454,30 @@ def _from_ruleset(ruleset, preset, cfg, rng, frozen, force) -> tuple[Controller,
     if not isinstance(rs.get("architecture"), str) or rs["architecture"] not in known:
         raise ConfigError(f"{name} is not a rule set of the architectures {', '.join(known)}")
     check_ruleset_fits(rs, preset, config=cfg, force=force, name=name, action="run")
+    return rs, info
+
+
+def _check_learner_sections(p, cfg: RunConfig, overrides) -> None:
+    """A run from a rule set takes its learners and architecture from it: settings of
+    ``lcs``, ``coordinator`` or ``arch`` other than the preset's would be ignored, so they
+    are refused (the same values, as a run's own metrics.json gives them, pass)."""
+    default = resolve(p, [o for o in (overrides or ()) if o.split("=")[0].strip()
+                          in ("lcs.kind", "coordinator.kind")])  # fmt: skip
+    for section in ("lcs", "coordinator", "arch"):
+        if getattr(cfg, section) != getattr(default, section):
+            raise ConfigError(
+                f"--ruleset brings its own learners and architecture: the {section}.* settings "
+                f"given (--set or --config) would be ignored; leave them out"
+            )
+
+
+def _from_ruleset(ruleset, preset, cfg, rng, frozen, force) -> tuple[Controller, dict[str, Any]]:
+    """The controller a run starts from (``run --ruleset``), and what ``metrics.json`` says
+    of it (``started_from``: its path and sha256 when read from a file, frozen or not)."""
+    rs, info = checked_ruleset(ruleset, preset, cfg, force)
     ctrl = architectures.from_dict(rs, rng)
     ctrl.learning = not frozen
-    return ctrl, info
+    return ctrl, {"frozen": bool(frozen), **info}
 
 
 #: Two-phase training's single-stimulus worlds: cycles between two respawns of the robot.

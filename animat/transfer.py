@@ -1,0 +1,353 @@
+"""``animat transfer``: how a frozen rule set holds up in worlds that differ from its own.
+
+A *perturbation grid* is a set of axes (config keys, each with several strengths), a few
+combinations of them, and the bodies to try them on. Every grid point runs the rule set
+frozen (``animat run PRESET --ruleset FILE --frozen`` with the point's ``--set``) for
+every seed; the *nominal* point is the preset's own world on the holonomic body. The
+command writes to ``--out``:
+
+- ``results.json``: ``meta``, ``nominal`` and ``points``, each with its ``body``, ``axis``
+  (a key, ``"body"`` for the body alone, or ``"combination"``), ``level``, ``settings``
+  (every ``--set``), the per-seed performances, their mean and 95 % interval, and the mean's
+  ratio to the nominal mean;
+- ``report.md``: the table, the worst point and the grid's mean;
+- ``transfer.png``: per axis the performance against the perturbation's strength, one line
+  per body, the nominal performance as a horizontal line.
+
+The default grid (:data:`DEFAULT_AXES`, :data:`DEFAULT_COMBINATIONS`, on both bodies) is
+listed by ``animat transfer --show-grid``; ``--grid FILE.json`` takes another one:
+``{"axes": {"KEY": [V1, V2, ...]}, "combinations": [{"KEY": V, ...}], "bodies": ["holonomic",
+"diff"]}``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from animat.executors import Task, heartbeat_hooks, heartbeat_line, make_executor
+from animat.files import check_folder, write_atomic, write_json
+from animat.reproduce import ci95
+
+BODIES = ("holonomic", "diff")
+
+#: The default grid's axes: each alone at these strengths (the nominal value is the
+#: preset's, the 0 of every realism key).
+DEFAULT_AXES: dict[str, list[Any]] = {
+    "sensors.noise_std": [0.1, 0.3],
+    "sensors.light_noise_floor": [0.002, 0.005],
+    "sensors.dropout_prob": [0.02, 0.05, 0.1],
+    "sensors.flip_prob": [0.01, 0.02, 0.05],
+    "sensors.latency": [1, 2],
+    "sensors.delay_steps": [10, 25],
+    "motors.time_constant": [0.02, 0.05],
+    "motors.gain_left": [0.05, 0.1],
+    "motors.friction": [0.6, 0.4],
+    "robot.speed": [0.15, 0.25],
+    "light.speed": [0.05, 0.15],
+}
+#: A few combinations of the axes.
+DEFAULT_COMBINATIONS: list[dict[str, Any]] = [
+    {"sensors.noise_std": 0.1, "sensors.flip_prob": 0.02, "sensors.latency": 1},
+    {"motors.time_constant": 0.05, "motors.gain_left": 0.1, "sensors.dropout_prob": 0.05},
+    {"sensors.noise_std": 0.1, "sensors.light_noise_floor": 0.002, "sensors.delay_steps": 10,
+     "motors.time_constant": 0.02, "motors.friction": 0.6},
+]  # fmt: skip
+
+
+def default_grid() -> dict[str, Any]:
+    """The default perturbation grid."""
+    return {"axes": {k: list(v) for k, v in DEFAULT_AXES.items()},
+            "combinations": [dict(c) for c in DEFAULT_COMBINATIONS],
+            "bodies": list(BODIES)}  # fmt: skip
+
+
+def load_grid(spec: str | Mapping[str, Any] = "default") -> dict[str, Any]:
+    """``"default"``, a path to a JSON grid, or a grid dict, checked for its form.
+
+    Raises:
+        ValueError: naming what is wrong and the expected form.
+    """
+    form = ('a grid is {"axes": {"KEY": [V1, V2]}, "combinations": [{"KEY": V}], '
+            '"bodies": ["holonomic", "diff"]}')  # fmt: skip
+    if isinstance(spec, str):
+        if spec == "default":
+            return default_grid()
+        from sim2real.packing import read_regular_file
+
+        if not spec.endswith(".json"):
+            raise ValueError(f"--grid takes default or a .json file, got {spec!r}")
+        try:
+            data = json.loads(read_regular_file(spec, "grid").decode("utf-8"))
+        except (UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:
+            raise ValueError(f"{spec} is not valid JSON: {exc}") from None
+        name = spec
+    else:
+        data, name = spec, "the grid"
+    if not isinstance(data, dict) or set(data) - {"axes", "combinations", "bodies"}:
+        raise ValueError(f"{name}: {form}")
+    axes = data.get("axes", {})
+    combos = data.get("combinations", [])
+    bodies = data.get("bodies", ["holonomic"])
+    if not isinstance(axes, dict) or not all(
+        isinstance(k, str) and isinstance(v, list) and v for k, v in axes.items()
+    ):
+        raise ValueError(f"{name}: axes must map keys to non-empty lists of values; {form}")
+    if not isinstance(combos, list) or not all(isinstance(c, dict) and c for c in combos):
+        raise ValueError(f"{name}: combinations must be a list of non-empty objects; {form}")
+    if (not isinstance(bodies, list) or not bodies
+            or any(b not in BODIES for b in bodies)):  # fmt: skip
+        raise ValueError(f"{name}: bodies must be a list of {', '.join(BODIES)}")
+    if not axes and not combos and bodies == ["holonomic"]:
+        raise ValueError(f"{name} has no point besides the nominal one; {form}")
+    for k in [*axes, *(k for c in combos for k in c)]:
+        if k == "robot.body":
+            raise ValueError(f'{name}: the bodies are given by "bodies", not robot.body')
+    return {"axes": axes, "combinations": combos, "bodies": list(dict.fromkeys(bodies))}
+
+
+def _text(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, list | tuple):
+        return ",".join(_text(v) for v in value)
+    return str(value)
+
+
+def grid_points(grid: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Every point of a grid: for each body its nominal point (the diff body's is the axis
+    ``"body"``), each axis at each strength, each combination. The holonomic body's nominal
+    point comes first."""
+    points = []
+    for body in grid["bodies"]:
+        base = {} if body == "holonomic" else {"robot.body": body}
+        axis = "nominal" if body == "holonomic" else "body"
+        points.append({"body": body, "axis": axis, "level": None, "settings": dict(base)})
+        for key, levels in grid["axes"].items():
+            for level in levels:
+                points.append({"body": body, "axis": key, "level": level,
+                               "settings": {**base, key: level}})  # fmt: skip
+        for combo in grid["combinations"]:
+            points.append({"body": body, "axis": "combination", "level": None,
+                           "settings": {**base, **combo}})  # fmt: skip
+    return points
+
+
+def point_label(point: Mapping[str, Any]) -> str:
+    s = point["settings"]
+    shown = ", ".join(f"{k}={_text(v)}" for k, v in s.items() if k != "robot.body")
+    return f"{point['body']}: {shown or 'nominal'}"
+
+
+def transfer_one(preset: str, ruleset: dict, sets: list[str], seed: int, cycles: int | None):
+    """One frozen evaluation (in a worker): the run's performance and what it drew."""
+    from animat.runner import run_episode
+
+    res = run_episode(
+        preset, cycles=cycles, seed=seed, overrides=sets, ruleset=ruleset, frozen=True,
+        progress=False, monitors=heartbeat_hooks(),
+    )  # fmt: skip
+    return {"performance": res.metrics["performance"], "ceiling": res.metrics["ceiling"]}
+
+
+def transfer(
+    ruleset: str | os.PathLike,
+    preset: str,
+    grid: str | Mapping[str, Any] = "default",
+    seeds: int = 5,
+    out_dir: str = "transfer",
+    *,
+    first_seed: int = 0,
+    cycles: int | None = None,
+    overrides: Sequence[str] = (),
+    jobs: int | None = None,
+    executor: str = "local",
+    address: str | None = None,
+    heartbeat_s: float = 30.0,
+    log: Any = "stderr",
+) -> dict[str, Any]:
+    """Evaluate a frozen rule set over a perturbation grid; write ``results.json``,
+    ``report.md`` and ``transfer.png`` to ``out_dir``; returns what ``results.json`` holds.
+
+    Raises:
+        ValueError: a rule set that does not fit the preset, a bad grid, a bad value.
+    """
+    from animat.presets import get_preset
+    from animat.runner import checked_ruleset, resolve_config
+
+    log = sys.stderr if log == "stderr" else log
+    p = get_preset(preset)
+    for name, value, low in (("--seeds", seeds, 1), ("--first-seed", first_seed, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{name} takes a whole number >= {low}, got {value!r}")
+    g = load_grid(grid)
+    points = grid_points(g)
+    base = list(overrides)
+    rs, _ = checked_ruleset(ruleset, preset, resolve_config(preset, base))
+    for point in points:  # every point's keys and values, before anything runs
+        sets = [*base, *(f"{k}={_text(v)}" for k, v in point["settings"].items())]
+        try:
+            resolve_config(preset, sets)
+        except ValueError as exc:
+            raise ValueError(f"grid point {point_label(point)}: {exc}") from None
+        point["sets"] = sets
+    folder = check_folder(out_dir, "give --out a folder the command may write")
+    make_executor(executor, jobs, address, heartbeat_s)
+    os.makedirs(folder, exist_ok=True)
+    seed_list = list(range(first_seed, first_seed + seeds))
+    tasks = [
+        Task(transfer_one, (preset, rs, pt["sets"], s, cycles), f"{point_label(pt)} seed {s}")
+        for pt in points
+        for s in seed_list
+    ]
+    t0 = time.perf_counter()
+
+    def say(text: str) -> None:
+        if log is not None:
+            log.write(text + "\n")
+            log.flush()
+
+    def beat(running, finished, _elapsed):
+        say(heartbeat_line(running, finished, len(tasks), time.perf_counter() - t0))
+
+    got: dict[int, dict] = {}
+    with make_executor(executor, jobs, address, heartbeat_s, beat) as ex:
+        say(f"transfer {os.fspath(ruleset)} on {preset}: {len(points)} grid points x "
+            f"{len(seed_list)} seeds = {len(tasks)} frozen runs of {cycles or p.cycles:,} "
+            f"cycles on {ex.describe()}")  # fmt: skip
+        for k, (i, r) in enumerate(ex.map(tasks), 1):
+            got[i] = r
+            if k % max(1, len(tasks) // 20) == 0 or k == len(tasks):
+                say(f"[{k}/{len(tasks)}] {time.perf_counter() - t0:.0f} s elapsed")
+    out_points = []
+    for j, pt in enumerate(points):
+        perf = [got[j * len(seed_list) + i]["performance"] for i in range(len(seed_list))]
+        mean, half = ci95(perf)
+        out_points.append({k: pt[k] for k in ("body", "axis", "level", "settings")}
+                          | {"performance": perf, "mean": mean, "ci95": half})  # fmt: skip
+    nominal = out_points[0]
+    for pt in out_points:
+        nm = nominal["mean"]
+        pt["ratio"] = pt["mean"] / nm if nm and not math.isnan(nm) else None
+    others = out_points[1:]
+    worst = min(others, key=lambda q: q["mean"]) if others else nominal
+    summary = {
+        "nominal": nominal["mean"],
+        "worst": {"point": point_label(worst), "mean": worst["mean"], "ratio": worst["ratio"]},
+        "grid_mean": sum(q["mean"] for q in others) / len(others) if others else nominal["mean"],
+    }
+    result = {
+        "meta": {"ruleset": os.fspath(ruleset), "preset": preset, "seeds": seed_list,
+                 "cycles": cycles or p.cycles, "overrides": base, "grid": g,
+                 "wall_s": round(time.perf_counter() - t0, 2)},
+        "summary": summary, "nominal": nominal, "points": out_points,
+    }  # fmt: skip
+    write_json(os.path.join(folder, "results.json"), result, indent=1)
+    write_atomic(os.path.join(folder, "report.md"), report(result))
+    figure(result, os.path.join(folder, "transfer.png"))
+    return result
+
+
+def summary_line(result: Mapping[str, Any]) -> str:
+    """``robustness: nominal 0.98; worst 0.71 (x0.72) at diff: sensors.noise_std=0.3; mean
+    over the grid 0.90 (x0.92)``."""
+    s = result["summary"]
+    nm = s["nominal"]
+    w = s["worst"]
+    ratio = f" (x{w['ratio']:.2f})" if w["ratio"] is not None else ""
+    mean_ratio = f" (x{s['grid_mean'] / nm:.2f})" if nm else ""
+    return (f"robustness: nominal {nm:.3f}; worst {w['mean']:.3f}{ratio} at {w['point']}; "
+            f"mean over the grid {s['grid_mean']:.3f}{mean_ratio}")  # fmt: skip
+
+
+def report(result: Mapping[str, Any]) -> str:
+    """``report.md``: the summary and one row per grid point."""
+    m = result["meta"]
+    lines = [
+        f"# Transfer of {m['ruleset']} on {m['preset']}",
+        "",
+        f"Frozen, {len(m['seeds'])} seeds ({m['seeds'][0]}-{m['seeds'][-1]}), "
+        f"{m['cycles']:,} cycles a run. Performance over the evaluation window: mean and "
+        "95 % interval over seeds; ratio: to the nominal mean.",
+        "",
+        summary_line(result),
+        "",
+        "| body | axis | level | performance | ratio to nominal |",
+        "| --- | --- | --- | --- | --- |",
+    ]
+    for pt in result["points"]:
+        level = "" if pt["level"] is None else _text(pt["level"])
+        axis = pt["axis"]
+        if axis == "combination":
+            axis = "combination: " + ", ".join(
+                f"{k}={_text(v)}" for k, v in pt["settings"].items() if k != "robot.body"
+            )
+        half = "" if pt["ci95"] is None or math.isnan(pt["ci95"]) else f" ± {pt['ci95']:.3f}"
+        ratio = "" if pt["ratio"] is None else f"{pt['ratio']:.3f}"
+        lines.append(f"| {pt['body']} | {axis} | {level} | {pt['mean']:.3f}{half} | {ratio} |")
+    return "\n".join(lines) + "\n"
+
+
+def figure(result: Mapping[str, Any], path: str) -> None:
+    """``transfer.png``: per axis the performance against the strength, a line per body,
+    the nominal performance as a horizontal line; written atomically."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    pts = result["points"]
+    axes_keys = list(dict.fromkeys(p["axis"] for p in pts if p["level"] is not None))
+    extra = [p for p in pts if p["level"] is None and p["axis"] != "nominal"]
+    n = len(axes_keys) + (1 if extra else 0)
+    cols = min(3, max(1, n))
+    rows = max(1, math.ceil(n / cols))
+    fig = Figure(figsize=(4.2 * cols, 3.2 * rows))
+    FigureCanvasAgg(fig)
+    grid = fig.subplots(rows, cols, squeeze=False)
+    nominal = result["nominal"]["mean"]
+    bodies = list(dict.fromkeys(p["body"] for p in pts))
+    base = {b: next(p for p in pts if p["body"] == b and p["level"] is None
+                    and p["axis"] in ("nominal", "body")) for b in bodies}  # fmt: skip
+    for ax, key in zip(grid.flat, axes_keys, strict=False):
+        for k, body in enumerate(bodies):
+            mine = [p for p in pts if p["axis"] == key and p["body"] == body]
+            try:
+                xs = [0.0, *(float(p["level"]) for p in mine)]
+            except (TypeError, ValueError):
+                xs = list(range(len(mine) + 1))
+            ys = [base[body]["mean"], *(p["mean"] for p in mine)]
+            es = [base[body]["ci95"], *(p["ci95"] for p in mine)]
+            es = [0 if e is None or math.isnan(e) else e for e in es]
+            ax.errorbar(xs, ys, yerr=es, marker="o", capsize=3, color=f"C{k}", label=body)
+        ax.axhline(nominal, color="0.4", ls="--", lw=1, label="nominal")
+        ax.set_title(key, fontsize=9)
+        ax.set_ylim(-0.02, 1.05)
+        ax.set_xlabel("strength (0: nominal)", fontsize=8)
+        ax.grid(alpha=0.3)
+    if extra:
+        ax = grid.flat[len(axes_keys)]
+        labels = [point_label(p).replace(", ", "\n") for p in extra]
+        ax.bar(range(len(extra)), [p["mean"] for p in extra],
+               color=[f"C{bodies.index(p['body'])}" for p in extra])  # fmt: skip
+        ax.axhline(nominal, color="0.4", ls="--", lw=1)
+        ax.set_xticks(range(len(extra)), labels, fontsize=6)
+        ax.set_ylim(0, 1.05)
+        ax.set_title("body alone, and combinations", fontsize=9)
+    for ax in list(grid.flat)[n:]:
+        ax.axis("off")
+    grid.flat[0].legend(fontsize=7)
+    m = result["meta"]
+    fig.suptitle(f"{m['ruleset']} on {m['preset']}, frozen: {summary_line(result)}",
+                 fontsize=8)  # fmt: skip
+    fig.tight_layout()
+    tmp = f"{path}.tmp{os.getpid()}.png"
+    try:
+        fig.savefig(tmp, dpi=100)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)

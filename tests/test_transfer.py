@@ -1,0 +1,228 @@
+"""Domain randomisation (``--set randomize.KEY=LO:HI``) and ``animat transfer``."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from animat.cli import main
+from animat.runner import resolve_config, run_episode
+from animat.transfer import grid_points, load_grid, transfer
+
+
+@pytest.fixture(autouse=True)
+def _no_debug(monkeypatch):
+    monkeypatch.delenv("ANIMAT_DEBUG", raising=False)
+
+
+def _run(capsys, *argv) -> tuple[int, str, str]:
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+RANGES = ["randomize.light.speed=0.05:0.15", "randomize.sensors.latency=0:2",
+          "randomize.sensors.noise_std=0:0.2"]  # fmt: skip
+
+
+def test_randomize_draws_from_the_runs_seed(tmp_path):
+    """Each range is drawn once per episode from the run's seed, within its range (a
+    whole-number key whole), recorded in metrics.json, and applied: the run is the one
+    with those values set; the same seed draws the same values, another seed others."""
+    a = run_episode("light-circle", cycles=200, seed=4, overrides=RANGES, progress=False,
+                    out_dir=str(tmp_path / "a"))  # fmt: skip
+    drawn = a.metrics["randomized"]
+    assert set(drawn) == {"light.speed", "sensors.latency", "sensors.noise_std"}
+    assert all(len(v) == 1 for v in drawn.values())
+    assert 0.05 <= drawn["light.speed"][0] <= 0.15 and 0 <= drawn["sensors.noise_std"][0] <= 0.2
+    assert isinstance(drawn["sensors.latency"][0], int) and 0 <= drawn["sensors.latency"][0] <= 2
+    assert a.metrics["config"]["light"]["speed"] == drawn["light.speed"][0]
+    # the run is the one with the drawn values set
+    sets = [f"{k}={v[0]!r}" for k, v in drawn.items()]
+    run_episode("light-circle", cycles=200, seed=4, overrides=sets, progress=False,
+                    out_dir=str(tmp_path / "b"))  # fmt: skip
+    assert (tmp_path / "a" / "episode.csv").read_bytes() == (
+        tmp_path / "b" / "episode.csv"
+    ).read_bytes()
+    again = run_episode("light-circle", cycles=50, seed=4, overrides=RANGES, progress=False)
+    other = run_episode("light-circle", cycles=50, seed=5, overrides=RANGES, progress=False)
+    assert again.metrics["randomized"] == drawn and other.metrics["randomized"] != drawn
+    # the world's and the controller's draws do not move: a range of one value is no range
+    c = run_episode(
+        "light-circle",
+        cycles=200,
+        seed=4,
+        progress=False,
+        overrides=["randomize.light.speed=0.1:0.1"],
+        out_dir=str(tmp_path / "c"),
+    )
+    plain = run_episode("light-circle", cycles=200, seed=4, progress=False,
+                        out_dir=str(tmp_path / "d"))  # fmt: skip
+    assert c.metrics["randomized"] == {"light.speed": [0.1]}
+    assert (tmp_path / "c" / "episode.csv").read_bytes() == (
+        tmp_path / "d" / "episode.csv"
+    ).read_bytes()
+    assert "randomized" not in plain.metrics
+
+
+def test_randomize_draws_are_uniform():
+    from animat.presets import randomized
+
+    cfg = resolve_config("light-circle", ["randomize.light.speed=0.05:0.15",
+                                          "randomize.sensors.latency=0:2"])  # fmt: skip
+    rng = np.random.default_rng(0)
+    draws = [randomized(cfg, rng)[1] for _ in range(3000)]
+    speeds = np.array([d["light.speed"] for d in draws])
+    assert speeds.min() >= 0.05 and speeds.max() <= 0.15 and abs(speeds.mean() - 0.1) < 0.003
+    lat = np.bincount([d["sensors.latency"] for d in draws], minlength=3) / 3000
+    assert np.allclose(lat, 1 / 3, atol=0.03)
+
+
+def test_a_randomised_runs_metrics_replay_it(tmp_path, capsys):
+    """metrics.json of a randomised run, fed back as --config, draws the same and gives the
+    same episode."""
+    a = tmp_path / "a"
+    run_episode("light-circle", cycles=150, seed=2, overrides=RANGES, out_dir=str(a),
+                progress=False)  # fmt: skip
+    code, _, err = _run(
+        capsys,
+        "run",
+        "light-circle",
+        "--seed",
+        2,
+        "--cycles",
+        150,
+        "--config",
+        a / "metrics.json",
+        "--no-record",
+        "-q",
+        "--out",
+        tmp_path / "b",
+    )
+    assert code == 0, err
+    assert (tmp_path / "b" / "episode.csv").read_bytes() == (a / "episode.csv").read_bytes()
+    m = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    assert m["randomized"] == json.loads((a / "metrics.json").read_text())["randomized"]
+
+
+@pytest.mark.parametrize(
+    "sets, says",
+    [
+        (["randomize.light.speed=0.1"], "takes LO:HI"),
+        (["randomize.light.speed=a:b"], "takes LO:HI"),
+        (["randomize.nope=1:2"], "'nope' is not a config key"),
+        (["randomize.light.path=1:2"], "not a number"),
+        (["randomize.sensors.latency=0.5:2"], "whole numbers"),
+        (["randomize.light.speed=0.3:0.1"], "LO must not exceed HI"),
+        (["randomize.light.speed=-1:0.1"], "randomize.light.speed=-1:0.1: light.speed"),
+        (["randomize.ranges=x"], "key by key"),
+        (["randomize.every=-1"], "randomize.every"),
+        (["randomize.every=10", "randomize.lcs.beta=0.1:0.2"], "only the world's keys"),
+    ],
+)
+def test_randomize_mistakes_are_one_line(tmp_path, capsys, sets, says):
+    argv = [a for s in sets for a in ("--set", s)]
+    code, _, err = _run(capsys, "run", "light-circle", *argv, "--cycles", 30, "--no-record",
+                        "-q", "--out", tmp_path / "o")  # fmt: skip
+    assert code == 2 and len(err.splitlines()) == 1 and says in err, err
+
+
+# --- animat transfer --------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("lc")
+    run_episode("light-circle", seed=3, out_dir=str(out), progress=False)
+    return out / "ruleset.json"
+
+
+GRID = {"axes": {"sensors.flip_prob": [0.05, 0.2], "sensors.latency": [1]},
+        "combinations": [{"sensors.flip_prob": 0.05, "sensors.latency": 1}],
+        "bodies": ["holonomic"]}  # fmt: skip
+
+
+def test_grid_points_cover_axes_combinations_and_bodies():
+    g = load_grid({**GRID, "bodies": ["holonomic", "diff"]})
+    pts = grid_points(g)
+    assert len(pts) == 2 * (1 + 3 + 1)
+    assert pts[0] == {"body": "holonomic", "axis": "nominal", "level": None, "settings": {}}
+    assert pts[5]["axis"] == "body" and pts[5]["settings"] == {"robot.body": "diff"}
+    assert pts[6]["settings"] == {"robot.body": "diff", "sensors.flip_prob": 0.05}
+    d = load_grid("default")
+    assert set(d["bodies"]) == {"holonomic", "diff"} and d["axes"] and d["combinations"]
+
+
+def test_transfer_evaluates_the_frozen_rule_set_on_every_point(trained, tmp_path):
+    res = transfer(trained, "light-circle", GRID, seeds=2, out_dir=str(tmp_path), cycles=300,
+                   jobs=1, log=None)  # fmt: skip
+    on_disk = json.loads((tmp_path / "results.json").read_text())
+    assert on_disk["summary"] == json.loads(json.dumps(res["summary"]))
+    pts = res["points"]
+    assert [p["axis"] for p in pts] == ["nominal", "sensors.flip_prob", "sensors.flip_prob",
+                                        "sensors.latency", "combination"]  # fmt: skip
+    # each point is `run --ruleset R --frozen` with its settings
+    rs = json.loads(trained.read_text())
+    for p in (pts[0], pts[2]):
+        sets = [f"{k}={v}" for k, v in p["settings"].items()]
+        for i, seed in enumerate((0, 1)):
+            r = run_episode("light-circle", cycles=300, seed=seed, overrides=sets, ruleset=rs,
+                            frozen=True, progress=False)  # fmt: skip
+            assert p["performance"][i] == r.metrics["performance"]
+    assert pts[0]["mean"] >= 0.85  # the trained rule set in its own world
+    assert pts[2]["mean"] < pts[0]["mean"]  # one bit in five flipped hurts
+    for p in pts:
+        assert p["ratio"] == pytest.approx(p["mean"] / pts[0]["mean"])
+    worst = min(pts[1:], key=lambda p: p["mean"])
+    assert res["summary"]["worst"]["mean"] == worst["mean"]
+    report = (tmp_path / "report.md").read_text()
+    assert report.count("\n| holonomic |") == 5 and "robustness: nominal" in report
+    assert (tmp_path / "transfer.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_transfer_cli_and_mistakes(trained, tmp_path, capsys):
+    grid = tmp_path / "g.json"
+    grid.write_text(json.dumps(GRID))
+    code, out, err = _run(capsys, "transfer", trained, "--preset", "light-circle", "--grid",
+                          grid, "--seeds", 1, "--cycles", 100, "--jobs", 1, "--heartbeat", 0,
+                          "--out", tmp_path / "t")  # fmt: skip
+    assert code == 0, err
+    assert out.startswith("robustness: nominal ") and "transfer.png" in out
+    code, out, _ = _run(capsys, "transfer", "--show-grid")
+    assert code == 0 and json.loads(out)["bodies"] == ["holonomic", "diff"]
+    hl = tmp_path / "hl"
+    run_episode("heat-light", cycles=50, out_dir=str(hl), progress=False)
+    bad_grid = tmp_path / "bad.json"
+    bad_grid.write_text('{"axes": {"sensors.flip_prob": []}}')
+    nokey = tmp_path / "nokey.json"
+    nokey.write_text('{"axes": {"sensors.flipp": [0.1]}}')
+    for argv, says in [
+        ([hl / "ruleset.json", "--preset", "light-circle"], "which light-circle's robot does"),
+        ([trained, "--preset", "light-circle", "--grid", bad_grid], "non-empty lists"),
+        ([trained, "--preset", "light-circle", "--grid", nokey], "unknown config key"),
+        ([trained, "--preset", "light-circle", "--grid", "x.yaml"], "default or a .json"),
+        ([trained], "--preset PRESET"),
+        ([tmp_path / "none.json", "--preset", "light-circle"], "no rule set file"),
+    ]:
+        code, _, err = _run(capsys, "transfer", *argv, "--out", tmp_path / "o")
+        assert code == 2 and len(err.splitlines()) == 1 and says in err, (argv, err)
+    assert not (tmp_path / "o").exists()
+
+
+def test_randomize_every_draws_again_and_the_world_takes_it(tmp_path):
+    """`randomize.every=N` draws again every N cycles and the running world takes the new
+    value: moving east, the robot covers speed x period a cycle, segment by segment."""
+    from animat.episode_csv import read_episode
+
+    res = run_episode("light-circle", cycles=80, seed=1, controller="fixed:0101", progress=False,
+                      overrides=["randomize.robot.speed=0.1:0.3", "randomize.every=20"],
+                      out_dir=str(tmp_path))  # fmt: skip
+    speeds = res.metrics["randomized"]["robot.speed"]
+    assert len(speeds) == 4 and len(set(speeds)) == 4
+    xs = [r.robot[0] for r in read_episode(tmp_path / "episode.csv").rows]
+    for k, v in enumerate(speeds):
+        seg = np.diff(xs[20 * k + 1 : 20 * k + 20])  # the segment's cycles after its first
+        assert np.allclose(seg, v * 0.1, rtol=0.02), (k, v, seg)
