@@ -529,6 +529,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             guard.depth += 1  # from here a signal is only noted; the status tells it
     except KeyboardInterrupt as exc:  # a Ctrl-C or SIGTERM (interrupts.Terminated)
         code, stopped = exit_status(exc), True
+    except BrokenPipeError:  # stdout's reader went away (`animat sense ... | head`)
+        with contextlib.suppress(OSError):
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())  # the final flush must not fail again
+        code = 141  # 128 + SIGPIPE, what a shell reports for a writer whose pipe closed
     except BaseException:
         if guard.signum is None:
             raise

@@ -144,6 +144,24 @@ def point_label(point: Mapping[str, Any]) -> str:
     return f"{point['body']}: {shown or 'nominal'}"
 
 
+#: Keys whose config value 0 stands for another nominal value (``motors.friction``: 0
+#: keeps the model's wheel friction, 1.0).
+NOMINAL_OF_ZERO = {"motors.friction": 1.0}
+
+
+def nominal_values(cfg: Any, grid: Mapping[str, Any]) -> dict[str, Any]:
+    """Each axis key's value in the nominal world (``cfg``), for the plot's x axes."""
+    out = {}
+    for key in grid["axes"]:
+        value: Any = cfg
+        for part in key.split("."):
+            value = getattr(value, part, None)
+        if value == 0 and key in NOMINAL_OF_ZERO:
+            value = NOMINAL_OF_ZERO[key]
+        out[key] = value if isinstance(value, int | float) else 0.0
+    return out
+
+
 def transfer_one(preset: str, ruleset: dict, sets: list[str], seed: int, cycles: int | None):
     """One frozen evaluation (in a worker): the run's performance and what it drew."""
     from animat.runner import run_episode
@@ -188,7 +206,8 @@ def transfer(
     g = load_grid(grid)
     points = grid_points(g)
     base = list(overrides)
-    rs, _ = checked_ruleset(ruleset, preset, resolve_config(preset, base))
+    base_cfg = resolve_config(preset, base)
+    rs, _ = checked_ruleset(ruleset, preset, base_cfg)
     for point in points:  # every point's keys and values, before anything runs
         sets = [*base, *(f"{k}={_text(v)}" for k, v in point["settings"].items())]
         try:
@@ -244,6 +263,7 @@ def transfer(
     result = {
         "meta": {"ruleset": os.fspath(ruleset), "preset": preset, "seeds": seed_list,
                  "cycles": cycles or p.cycles, "overrides": base, "grid": g,
+                 "nominal_values": nominal_values(base_cfg, g),
                  "wall_s": round(time.perf_counter() - t0, 2)},
         "summary": summary, "nominal": nominal, "points": out_points,
     }  # fmt: skip
@@ -293,6 +313,10 @@ def report(result: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _short(body: str) -> str:
+    return "holo." if body == "holonomic" else body
+
+
 def figure(result: Mapping[str, Any], path: str) -> None:
     """``transfer.png``: per axis the performance against the strength, a line per body,
     the nominal performance as a horizontal line; written atomically."""
@@ -312,38 +336,58 @@ def figure(result: Mapping[str, Any], path: str) -> None:
     bodies = list(dict.fromkeys(p["body"] for p in pts))
     base = {b: next(p for p in pts if p["body"] == b and p["level"] is None
                     and p["axis"] in ("nominal", "body")) for b in bodies}  # fmt: skip
+    nominal_x = result["meta"].get("nominal_values", {})
     for ax, key in zip(grid.flat, axes_keys, strict=False):
+        x0 = nominal_x.get(key, 0.0)
         for k, body in enumerate(bodies):
             mine = [p for p in pts if p["axis"] == key and p["body"] == body]
             try:
-                xs = [0.0, *(float(p["level"]) for p in mine)]
+                xs = [float(x0), *(float(p["level"]) for p in mine)]
             except (TypeError, ValueError):
                 xs = list(range(len(mine) + 1))
             ys = [base[body]["mean"], *(p["mean"] for p in mine)]
             es = [base[body]["ci95"], *(p["ci95"] for p in mine)]
             es = [0 if e is None or math.isnan(e) else e for e in es]
-            ax.errorbar(xs, ys, yerr=es, marker="o", capsize=3, color=f"C{k}", label=body)
+            order = sorted(range(len(xs)), key=lambda i: xs[i])
+            ax.errorbar([xs[i] for i in order], [ys[i] for i in order],
+                        yerr=[es[i] for i in order], marker="o", capsize=3, color=f"C{k}",
+                        label=body)  # fmt: skip
+            ax.plot([x0], [ys[0]], marker="s", ms=8, mfc="none", color=f"C{k}")
         ax.axhline(nominal, color="0.4", ls="--", lw=1, label="nominal")
         ax.set_title(key, fontsize=9)
         ax.set_ylim(-0.02, 1.05)
-        ax.set_xlabel("strength (0: nominal)", fontsize=8)
+        ax.set_xlabel(f"value (square: the nominal {_text(x0)})", fontsize=8)
         ax.grid(alpha=0.3)
     if extra:
         ax = grid.flat[len(axes_keys)]
-        labels = [point_label(p).replace(", ", "\n") for p in extra]
+        combos = list(dict.fromkeys(
+            json.dumps({k: v for k, v in p["settings"].items() if k != "robot.body"})
+            for p in extra if p["axis"] == "combination"))  # fmt: skip
+        labels, notes = [], []
+        for p in extra:
+            if p["axis"] == "combination":
+                c = json.dumps({k: v for k, v in p["settings"].items() if k != "robot.body"})
+                labels.append(f"{_short(p['body'])}\nC{combos.index(c) + 1}")
+            else:
+                labels.append(f"{_short(p['body'])}\nalone")
+        for i, c in enumerate(combos, 1):
+            notes.append(f"C{i}: " + ", ".join(f"{k}={_text(v)}" for k, v in json.loads(c).items()))
         ax.bar(range(len(extra)), [p["mean"] for p in extra],
                color=[f"C{bodies.index(p['body'])}" for p in extra])  # fmt: skip
         ax.axhline(nominal, color="0.4", ls="--", lw=1)
-        ax.set_xticks(range(len(extra)), labels, fontsize=6)
+        ax.set_xticks(range(len(extra)), labels, fontsize=7)
         ax.set_ylim(0, 1.05)
-        ax.set_title("body alone, and combinations", fontsize=9)
+        ax.set_title("the body alone, and the combinations", fontsize=9)
+        if notes:
+            fig.text(0.01, 0.003, "\n".join(notes), fontsize=7, va="bottom")
     for ax in list(grid.flat)[n:]:
         ax.axis("off")
     grid.flat[0].legend(fontsize=7)
     m = result["meta"]
     fig.suptitle(f"{m['ruleset']} on {m['preset']}, frozen: {summary_line(result)}",
                  fontsize=8)  # fmt: skip
-    fig.tight_layout()
+    n_notes = len([p for p in pts if p["axis"] == "combination"]) // max(1, len(bodies))
+    fig.tight_layout(rect=(0, 0.012 * n_notes + 0.005, 1, 0.98))
     tmp = f"{path}.tmp{os.getpid()}.png"
     try:
         fig.savefig(tmp, dpi=100)

@@ -4,6 +4,7 @@ import csv
 import json
 import math
 import os
+import subprocess
 import sys
 
 import procs
@@ -293,3 +294,18 @@ def test_a_run_refuses_a_folder_that_is_not_a_run_folder(tmp_path, capsys, no_ep
     assert code == 2
     one_line(err, f"{tmp_path} is not empty (thesis.tex) and holds no run's files")
     assert os.listdir(tmp_path) == ["thesis.tex"]
+
+
+def test_a_closed_stdout_is_no_traceback():
+    """`animat config P | head -1`: when stdout's reader has gone the command ends with
+    exit code 141 (128 + SIGPIPE) and no traceback."""
+    r, w = os.pipe()
+    os.close(r)
+    try:
+        with procs.owned([sys.executable, "-m", "animat", "config", "heat-light"], stdout=w,
+                         stderr=subprocess.PIPE) as p:  # fmt: skip
+            _, err = p.communicate(timeout=120)
+    finally:
+        os.close(w)
+    assert p.returncode == 141, err
+    assert b"Traceback" not in err and b"BrokenPipe" not in err

@@ -176,13 +176,14 @@ def test_heartbeat_reports_cycles_done(monkeypatch):
     log = io.StringIO()
     from animat.reproduce import run_all
 
-    run_all([1000], 1, scale=0.2, only=["light-circle"], log=log, heartbeat_s=0.05)
+    run_all([1000], 1, scale=0.2, only=["light-circle"], log=log, heartbeat_s=1e-9)
     beats = [line for line in log.getvalue().splitlines() if line.startswith("... ")]
     assert beats, log.getvalue()
     assert any("light-circle seed 1000" in b and "/200 cycles" in b for b in beats), beats
     done = [int(b.split("light-circle seed 1000 ")[1].split("/")[0].replace(",", ""))
             for b in beats if "light-circle seed 1000 " in b]  # fmt: skip
-    assert done == sorted(done) and done[-1] > 1
+    # a report every 64 cycles (REPORT_EVERY_S 0), each one beat (heartbeat_s tiny)
+    assert sorted(set(done)) == [1, 65, 129, 193], done
 
 
 def test_heartbeat_line():

@@ -181,6 +181,14 @@ def test_transfer_evaluates_the_frozen_rule_set_on_every_point(trained, tmp_path
     report = (tmp_path / "report.md").read_text()
     assert report.count("\n| holonomic |") == 5 and "robustness: nominal" in report
     assert (tmp_path / "transfer.png").read_bytes()[:4] == b"\x89PNG"
+    assert res["meta"]["nominal_values"] == {"sensors.flip_prob": 0.0, "sensors.latency": 0}
+    from animat.transfer import nominal_values
+
+    g = {"axes": {"motors.friction": [0.5], "robot.speed": [0.1]}}
+    assert nominal_values(resolve_config("light-circle"), g) == {
+        "motors.friction": 1.0,
+        "robot.speed": 0.2,
+    }
 
 
 def test_transfer_cli_and_mistakes(trained, tmp_path, capsys):
