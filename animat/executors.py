@@ -499,6 +499,39 @@ def make_executor(
     return LocalExecutor(jobs, **kw)
 
 
+def run_logged(
+    tasks: Sequence[Task],
+    start: Callable[[Executor], str],
+    *,
+    executor: str = "local",
+    jobs: int | None = None,
+    address: str | None = None,
+    heartbeat_s: float = 30.0,
+    log: Any = None,
+    meta: dict[str, Any] | None = None,
+) -> Iterator[tuple[int, int, Any, float]]:
+    """Run ``tasks`` on the executor ``executor``, saying on ``log`` (a text stream, or
+    None) the start line ``start(executor)`` and the heartbeats; yields ``(k, index,
+    result, elapsed_s)`` as each finishes (``k``: how many have). ``meta`` (when given)
+    gets the number of ``workers``."""
+    t0 = time.perf_counter()
+
+    def say(text: str) -> None:
+        if log is not None:
+            log.write(text + "\n")
+            log.flush()
+
+    def beat(running, finished, _elapsed):
+        say(heartbeat_line(running, finished, len(tasks), time.perf_counter() - t0))
+
+    with make_executor(executor, jobs, address, heartbeat_s, beat) as ex:
+        say(start(ex))
+        if meta is not None:
+            meta["workers"] = ex.workers
+        for k, (i, r) in enumerate(ex.map(tasks), 1):
+            yield k, i, r, time.perf_counter() - t0
+
+
 def heartbeat_line(running: Running, finished: int, total: int, elapsed: float) -> str:
     """``... 2 running (two-lights-vectorial seed 1000 24,000/60,000 cycles, ...); 3/20
     finished; 95 s elapsed``."""

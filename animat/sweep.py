@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from animat.executors import Task, heartbeat_hooks, heartbeat_line, make_executor
+from animat.executors import Task, heartbeat_hooks, make_executor, run_logged
 from animat.files import check_folder, write_atomic, write_json
 from animat.reproduce import ci95
 from animat.runner import performance_ratio
@@ -275,25 +275,26 @@ def sweep(
             log.write(text + "\n")
             log.flush()
 
-    def beat(running, finished, _elapsed):
-        say(heartbeat_line(running, finished, len(tasks), time.perf_counter() - t0))
-
     done: dict[int, dict[str, Any]] = {}
     interrupted = None
     meta: dict[str, Any] = {"preset": preset, "grid": grid if isinstance(grid, str) else None,
                             "seeds": seed_list, "cycles": n, "overrides": base,
                             "executor": executor}  # fmt: skip
-    try:
-        with make_executor(executor, jobs, address, heartbeat_s, beat) as ex:
-            say(f"sweep {preset}: {len(points)} grid point(s) x {len(seed_list)} seed(s) = "
+
+    def start(ex) -> str:
+        return (f"sweep {preset}: {len(points)} grid point(s) x {len(seed_list)} seed(s) = "
                 f"{len(tasks)} runs of {n:,} cycles on {ex.describe()}")  # fmt: skip
-            meta["workers"] = ex.workers
-            for k, (i, r) in enumerate(ex.map(tasks), 1):
-                done[i] = r
-                perf = r["metrics"]["performance"]
-                shown = "n/a" if perf is None else f"{perf:.3f}"
-                say(f"[{k}/{len(tasks)}] {tasks[i].label}: performance {shown} "
-                    f"({time.perf_counter() - t0:.0f} s elapsed)")  # fmt: skip
+
+    try:
+        for k, i, r, elapsed in run_logged(
+            tasks, start, executor=executor, jobs=jobs, address=address,
+            heartbeat_s=heartbeat_s, log=log, meta=meta,
+        ):  # fmt: skip
+            done[i] = r
+            perf = r["metrics"]["performance"]
+            shown = "n/a" if perf is None else f"{perf:.3f}"
+            say(f"[{k}/{len(tasks)}] {tasks[i].label}: performance {shown} "
+                f"({elapsed:.0f} s elapsed)")  # fmt: skip
     except (KeyboardInterrupt, Exception) as exc:  # keep the finished runs, then raise it
         interrupted = exc
     meta["wall_s"] = round(time.perf_counter() - t0, 3)

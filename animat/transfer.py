@@ -30,7 +30,7 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from animat.executors import Task, heartbeat_hooks, heartbeat_line, make_executor
+from animat.executors import Task, heartbeat_hooks, make_executor, run_logged
 from animat.files import check_folder, write_atomic, write_json
 from animat.reproduce import ci95
 
@@ -226,23 +226,20 @@ def transfer(
     ]
     t0 = time.perf_counter()
 
-    def say(text: str) -> None:
-        if log is not None:
-            log.write(text + "\n")
-            log.flush()
-
-    def beat(running, finished, _elapsed):
-        say(heartbeat_line(running, finished, len(tasks), time.perf_counter() - t0))
+    def start(ex) -> str:
+        return (f"transfer {os.fspath(ruleset)} on {preset}: {len(points)} grid points x "
+                f"{len(seed_list)} seeds = {len(tasks)} frozen runs of {cycles or p.cycles:,} "
+                f"cycles on {ex.describe()}")  # fmt: skip
 
     got: dict[int, dict] = {}
-    with make_executor(executor, jobs, address, heartbeat_s, beat) as ex:
-        say(f"transfer {os.fspath(ruleset)} on {preset}: {len(points)} grid points x "
-            f"{len(seed_list)} seeds = {len(tasks)} frozen runs of {cycles or p.cycles:,} "
-            f"cycles on {ex.describe()}")  # fmt: skip
-        for k, (i, r) in enumerate(ex.map(tasks), 1):
-            got[i] = r
-            if k % max(1, len(tasks) // 20) == 0 or k == len(tasks):
-                say(f"[{k}/{len(tasks)}] {time.perf_counter() - t0:.0f} s elapsed")
+    for k, i, r, elapsed in run_logged(
+        tasks, start, executor=executor, jobs=jobs, address=address, heartbeat_s=heartbeat_s,
+        log=log,
+    ):  # fmt: skip
+        got[i] = r
+        if log is not None and (k % max(1, len(tasks) // 20) == 0 or k == len(tasks)):
+            log.write(f"[{k}/{len(tasks)}] {elapsed:.0f} s elapsed\n")
+            log.flush()
     out_points = []
     for j, pt in enumerate(points):
         perf = [got[j * len(seed_list) + i]["performance"] for i in range(len(seed_list))]
