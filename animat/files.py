@@ -36,6 +36,15 @@ def write_atomic(path: str | os.PathLike, data: str | bytes) -> None:
         raise
 
 
+def save_figure(fig: Any, path: str | os.PathLike, dpi: int = 110) -> None:
+    """A matplotlib figure as a PNG, written atomically (rendered first, then one write)."""
+    import io
+
+    png = io.BytesIO()
+    fig.savefig(png, format="png", dpi=dpi)
+    write_atomic(path, png.getvalue())
+
+
 def write_json(path: str | os.PathLike, obj: Any, indent: int = 2) -> None:
     """``obj`` as indented JSON (one trailing newline), written atomically."""
     write_atomic(path, json.dumps(obj, indent=indent) + "\n")

@@ -19,7 +19,6 @@ run plots in a few seconds. The PNG is written through a temporary name and a re
 
 from __future__ import annotations
 
-import io
 import json
 import math
 import os
@@ -30,7 +29,7 @@ from typing import Any
 import numpy as np
 
 from animat.episode_csv import read_episode, read_text
-from animat.files import write_atomic
+from animat.files import save_figure
 from animat.metrics import eval_start
 
 #: The file ``animat plot RUN_DIR`` writes by default, in RUN_DIR.
@@ -519,10 +518,8 @@ def plot_run(run_dir: str | os.PathLike, out: str | os.PathLike | None = None) -
         check_output(path)
     run = load_run(run_dir)
     fig = build_figure(run)
-    png = io.BytesIO()
-    fig.savefig(png, format="png", dpi=110)
     try:
-        write_atomic(path, png.getvalue())
+        save_figure(fig, path)
     except OSError as exc:
         raise ValueError(f"cannot write {path} ({exc.strerror or exc})") from None
     return path

@@ -20,7 +20,6 @@ Everything except the timings is a deterministic function of the seeds and ``--s
 
 from __future__ import annotations
 
-import io
 import math
 import os
 import sys
@@ -33,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from animat.executors import Task, heartbeat_hooks, heartbeat_line, make_executor
-from animat.files import write_atomic, write_json
+from animat.files import save_figure, write_atomic, write_json
 from animat.metrics import eval_start
 from animat.presets import TWO_LIGHTS, get_preset
 
@@ -715,9 +714,7 @@ def figures(runs: Runs, out_dir: str) -> list[str]:
         ax.legend(fontsize=8)
         path = os.path.join(out_dir, name)
         fig.tight_layout()
-        png = io.BytesIO()
-        fig.savefig(png, format="png", dpi=110)
-        write_atomic(path, png.getvalue())
+        save_figure(fig, path)
         plt.close(fig)
         made.append(path)
 

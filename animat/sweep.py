@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from animat.executors import Task, heartbeat_hooks, make_executor, run_logged
-from animat.files import check_folder, write_atomic, write_json
+from animat.files import check_folder, save_figure, write_atomic, write_json
 from animat.reproduce import ci95
 from animat.runner import performance_ratio
 
@@ -214,13 +214,7 @@ def figure(points: list[dict[str, str]], runs: list[dict[str, Any]], path: str, 
     ax.set_title(title, fontsize=10)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
-    tmp = f"{path}.tmp{os.getpid()}.png"
-    try:
-        fig.savefig(tmp, dpi=110)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    save_figure(fig, path)
 
 
 def sweep(

@@ -31,7 +31,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from animat.executors import Task, heartbeat_hooks, make_executor, run_logged
-from animat.files import check_folder, write_atomic, write_json
+from animat.files import check_folder, save_figure, write_atomic, write_json
 from animat.reproduce import ci95
 
 BODIES = ("holonomic", "diff")
@@ -385,10 +385,4 @@ def figure(result: Mapping[str, Any], path: str) -> None:
                  fontsize=8)  # fmt: skip
     n_notes = len([p for p in pts if p["axis"] == "combination"]) // max(1, len(bodies))
     fig.tight_layout(rect=(0, 0.012 * n_notes + 0.005, 1, 0.98))
-    tmp = f"{path}.tmp{os.getpid()}.png"
-    try:
-        fig.savefig(tmp, dpi=100)
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    save_figure(fig, path, dpi=100)
