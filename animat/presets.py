@@ -301,7 +301,29 @@ def _check_ranges(cfg: RunConfig, ranges: dict[str, tuple[float, float]]):
             except ConfigError as exc:
                 raise ConfigError(f"randomize.{key}={lo:g}:{hi:g}: {exc}") from None
         out.append((key, int(lo) if typ is int else lo, int(hi) if typ is int else hi))
+    _check_corners(cfg, out)
     return tuple(out)
+
+
+def _check_corners(cfg: RunConfig, ranges: list[tuple[str, float, float]]) -> None:
+    """Ranges whose keys constrain each other (``sensors.us_threshold`` <= ``us_range``)
+    must hold together: every corner of the box they span (up to 8 ranges; beyond, every
+    pair's corners) is a valid config, so that no seed draws an invalid one."""
+    import itertools
+
+    groups = [ranges] if len(ranges) <= 8 else list(itertools.combinations(ranges, 2))
+    for group in groups:
+        if len(group) < 2:
+            continue
+        for ends in itertools.product((1, 2), repeat=len(group)):
+            sets = [f"{r[0]}={r[e]!r}" for r, e in zip(group, ends, strict=True)]
+            try:
+                override(cfg, sets)
+            except ConfigError as exc:
+                raise ConfigError(
+                    f"the randomize ranges conflict: with {', '.join(sets)}: {exc} (narrow "
+                    "the ranges so that every draw is valid)"
+                ) from None
 
 
 def randomized(cfg: RunConfig, rng) -> tuple[RunConfig, dict[str, float]]:

@@ -278,7 +278,7 @@ def run_episode(
                 f"{p.name} trains its modules alone first (training.phase1_cycles={tr_phase1}), "
                 "which would retrain the rule set's: add --set training.phase1_cycles=0"
             )
-        _check_learner_sections(p, cfg, overrides if config is None else None)
+        check_learner_sections(p, cfg, overrides if config is None else None)
         ctrl, started_from = _from_ruleset(ruleset, p.name, cfg, rng, frozen, force)
     elif frozen:
         raise ConfigError("--frozen evaluates a rule set: add --ruleset FILE")
@@ -315,7 +315,7 @@ def run_episode(
             events[offset + tr.phase2_cycles + 1] = lambda: setattr(ctrl, "learning", False)
     n_loop = n - offset
     draws = {k: [v] for k, v in drawn.items()}
-    redraw = _redraws(cfg, rand_rng, draws, offset, n, events)
+    redraw = _redraws(cfg, rand_rng, draws, offset, n, events, task)
     metrics_hook = EpisodeMetrics(n_loop, controller_reads(cfg))
     own: list[Hook] = [metrics_hook, *_progress(n_loop, p.name, progress)]
     if out_dir is not None:
@@ -389,36 +389,51 @@ def run_episode(
         return result
 
 
-#: Config sections whose keys ``randomize.every`` may draw again during a run (the world's;
-#: the running SimRobot must take each key live, ``SimRobot.reconfigure``).
-WORLD_SECTIONS = ("sim", "robot", "arena", "light", "light_b", "heat", "food", "predator",
-                  "sensors", "motors")  # fmt: skip
+def check_redraw_keys(cfg: RunConfig) -> None:
+    """With ``randomize.every``, every randomised key must be one the running world takes
+    (``robot.sim.LIVE_KEYS``); ``ConfigError`` naming the first that is not."""
+    from robot.sim import LIVE_KEYS
+
+    if not cfg.randomize.every:
+        return
+    for key, _, _ in cfg.randomize.ranges:
+        if not any(key == k or key.startswith(k + ".") for k in LIVE_KEYS):
+            raise ConfigError(
+                f"randomize.every draws again during the run only keys the running world "
+                f"takes ({', '.join(LIVE_KEYS)}); {key} is set when the run starts (leave out "
+                "randomize.every to draw it once per episode)"
+            )
 
 
-def _redraws(cfg, rng, draws, offset, n, events) -> list:
+def _redraws(cfg, rng, draws, offset, n, events, task) -> list:
     """With ``randomize.every``: events that draw the ranges again every that many cycles
-    and give the running world the new values (``SimRobot.reconfigure``), the draws appended
-    to ``draws``. Returns a list the runner appends the SimRobot to."""
+    and give the running world the new values (``SimRobot.reconfigure``; the task its new
+    step, from ``robot.speed``), the draws appended to ``draws``; an event already due at
+    such a cycle (freezing) still runs, first. Returns a list the runner appends the
+    SimRobot to.
+
+    Raises:
+        ConfigError: a randomised key the running world cannot take (before anything runs).
+    """
     holder: list = []
     every = cfg.randomize.every
     if not every or not cfg.randomize.ranges:
         return holder
-    for key, _, _ in cfg.randomize.ranges:
-        if key.split(".")[0] not in WORLD_SECTIONS:
-            raise ConfigError(
-                f"randomize.every draws again during the run only the world's keys; "
-                f"{key} is set when the run starts (leave out randomize.every to draw it "
-                "once per episode)"
-            )
+    check_redraw_keys(cfg)
 
     def redraw() -> None:
         new, values = randomized(cfg, rng)
         holder[0].reconfigure(new)
+        task.step = new.robot.speed * new.sim.control_period
         for k, v in values.items():
             draws[k].append(v)
 
     for cycle in range(offset + every + 1, n + 1, every):
-        events[cycle] = redraw
+        before = events.get(cycle)
+        if before is None:
+            events[cycle] = redraw
+        else:
+            events[cycle] = lambda before=before: (before(), redraw())
     return holder
 
 
@@ -457,7 +472,7 @@ def checked_ruleset(
     return rs, info
 
 
-def _check_learner_sections(p, cfg: RunConfig, overrides) -> None:
+def check_learner_sections(p, cfg: RunConfig, overrides) -> None:
     """A run from a rule set takes its learners and architecture from it: settings of
     ``lcs``, ``coordinator`` or ``arch`` other than the preset's would be ignored, so they
     are refused (the same values, as a run's own metrics.json gives them, pass)."""

@@ -119,16 +119,32 @@ def _text(value: Any) -> str:
     return str(value)
 
 
+#: Keys that act on the differential-drive body only: their axes are left out on the
+#: holonomic body (its points would be the nominal one again).
+DIFF_ONLY = (
+    "motors.gain_left",
+    "motors.gain_right",
+    "motors.friction",
+    "motors.heading_gain",
+    "motors.turn_rate",
+    "motors.turn_threshold",
+    "motors.wheel_radius",
+    "motors.track",
+)
+
+
 def grid_points(grid: Mapping[str, Any]) -> list[dict[str, Any]]:
     """Every point of a grid: for each body its nominal point (the diff body's is the axis
-    ``"body"``), each axis at each strength, each combination. The holonomic body's nominal
-    point comes first."""
+    ``"body"``), each axis at each strength (the :data:`DIFF_ONLY` axes on the diff body
+    only), each combination. The holonomic body's nominal point comes first."""
     points = []
     for body in grid["bodies"]:
         base = {} if body == "holonomic" else {"robot.body": body}
         axis = "nominal" if body == "holonomic" else "body"
         points.append({"body": body, "axis": axis, "level": None, "settings": dict(base)})
         for key, levels in grid["axes"].items():
+            if body == "holonomic" and key in DIFF_ONLY:
+                continue
             for level in levels:
                 points.append({"body": body, "axis": key, "level": level,
                                "settings": {**base, key: level}})  # fmt: skip
@@ -196,22 +212,42 @@ def transfer(
         ValueError: a rule set that does not fit the preset, a bad grid, a bad value.
     """
     from animat.presets import get_preset
-    from animat.runner import checked_ruleset, resolve_config
+    from animat.runner import (
+        check_learner_sections,
+        check_redraw_keys,
+        checked_ruleset,
+        resolve_config,
+    )
 
     log = sys.stderr if log == "stderr" else log
     p = get_preset(preset)
     for name, value, low in (("--seeds", seeds, 1), ("--first-seed", first_seed, 0)):
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
             raise ValueError(f"{name} takes a whole number >= {low}, got {value!r}")
+    if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int)
+                               or cycles < 1):  # fmt: skip
+        raise ValueError(f"--cycles takes a whole number >= 1, got {cycles!r}")
     g = load_grid(grid)
     points = grid_points(g)
     base = list(overrides)
+    if any(o.partition("=")[0].strip() == "robot.body" for o in base):
+        raise ValueError('the bodies are the grid\'s ("bodies"): leave robot.body out of --set')
     base_cfg = resolve_config(preset, base)
+    keys = {k for pt in points for k in pt["settings"]}
+    both = sorted(keys & {k for k, _, _ in base_cfg.randomize.ranges})
+    if both:
+        k = both[0]
+        raise ValueError(
+            f"{k} is both randomised (--set randomize.{k}=...) and a grid axis: the draw "
+            "would replace the grid's value; drop one"
+        )
     rs, _ = checked_ruleset(ruleset, preset, base_cfg)
     for point in points:  # every point's keys and values, before anything runs
         sets = [*base, *(f"{k}={_text(v)}" for k, v in point["settings"].items())]
         try:
-            resolve_config(preset, sets)
+            cfg = resolve_config(preset, sets)
+            check_learner_sections(p, cfg, sets)
+            check_redraw_keys(cfg)
         except ValueError as exc:
             raise ValueError(f"grid point {point_label(point)}: {exc}") from None
         point["sets"] = sets
@@ -243,19 +279,23 @@ def transfer(
     out_points = []
     for j, pt in enumerate(points):
         perf = [got[j * len(seed_list) + i]["performance"] for i in range(len(seed_list))]
-        mean, half = ci95(perf)
+        mean, half = ci95(perf)  # over the seeds with a performance (some cycles judged)
+        valid = sum(1 for v in perf if v is not None)
         out_points.append({k: pt[k] for k in ("body", "axis", "level", "settings")}
-                          | {"performance": perf, "mean": mean, "ci95": half})  # fmt: skip
+                          | {"performance": perf, "seeds_judged": valid,
+                             "mean": None if math.isnan(mean) else mean,
+                             "ci95": None if math.isnan(half) else half})  # fmt: skip
     nominal = out_points[0]
+    nm = nominal["mean"]
     for pt in out_points:
-        nm = nominal["mean"]
-        pt["ratio"] = pt["mean"] / nm if nm and not math.isnan(nm) else None
-    others = out_points[1:]
+        pt["ratio"] = pt["mean"] / nm if nm and pt["mean"] is not None else None
+    others = [q for q in out_points[1:] if q["mean"] is not None]
     worst = min(others, key=lambda q: q["mean"]) if others else nominal
     summary = {
-        "nominal": nominal["mean"],
+        "nominal": nm,
         "worst": {"point": point_label(worst), "mean": worst["mean"], "ratio": worst["ratio"]},
-        "grid_mean": sum(q["mean"] for q in others) / len(others) if others else nominal["mean"],
+        "grid_mean": sum(q["mean"] for q in others) / len(others) if others else nm,
+        "points_without_judged_cycles": len(out_points) - 1 - len(others),
     }
     result = {
         "meta": {"ruleset": os.fspath(ruleset), "preset": preset, "seeds": seed_list,
@@ -264,7 +304,7 @@ def transfer(
                  "wall_s": round(time.perf_counter() - t0, 2)},
         "summary": summary, "nominal": nominal, "points": out_points,
     }  # fmt: skip
-    write_json(os.path.join(folder, "results.json"), result, indent=1)
+    write_json(os.path.join(folder, "results.json"), result, indent=1)  # no NaN: null
     write_atomic(os.path.join(folder, "report.md"), report(result))
     figure(result, os.path.join(folder, "transfer.png"))
     return result
@@ -277,9 +317,15 @@ def summary_line(result: Mapping[str, Any]) -> str:
     nm = s["nominal"]
     w = s["worst"]
     ratio = f" (x{w['ratio']:.2f})" if w["ratio"] is not None else ""
-    mean_ratio = f" (x{s['grid_mean'] / nm:.2f})" if nm else ""
-    return (f"robustness: nominal {nm:.3f}; worst {w['mean']:.3f}{ratio} at {w['point']}; "
-            f"mean over the grid {s['grid_mean']:.3f}{mean_ratio}")  # fmt: skip
+    gm = s["grid_mean"]
+    mean_ratio = f" (x{gm / nm:.2f})" if nm and gm is not None else ""
+    return (f"robustness: nominal {_num(nm)}; worst {_num(w['mean'])}{ratio} at {w['point']}; "
+            f"mean over the grid {_num(gm)}{mean_ratio}")  # fmt: skip
+
+
+def _num(v: float | None) -> str:
+    """A performance, or ``n/a`` where no cycle was judged."""
+    return "n/a" if v is None else f"{v:.3f}"
 
 
 def report(result: Mapping[str, Any]) -> str:
@@ -304,9 +350,9 @@ def report(result: Mapping[str, Any]) -> str:
             axis = "combination: " + ", ".join(
                 f"{k}={_text(v)}" for k, v in pt["settings"].items() if k != "robot.body"
             )
-        half = "" if pt["ci95"] is None or math.isnan(pt["ci95"]) else f" ± {pt['ci95']:.3f}"
+        half = "" if pt["ci95"] is None else f" ± {pt['ci95']:.3f}"
         ratio = "" if pt["ratio"] is None else f"{pt['ratio']:.3f}"
-        lines.append(f"| {pt['body']} | {axis} | {level} | {pt['mean']:.3f}{half} | {ratio} |")
+        lines.append(f"| {pt['body']} | {axis} | {level} | {_num(pt['mean'])}{half} | {ratio} |")
     return "\n".join(lines) + "\n"
 
 
@@ -330,6 +376,7 @@ def figure(result: Mapping[str, Any], path: str) -> None:
     FigureCanvasAgg(fig)
     grid = fig.subplots(rows, cols, squeeze=False)
     nominal = result["nominal"]["mean"]
+    nominal = math.nan if nominal is None else nominal
     bodies = list(dict.fromkeys(p["body"] for p in pts))
     base = {b: next(p for p in pts if p["body"] == b and p["level"] is None
                     and p["axis"] in ("nominal", "body")) for b in bodies}  # fmt: skip
@@ -343,6 +390,7 @@ def figure(result: Mapping[str, Any], path: str) -> None:
             except (TypeError, ValueError):
                 xs = list(range(len(mine) + 1))
             ys = [base[body]["mean"], *(p["mean"] for p in mine)]
+            ys = [math.nan if y is None else y for y in ys]
             es = [base[body]["ci95"], *(p["ci95"] for p in mine)]
             es = [0 if e is None or math.isnan(e) else e for e in es]
             order = sorted(range(len(xs)), key=lambda i: xs[i])
@@ -369,7 +417,7 @@ def figure(result: Mapping[str, Any], path: str) -> None:
                 labels.append(f"{_short(p['body'])}\nalone")
         for i, c in enumerate(combos, 1):
             notes.append(f"C{i}: " + ", ".join(f"{k}={_text(v)}" for k, v in json.loads(c).items()))
-        ax.bar(range(len(extra)), [p["mean"] for p in extra],
+        ax.bar(range(len(extra)), [p["mean"] or 0.0 for p in extra],
                color=[f"C{bodies.index(p['body'])}" for p in extra])  # fmt: skip
         ax.axhline(nominal, color="0.4", ls="--", lw=1)
         ax.set_xticks(range(len(extra)), labels, fontsize=7)

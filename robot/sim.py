@@ -256,7 +256,7 @@ class SimRobot(RobotInterface):
         ``robot.respawn_every``, every ``motors.*`` key (lag, acceleration limit, gain errors,
         wheel friction through ``model.geom_friction``, the diff controller), every
         ``sensors.*`` key (thresholds, noise, frame, delays: the corruptor is rebuilt on the
-        same random generator, so a latency change empties its queue), source powers and the
+        same random generator and keeps the messages on their way), source powers and the
         food's hunger settings. The robot, the sources and the scenario carry on.
 
         Raises:
@@ -266,6 +266,11 @@ class SimRobot(RobotInterface):
         """
         if not isinstance(config, WorldConfig):
             raise TypeError(f"reconfigure needs a robot.WorldConfig, got {type(config).__name__}")
+        if type(config) is not type(self.config):
+            raise TypeError(
+                f"reconfigure needs a {type(self.config).__name__}, the kind of config this "
+                f"SimRobot was built from, got {type(config).__name__}"
+            )
         old = self.config
         for key in config_keys(old):
             a, b = _lookup(old, key), _lookup(config, key)
@@ -278,9 +283,16 @@ class SimRobot(RobotInterface):
         if config.robot.speed != old.robot.speed:
             self._speed = self.default_speed = config.robot.speed
         if config.sensors != old.sensors:
-            rng = self._corrupt.rng
-            self._corrupt = Corruptor(config.sensors, rng)
+            before = self._corrupt
+            self._corrupt = Corruptor(config.sensors, before.rng)
+            # the messages already on their way stay on their way (a shorter latency drops
+            # the oldest)
+            self._corrupt.buffer.extend(before.buffer)
+        was_chunked = self._chunked
         self._apply_live(config)
+        if self._chunked and not was_chunked:  # the drives' state starts from their targets
+            d = self.data
+            self._cmd = [float(d.ctrl[self._ax]), float(d.ctrl[self._ay])]
 
     # -- interface ---------------------------------------------------------------------------
 

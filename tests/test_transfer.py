@@ -120,7 +120,7 @@ def test_a_randomised_runs_metrics_replay_it(tmp_path, capsys):
         (["randomize.light.speed=-1:0.1"], "randomize.light.speed=-1:0.1: light.speed"),
         (["randomize.ranges=x"], "key by key"),
         (["randomize.every=-1"], "randomize.every"),
-        (["randomize.every=10", "randomize.lcs.beta=0.1:0.2"], "only the world's keys"),
+        (["randomize.every=10", "randomize.lcs.beta=0.1:0.2"], "keys the running world takes"),
     ],
 )
 def test_randomize_mistakes_are_one_line(tmp_path, capsys, sets, says):
@@ -234,3 +234,102 @@ def test_randomize_every_draws_again_and_the_world_takes_it(tmp_path):
     for k, v in enumerate(speeds):
         seg = np.diff(xs[20 * k + 1 : 20 * k + 20])  # the segment's cycles after its first
         assert np.allclose(seg, v * 0.1, rtol=0.02), (k, v, seg)
+
+
+def test_diff_only_axes_run_on_the_diff_body_only():
+    g = load_grid({"axes": {"motors.friction": [0.5], "sensors.latency": [1]},
+                   "bodies": ["holonomic", "diff"]})  # fmt: skip
+    pts = [(p["body"], p["axis"]) for p in grid_points(g)]
+    assert ("holonomic", "motors.friction") not in pts and ("diff", "motors.friction") in pts
+    assert ("holonomic", "sensors.latency") in pts
+
+
+def test_transfer_refuses_what_it_would_mislabel(trained, tmp_path):
+    kw = dict(seeds=1, out_dir=str(tmp_path / "o"), cycles=50, jobs=1, log=None)
+    with pytest.raises(ValueError, match="leave robot.body out"):
+        transfer(trained, "light-circle", GRID, overrides=["robot.body=diff"], **kw)
+    with pytest.raises(ValueError, match="both randomised .* and a grid axis"):
+        transfer(trained, "light-circle", GRID, overrides=["randomize.sensors.latency=0:2"], **kw)
+    with pytest.raises(ValueError, match="grid point .*lcs.*would be ignored"):
+        transfer(trained, "light-circle", {"axes": {"lcs.population_size": [50]}}, **kw)
+    with pytest.raises(ValueError, match="grid point .*randomize.every draws again"):
+        transfer(
+            trained,
+            "light-circle",
+            {"axes": {"sensors.latency": [1]}},
+            overrides=["randomize.every=10", "randomize.light.speed=0.05:0.1"],
+            **kw,
+        )
+    with pytest.raises(ValueError, match="--cycles takes"):
+        transfer(trained, "light-circle", GRID, **{**kw, "cycles": 0})
+    assert not (tmp_path / "o").exists()
+
+
+def test_transfer_points_without_judged_cycles(trained, tmp_path, monkeypatch):
+    """A point none of whose runs judged a cycle has no mean (null), no ratio, and counts in
+    neither the worst point nor the grid's mean; results.json stays valid JSON."""
+    import animat.transfer as tr
+
+    real = tr.transfer_one
+
+    def fake(preset, ruleset, sets, seed, cycles):
+        out = real(preset, ruleset, sets, seed, cycles)
+        return {**out, "performance": None} if "sensors.latency=1" in sets else out
+
+    monkeypatch.setattr(tr, "transfer_one", fake)
+    res = transfer(trained, "light-circle", GRID, seeds=2, out_dir=str(tmp_path), cycles=100,
+                   jobs=1, log=None)  # fmt: skip
+    lat = next(p for p in res["points"] if p["axis"] == "sensors.latency")
+    assert lat["mean"] is None and lat["ratio"] is None and lat["seeds_judged"] == 0
+    assert res["summary"]["points_without_judged_cycles"] == 2  # the axis and the combination
+    assert "sensors.latency" not in res["summary"]["worst"]["point"]
+    json.loads((tmp_path / "results.json").read_text())  # no NaN
+    assert "| n/a |" in (tmp_path / "report.md").read_text()
+
+
+def test_randomize_every_keeps_a_freeze_due_at_a_redraw(tmp_path):
+    res = run_episode("light-circle", cycles=60, seed=1, progress=False,
+                      overrides=["randomize.robot.speed=0.15:0.25", "randomize.every=10",
+                                 "training.freeze_at=21"])  # fmt: skip
+    assert len(res.metrics["randomized"]["robot.speed"]) == 6
+    rs = res.ruleset
+    assert rs["modules"]["lcs"]["state"]["learning"] is False  # frozen at 21 as asked
+
+
+def test_randomize_every_refuses_a_key_the_world_cannot_take_before_running(tmp_path):
+    with pytest.raises(ValueError, match="light.speed is set when the run starts"):
+        run_episode(
+            "light-circle",
+            cycles=30,
+            out_dir=str(tmp_path / "o"),
+            progress=False,
+            overrides=["randomize.light.speed=0.05:0.15", "randomize.every=5"],
+        )
+    assert not (tmp_path / "o").exists()
+
+
+def test_ranges_that_constrain_each_other_are_checked_at_their_corners():
+    with pytest.raises(ValueError, match="ranges conflict.*us_threshold must be <= 0.6"):
+        resolve_config("light-circle", ["randomize.sensors.us_threshold=0.5:2.9",
+                                        "randomize.sensors.us_range=0.6:3.0"])  # fmt: skip
+    resolve_config("light-circle", ["randomize.sensors.us_threshold=0.1:0.5",
+                                    "randomize.sensors.us_range=0.6:3.0"])  # fmt: skip
+
+
+def test_reconfigure_keeps_the_messages_on_their_way():
+    """A live change of a sensor key other than the latency keeps the delayed messages."""
+    from robot.sim import SimRobot
+
+    cfg = resolve_config("light-circle", ["sensors.latency=3"])
+    other = resolve_config("light-circle", ["sensors.latency=3", "sensors.touch_threshold=0.02"])
+    with SimRobot(cfg, seed=0) as a, SimRobot(cfg, seed=0) as b:
+        for t in range(8):
+            if t == 4:
+                b.reconfigure(other)
+            assert a.step(5).messages == b.step(5).messages, t
+    with SimRobot(cfg, seed=0) as r, pytest.raises(TypeError, match="RunConfig"):
+        r.reconfigure(
+            cfg.__class__.__mro__[1](
+                **{f: getattr(cfg, f) for f in cfg.__class__.__mro__[1].__dataclass_fields__}
+            )
+        )

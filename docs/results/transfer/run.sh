@@ -1,8 +1,9 @@
 #!/bin/bash
 # The README's transfer analysis ("Across the reality gap"): light-circle and heat-light rule
-# sets trained in the nominal world and with domain randomisation, each evaluated frozen over
+# sets of the strength LCS (lc-*, hl-*) and of the accuracy learner (lcx-*, hlx-*) trained in the nominal world and
+# with domain randomisation, each evaluated frozen over
 # the default perturbation grid on both bodies (seeds 0-4, not used for training or tuning).
-# Run from the repository root: bash docs/results/transfer/run.sh   (about 15 min on 2 cores)
+# Run from the repository root: bash docs/results/transfer/run.sh   (about 35 min on 2 cores)
 set -euo pipefail
 OUT=docs/results/transfer
 # The randomisation: every 50 cycles, sensor noise, flipped bits, a cycle of latency,
@@ -18,13 +19,18 @@ T=$(mktemp -d)
 trap 'rm -rf "$T"' EXIT
 animat run light-circle --seed 3000 --cycles 3000 --no-record -q --out "$T/lc-nominal"
 animat run light-circle --seed 3000 --cycles 3000 --no-record -q --out "$T/lc-random" "${RAND[@]}"
+animat run light-circle --seed 3000 --cycles 3000 --no-record -q --out "$T/lcx-nominal" --set lcs.kind=accuracy
+animat run light-circle --seed 3000 --cycles 3000 --no-record -q --out "$T/lcx-random" --set lcs.kind=accuracy "${RAND[@]}"
 animat run heat-light --seed 3000 --no-record -q --out "$T/hl-nominal"
 animat run heat-light --seed 3000 --no-record -q --out "$T/hl-random" "${RAND[@]}"
-for k in lc-nominal lc-random; do
+XCS=(--set lcs.kind=accuracy --set coordinator.kind=accuracy)
+animat run heat-light --seed 3000 --no-record -q --out "$T/hlx-nominal" "${XCS[@]}"
+animat run heat-light --seed 3000 --no-record -q --out "$T/hlx-random" "${XCS[@]}" "${RAND[@]}"
+for k in lc-nominal lc-random lcx-nominal lcx-random; do
   cp "$T/$k/ruleset.json" "$OUT/$k.ruleset.json"
   animat transfer "$OUT/$k.ruleset.json" --preset light-circle --seeds 5 --heartbeat 0 --out "$OUT/$k"
 done
-for k in hl-nominal hl-random; do
+for k in hl-nominal hl-random hlx-nominal hlx-random; do
   cp "$T/$k/ruleset.json" "$OUT/$k.ruleset.json"
   animat transfer "$OUT/$k.ruleset.json" --preset heat-light --cycles 2000 --seeds 5 --heartbeat 0 --out "$OUT/$k"
 done
