@@ -217,6 +217,17 @@ def figure(points: list[dict[str, str]], runs: list[dict[str, Any]], path: str, 
     save_figure(fig, path)
 
 
+def check_counts(seeds: int, first_seed: int, cycles: int | None) -> None:
+    """``--seeds`` >= 1, ``--first-seed`` >= 0 and ``--cycles`` (None: the preset's) >= 1,
+    whole numbers; ``ValueError`` naming the first that is not."""
+    for name, value, low in (("--seeds", seeds, 1), ("--first-seed", first_seed, 0)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"{name} takes a whole number >= {low}, got {value!r}")
+    if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int)
+                               or cycles < 1):  # fmt: skip
+        raise ValueError(f"--cycles takes a whole number >= 1, got {cycles!r}")
+
+
 def sweep(
     preset: str,
     grid: str,
@@ -239,12 +250,7 @@ def sweep(
 
     log = sys.stderr if log == "stderr" else log  # this moment's (a test may capture it)
     p = get_preset(preset)
-    for name, value, low in (("--seeds", seeds, 1), ("--first-seed", first_seed, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise ValueError(f"{name} takes a whole number >= {low}, got {value!r}")
-    if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int)
-                               or cycles < 1):  # fmt: skip
-        raise ValueError(f"--cycles takes a whole number >= 1, got {cycles!r}")
+    check_counts(seeds, first_seed, cycles)
     base = list(overrides)
     points = grid_points(preset, grid, base, cycles)
     seed_list = list(range(first_seed, first_seed + seeds))

@@ -218,15 +218,11 @@ def transfer(
         checked_ruleset,
         resolve_config,
     )
+    from animat.sweep import check_counts
 
     log = sys.stderr if log == "stderr" else log
     p = get_preset(preset)
-    for name, value, low in (("--seeds", seeds, 1), ("--first-seed", first_seed, 0)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise ValueError(f"{name} takes a whole number >= {low}, got {value!r}")
-    if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int)
-                               or cycles < 1):  # fmt: skip
-        raise ValueError(f"--cycles takes a whole number >= 1, got {cycles!r}")
+    check_counts(seeds, first_seed, cycles)
     g = load_grid(grid)
     points = grid_points(g)
     base = list(overrides)
