@@ -208,6 +208,10 @@ def transfer(
     """Evaluate a frozen rule set over a perturbation grid; write ``results.json``,
     ``report.md`` and ``transfer.png`` to ``out_dir``; returns what ``results.json`` holds.
 
+    Interrupted, or when a run fails, it stops the runs still going, writes its files over
+    the runs finished (``meta.interrupted`` or ``meta.error``, ``meta.runs_done``) and raises
+    it again.
+
     Raises:
         ValueError: a rule set that does not fit the preset, a bad grid, a bad value.
     """
@@ -264,21 +268,28 @@ def transfer(
                 f"cycles on {ex.describe()}")  # fmt: skip
 
     got: dict[int, dict] = {}
-    for k, i, r, elapsed in run_logged(
-        tasks, start, executor=executor, jobs=jobs, address=address, heartbeat_s=heartbeat_s,
-        log=log,
-    ):  # fmt: skip
-        got[i] = r
-        if log is not None and (k % max(1, len(tasks) // 20) == 0 or k == len(tasks)):
-            log.write(f"[{k}/{len(tasks)}] {elapsed:.0f} s elapsed\n")
-            log.flush()
+    stopped: BaseException | None = None
+    try:
+        for k, i, r, elapsed in run_logged(
+            tasks, start, executor=executor, jobs=jobs, address=address,
+            heartbeat_s=heartbeat_s, log=log,
+        ):  # fmt: skip
+            got[i] = r
+            if log is not None and (k % max(1, len(tasks) // 20) == 0 or k == len(tasks)):
+                log.write(f"[{k}/{len(tasks)}] {elapsed:.0f} s elapsed\n")
+                log.flush()
+    except (KeyboardInterrupt, Exception) as exc:  # keep the finished runs, then raise it
+        if not got:
+            raise
+        stopped = exc
     out_points = []
     for j, pt in enumerate(points):
-        perf = [got[j * len(seed_list) + i]["performance"] for i in range(len(seed_list))]
+        idx = [j * len(seed_list) + i for i in range(len(seed_list))]
+        perf = [got[x]["performance"] for x in idx if x in got]  # the seeds that ran
         mean, half = ci95(perf)  # over the seeds with a performance (some cycles judged)
         valid = sum(1 for v in perf if v is not None)
         out_points.append({k: pt[k] for k in ("body", "axis", "level", "settings")}
-                          | {"performance": perf, "seeds_judged": valid,
+                          | {"performance": perf, "seeds_run": len(perf), "seeds_judged": valid,
                              "mean": None if math.isnan(mean) else mean,
                              "ci95": None if math.isnan(half) else half})  # fmt: skip
     nominal = out_points[0]
@@ -300,9 +311,17 @@ def transfer(
                  "wall_s": round(time.perf_counter() - t0, 2)},
         "summary": summary, "nominal": nominal, "points": out_points,
     }  # fmt: skip
+    if isinstance(stopped, KeyboardInterrupt):
+        result["meta"]["interrupted"] = type(stopped).__name__
+    elif stopped is not None:
+        result["meta"]["error"] = f"{type(stopped).__name__}: {stopped}"
+    if stopped is not None:
+        result["meta"]["runs_done"] = f"{len(got)} of {len(tasks)}"
     write_json(os.path.join(folder, "results.json"), result, indent=1)  # no NaN: null
     write_atomic(os.path.join(folder, "report.md"), report(result))
     figure(result, os.path.join(folder, "transfer.png"))
+    if stopped is not None:
+        raise stopped
     return result
 
 
@@ -334,6 +353,15 @@ def report(result: Mapping[str, Any]) -> str:
         f"{m['cycles']:,} cycles a run. Performance over the evaluation window: mean and "
         "95 % interval over seeds; ratio: to the nominal mean.",
         "",
+        *(
+            [
+                f"**Stopped early** ({m.get('interrupted') or m.get('error')}): {m['runs_done']} "
+                "runs done; each point's figures are over the seeds that ran.",
+                "",
+            ]
+            if "runs_done" in m
+            else []
+        ),
         summary_line(result),
         "",
         "| body | axis | level | performance | ratio to nominal |",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import json
 from pathlib import Path
 
@@ -333,3 +334,20 @@ def test_reconfigure_keeps_the_messages_on_their_way():
                 **{f: getattr(cfg, f) for f in cfg.__class__.__mro__[1].__dataclass_fields__}
             )
         )
+
+
+def test_an_interrupted_transfer_keeps_the_finished_runs(trained, tmp_path):
+    class StopAt(io.StringIO):
+        def write(self, text):
+            if text.startswith("[3/"):
+                raise KeyboardInterrupt
+            return super().write(text)
+
+    with pytest.raises(KeyboardInterrupt):
+        transfer(trained, "light-circle", GRID, seeds=2, out_dir=str(tmp_path), cycles=60,
+                 jobs=1, log=StopAt())  # fmt: skip
+    res = json.loads((tmp_path / "results.json").read_text())
+    assert res["meta"]["interrupted"] == "KeyboardInterrupt"
+    assert res["meta"]["runs_done"] == "3 of 10"
+    assert [p["seeds_run"] for p in res["points"]] == [2, 1, 0, 0, 0]
+    assert "Stopped early" in (tmp_path / "report.md").read_text()
