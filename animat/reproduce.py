@@ -16,10 +16,13 @@ lies inside ``+-EQUIVALENCE`` (two one-sided tests). A tie is not a reproduction
 neither is an interval too wide to tell (the verdict then says "inconclusive").
 
 Everything except the timings is a deterministic function of the seeds and ``--scale``.
+Stopped early (Ctrl-C, SIGTERM, a failing run), it keeps the runs finished in
+``results.partial.json`` (beside an earlier whole run's ``results.json``, which stays).
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import sys
@@ -326,6 +329,7 @@ def run_all(
     executor: str = "local",
     address: str | None = None,
     heartbeat_s: float = 30.0,
+    on_stop: Callable[[dict, BaseException, str], None] | None = None,
 ) -> Runs:
     """Run every (selected) experiment for every seed on ``executor`` (:mod:`animat.executors`:
     ``local``, a pool of ``jobs`` worker processes, or ``ray``, joining ``address``).
@@ -333,6 +337,8 @@ def run_all(
     With ``only``, the experiments that the claims about the selected ones compare them
     with are run too (and said so on ``log``). ``log`` gets a start line, a line per
     finished run and, every ``heartbeat_s`` seconds, what is running (cycles done).
+    Interrupted, or when a run fails, the runs still going stop; ``on_stop`` is told the
+    finished runs (by experiment), the exception and ``"N of M"`` runs, before it is raised.
     """
     log = sys.stderr if log == "stderr" else log  # this moment's (a test may capture it)
     keys = [e.key for e in EXPERIMENTS]
@@ -351,13 +357,20 @@ def run_all(
     def beat(running, finished, elapsed):
         _say(log, heartbeat_line(running, finished, len(tasks), elapsed))
 
-    with make_executor(executor, jobs, address, heartbeat_s, beat) as ex:
-        _say(log, f"running {len(exps)} experiments x {len(seeds)} seeds = {len(tasks)} runs "
-                  f"on {ex.describe()}, scale {scale:g}")  # fmt: skip
-        for k, (i, r) in enumerate(ex.map(tasks), 1):
-            results[(pairs[i][0].key, pairs[i][1])] = r
-            _log(log, k, len(tasks), r, t0)
-        workers = ex.workers
+    try:
+        with make_executor(executor, jobs, address, heartbeat_s, beat) as ex:
+            _say(log, f"running {len(exps)} experiments x {len(seeds)} seeds = {len(tasks)} "
+                      f"runs on {ex.describe()}, scale {scale:g}")  # fmt: skip
+            for k, (i, r) in enumerate(ex.map(tasks), 1):
+                results[(pairs[i][0].key, pairs[i][1])] = r
+                _log(log, k, len(tasks), r, t0)
+            workers = ex.workers
+    except (KeyboardInterrupt, Exception) as exc:  # the finished runs are kept, then it goes on
+        if on_stop is not None and results:
+            finished = {e.key: [results[(e.key, s)] for s in seeds if (e.key, s) in results]
+                        for e in exps}  # fmt: skip
+            on_stop(finished, exc, f"{len(results)} of {len(tasks)}")
+        raise
     runs = Runs(workers=workers)
     for e in exps:
         runs.by_exp[e.key] = [results[(e.key, s)] for s in seeds]
@@ -808,6 +821,11 @@ def report(runs: Runs, cl: list[dict], figs: list[str], meta: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
+#: Where ``reproduce`` keeps the finished runs when it is stopped early (not ``results.json``,
+#: which an earlier whole run may have written).
+PARTIAL = "results.partial.json"
+
+
 def reproduce(
     seeds: int = 5,
     out_dir: str = "reproduce",
@@ -832,7 +850,17 @@ def reproduce(
     os.makedirs(out_dir, exist_ok=True)
     t0 = time.perf_counter()
     seed_list = list(range(1000, 1000 + seeds))
-    runs = run_all(seed_list, jobs, scale, only, log, executor, address, heartbeat_s)
+
+    def keep(finished, exc, done) -> None:
+        what = "interrupted" if isinstance(exc, KeyboardInterrupt) else "error"
+        meta = {"seeds": seed_list, "scale": scale, "executor": executor, "runs_done": done,
+                what: type(exc).__name__ if what == "interrupted" else f"{type(exc).__name__}: "
+                f"{exc}"}  # fmt: skip
+        # beside, not over, the results of an earlier whole run
+        write_json(os.path.join(out_dir, PARTIAL), {"meta": meta, "runs": finished}, indent=1)
+        _say(log, f"kept the {done} runs finished in {os.path.join(out_dir, PARTIAL)}")
+
+    runs = run_all(seed_list, jobs, scale, only, log, executor, address, heartbeat_s, keep)
     meta = {"seeds": seed_list, "scale": scale, "jobs": runs.workers, "executor": executor,
             "wall_s": time.perf_counter() - t0}  # fmt: skip
     cl = claims(runs)
@@ -840,4 +868,6 @@ def reproduce(
     write_atomic(os.path.join(out_dir, "report.md"), report(runs, cl, figs, meta))
     results = {"meta": meta, "claims": cl, "runs": runs.by_exp}
     write_json(os.path.join(out_dir, "results.json"), results, indent=1)
+    with contextlib.suppress(FileNotFoundError):  # an earlier stopped run's, now replaced
+        os.remove(os.path.join(out_dir, PARTIAL))
     return results

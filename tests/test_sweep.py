@@ -265,3 +265,24 @@ def test_reproduce_cli_takes_the_executor(tmp_path, capsys):
     code = main(["reproduce", "--address", "ray://x:1", "--out", str(tmp_path / "x")])
     _, err = capsys.readouterr()
     assert code == 2 and "--address is the Ray cluster" in err
+
+
+def test_a_stopped_reproduce_keeps_its_finished_runs(tmp_path):
+    from animat.reproduce import PARTIAL, reproduce
+
+    class StopAtSecond(io.StringIO):
+        def write(self, text):
+            if text.startswith("[2/"):
+                raise KeyboardInterrupt
+            return super().write(text)
+
+    kw = dict(seeds=1, out_dir=str(tmp_path), jobs=1, scale=0.03, only=["light-circle"])
+    with pytest.raises(KeyboardInterrupt):
+        reproduce(log=StopAtSecond(), **kw)
+    kept = json.loads((tmp_path / PARTIAL).read_text())
+    assert kept["meta"]["interrupted"] == "KeyboardInterrupt"
+    assert kept["meta"]["runs_done"] == "2 of 2"  # the second finished, its line was cut
+    assert sum(len(v) for v in kept["runs"].values()) == 2
+    assert not (tmp_path / "results.json").exists()
+    reproduce(log=None, **kw)  # a whole run replaces the partial one
+    assert (tmp_path / "results.json").exists() and not (tmp_path / PARTIAL).exists()
