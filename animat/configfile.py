@@ -63,8 +63,8 @@ def read_config_file(path: str | os.PathLike) -> dict[str, Any]:
     return tree
 
 
-def _text(key: str, value: Any) -> str:
-    """One value as ``--set`` would take it."""
+def value_text(key: str, value: Any) -> str:
+    """One value of ``key`` as ``--set`` takes it (``ConfigError`` for one it cannot)."""
     if value is None:
         return "none"
     if isinstance(value, bool):
@@ -76,7 +76,7 @@ def _text(key: str, value: Any) -> str:
     if isinstance(value, list | tuple):
         if not all(isinstance(v, int | float | str) and not isinstance(v, bool) for v in value):
             raise ConfigError(f"config key {key} takes a list of numbers or names")
-        return ",".join(_text(key, v) for v in value)
+        return ",".join(value_text(key, v) for v in value)
     raise ConfigError(f"config key {key} takes a value, got a {type(value).__name__}")
 
 
@@ -94,7 +94,7 @@ def config_assignments(tree: Mapping[str, Any], prefix: str = "") -> list[str]:
                 raise ConfigError(f"config key {key} is nested too deeply")
             out.extend(config_assignments(value, key + "."))
         else:
-            out.append(f"{key}={_text(key, value)}")
+            out.append(f"{key}={value_text(key, value)}")
     return out
 
 

@@ -453,16 +453,16 @@ def checked_ruleset(
 
     from animat.rulesets import check_ruleset_fits
     from sim2real import load_ruleset
-    from sim2real.packing import read_regular_file
+    from sim2real.packing import read_regular_file, ruleset_from_bytes
 
     info: dict[str, Any] = {}
     if isinstance(ruleset, Mapping):
         rs, name = load_ruleset(ruleset), "the rule set"
         text = json.dumps(rs, sort_keys=True).encode()
-    else:
+    else:  # read once: the hash is of the bytes loaded
         name = os.fspath(ruleset)
         text = read_regular_file(ruleset, "rule set")
-        rs = load_ruleset(ruleset)
+        rs = ruleset_from_bytes(text, name)
         info["path"] = name
     info["sha256"] = hashlib.sha256(text).hexdigest()
     known = architectures.ARCHITECTURES

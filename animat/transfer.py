@@ -30,6 +30,7 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from animat.configfile import value_text
 from animat.executors import Task, heartbeat_hooks, make_executor, run_logged
 from animat.files import check_folder, save_figure, write_atomic, write_json
 from animat.reproduce import ci95
@@ -111,14 +112,6 @@ def load_grid(spec: str | Mapping[str, Any] = "default") -> dict[str, Any]:
     return {"axes": axes, "combinations": combos, "bodies": list(dict.fromkeys(bodies))}
 
 
-def _text(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, list | tuple):
-        return ",".join(_text(v) for v in value)
-    return str(value)
-
-
 #: Keys that act on the differential-drive body only: their axes are left out on the
 #: holonomic body (its points would be the nominal one again).
 DIFF_ONLY = (
@@ -156,7 +149,7 @@ def grid_points(grid: Mapping[str, Any]) -> list[dict[str, Any]]:
 
 def point_label(point: Mapping[str, Any]) -> str:
     s = point["settings"]
-    shown = ", ".join(f"{k}={_text(v)}" for k, v in s.items() if k != "robot.body")
+    shown = ", ".join(f"{k}={value_text(k, v)}" for k, v in s.items() if k != "robot.body")
     return f"{point['body']}: {shown or 'nominal'}"
 
 
@@ -243,8 +236,8 @@ def transfer(
         )
     rs, _ = checked_ruleset(ruleset, preset, base_cfg)
     for point in points:  # every point's keys and values, before anything runs
-        sets = [*base, *(f"{k}={_text(v)}" for k, v in point["settings"].items())]
         try:
+            sets = [*base, *(f"{k}={value_text(k, v)}" for k, v in point["settings"].items())]
             cfg = resolve_config(preset, sets)
             check_learner_sections(p, cfg, sets)
             check_redraw_keys(cfg)
@@ -368,11 +361,11 @@ def report(result: Mapping[str, Any]) -> str:
         "| --- | --- | --- | --- | --- |",
     ]
     for pt in result["points"]:
-        level = "" if pt["level"] is None else _text(pt["level"])
+        level = "" if pt["level"] is None else value_text(pt["axis"], pt["level"])
         axis = pt["axis"]
         if axis == "combination":
             axis = "combination: " + ", ".join(
-                f"{k}={_text(v)}" for k, v in pt["settings"].items() if k != "robot.body"
+                f"{k}={value_text(k, v)}" for k, v in pt["settings"].items() if k != "robot.body"
             )
         half = "" if pt["ci95"] is None else f" ± {pt['ci95']:.3f}"
         ratio = "" if pt["ratio"] is None else f"{pt['ratio']:.3f}"
@@ -425,7 +418,7 @@ def figure(result: Mapping[str, Any], path: str) -> None:
         ax.axhline(nominal, color="0.4", ls="--", lw=1, label="nominal")
         ax.set_title(key, fontsize=9)
         ax.set_ylim(-0.02, 1.05)
-        ax.set_xlabel(f"value (square: the nominal {_text(x0)})", fontsize=8)
+        ax.set_xlabel(f"value (square: the nominal {value_text(key, x0)})", fontsize=8)
         ax.grid(alpha=0.3)
     if extra:
         ax = grid.flat[len(axes_keys)]
@@ -440,7 +433,8 @@ def figure(result: Mapping[str, Any], path: str) -> None:
             else:
                 labels.append(f"{_short(p['body'])}\nalone")
         for i, c in enumerate(combos, 1):
-            notes.append(f"C{i}: " + ", ".join(f"{k}={_text(v)}" for k, v in json.loads(c).items()))
+            shown = ", ".join(f"{k}={value_text(k, v)}" for k, v in json.loads(c).items())
+            notes.append(f"C{i}: {shown}")
         ax.bar(range(len(extra)), [p["mean"] or 0.0 for p in extra],
                color=[f"C{bodies.index(p['body'])}" for p in extra])  # fmt: skip
         ax.axhline(nominal, color="0.4", ls="--", lw=1)

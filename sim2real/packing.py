@@ -243,7 +243,17 @@ def load_ruleset(source: str | os.PathLike | Mapping[str, Any] | bytes) -> dict[
             "a rule set is a path, a dict or packed bytes, got " + type(source).__name__
         )
     path = Path(source)
-    data = read_regular_file(path, "rule set")
+    return ruleset_from_bytes(read_regular_file(path, "rule set"), path)
+
+
+def ruleset_from_bytes(data: bytes, name: str | os.PathLike = "the rule set") -> dict[str, Any]:
+    """A validated rule-set dict from a file's bytes (JSON or binary), ``name`` naming it in
+    errors: :func:`load_ruleset` of a file whose bytes are already read.
+
+    Raises:
+        ValueError: Neither JSON nor a rule-set binary, or an invalid rule set.
+    """
+    path = name
     if data[:4] == MAGIC:
         return unpack_ruleset(data)
     try:
