@@ -288,6 +288,22 @@ def test_transfer_points_without_judged_cycles(trained, tmp_path, monkeypatch):
     assert "| n/a |" in (tmp_path / "report.md").read_text()
 
 
+def test_randomize_every_gives_the_task_the_new_step():
+    """A redrawn `robot.speed` is the task's full move too (turning cycles, predictions)."""
+    from animat.episode import Hook
+
+    class Grab(Hook):
+        def on_start(self, info):
+            self.task = info.task
+
+    grab = Grab()
+    sets = ["randomize.robot.speed=0.1:0.3", "randomize.every=20"]
+    res = run_episode("light-circle", cycles=50, seed=2, progress=False, hooks=[grab],
+                      overrides=sets)  # fmt: skip
+    speeds = res.metrics["randomized"]["robot.speed"]
+    assert len(speeds) == 3 and grab.task.step == pytest.approx(speeds[-1] * 0.1)
+
+
 def test_randomize_every_keeps_a_freeze_due_at_a_redraw(tmp_path):
     res = run_episode("light-circle", cycles=60, seed=1, progress=False,
                       overrides=["randomize.robot.speed=0.15:0.25", "randomize.every=10",
@@ -324,10 +340,16 @@ def test_reconfigure_keeps_the_messages_on_their_way():
     cfg = resolve_config("light-circle", ["sensors.latency=3"])
     other = resolve_config("light-circle", ["sensors.latency=3", "sensors.touch_threshold=0.02"])
     with SimRobot(cfg, seed=0) as a, SimRobot(cfg, seed=0) as b:
+        seen = []
+        for r in (a, b):  # the light held just east of the robot, which drives past it
+            r.set_position("light", 0.05, 0.0)
         for t in range(8):
-            if t == 4:
+            if t == 2:
                 b.reconfigure(other)
-            assert a.step(5).messages == b.step(5).messages, t
+            ma, mb = a.step(5).messages, b.step(5).messages
+            assert ma == mb, t
+            seen.append(ma["light"])
+        assert len(set(seen)) > 1  # the messages changed while they were on their way
     with SimRobot(cfg, seed=0) as r, pytest.raises(TypeError, match="RunConfig"):
         r.reconfigure(
             cfg.__class__.__mro__[1](
