@@ -358,9 +358,13 @@ _LIGHT = Learners(
 _LIGHT_TASK = TaskConfig(punishment=2.0)
 _MODULES = Learners(accuracy=dict(_ROBOT_XCS, population_size=800, payoff_range=1.5))
 # Two-phase training: the modules learn alone first and are frozen after, so they may
-# explore more (exploration costs only phase-1 cycles).
+# explore more (exploration costs only phase-1 cycles), and they average their errors over
+# a longer memory (beta 0.05, not B&W's 0.2): at 0.2 a rare message's mistakes fade from a
+# general classifier's error within some 40 updates by common ones, it counts as accurate
+# again and, frozen, wins the prediction array where it is wrong (food straight south:
+# "001* -> SW" learned from "0011"); on seeds 5-14, 0.980 against 0.914.
 _PHASE1_MODULES = Learners(
-    accuracy=dict(_ROBOT_XCS, population_size=3000, payoff_range=1.5, p_explr=0.2)
+    accuracy=dict(_ROBOT_XCS, population_size=3000, payoff_range=1.5, p_explr=0.2, beta=0.05)
 )
 # Two lights: 10-bit (modules) or 20-bit (monolithic) messages; the strength LCS wants
 # more "don't care" in new and covering rules, XCS a larger population.

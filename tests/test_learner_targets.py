@@ -20,12 +20,14 @@ def _runs(preset, sets, seeds=SEEDS):
 
 @pytest.mark.slow
 def test_three_behaviours_two_phase_with_the_accuracy_learner():
-    """The issue's target is 0.93; measured: 0.970 on the tuning seeds 0-4, 0.919 on the
-    report's seeds 1000-1004 (README, "Learners side by side"). This asserts what holds:
-    above 0.90, and above xcsf's monolithic XCS (0.887 on the report's seeds)."""
+    """The issue's target: 0.93, and xcsf's monolithic XCS (0.887 on the report's seeds).
+    Measured with the phase-1 modules' beta 0.05: 0.980 on the tuning seeds 5-14, 0.978 on
+    the report's seeds 1000-1004 (README, "Learners side by side"); 0.919 there with B&W's
+    beta 0.2."""
     ms = _runs("three-switch-two-phase", ACCURACY)
     perf = [m["performance"] for m in ms]
-    assert statistics.mean(perf) >= 0.90, perf
+    assert statistics.mean(perf) >= 0.93, perf
+    assert min(perf) >= 0.90, perf
     assert all(m["ceiling"] == 1.0 for m in ms)  # the messages allow every move
 
 
