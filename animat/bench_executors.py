@@ -35,6 +35,7 @@ def bench(scale: float = 0.1, seeds: int = 2, repeats: int = 3, log=sys.stderr) 
     process (as a cluster is, once started): two local workers and two Ray workers, so
     that both pay the same running Ray's daemons.
     """
+    from animat.executors import wait_for_ray_shutdown
     from animat.reproduce import reproduce
 
     has_ray = importlib.util.find_spec("ray") is not None
@@ -55,6 +56,9 @@ def bench(scale: float = 0.1, seeds: int = 2, repeats: int = 3, log=sys.stderr) 
                     t0 = time.perf_counter()
                     res = reproduce(seeds, out, jobs, scale, executor=executor, log=None,
                                     heartbeat_s=0)  # fmt: skip
+                    # as `animat reproduce` exits: once a Ray it started has shut down
+                    # (which it does in the background while the report is written)
+                    wait_for_ray_shutdown()
                     wall = time.perf_counter() - t0
                 times.setdefault(name, []).append(wall)
                 numbers = _results(res)

@@ -28,6 +28,7 @@ import math
 import os
 import queue as queue_mod
 import signal
+import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -42,6 +43,12 @@ EXECUTORS = ("local", "ray")
 NUMBA_CACHE_ENV = "ANIMAT_NUMBA_CACHE"
 #: Seconds between two progress reports of a running task.
 REPORT_EVERY_S = 2.0
+
+#: A local Ray's workers run at this niceness (``RAY_worker_niceness``; Ray's own default
+#: is 15): they are the job, and at 15 they yield the CPU to Ray's own daemons (dashboard,
+#: agents, monitors), which start up alongside the workers' warm-up. A value already in the
+#: environment wins; a cluster keeps its own setting.
+LOCAL_RAY_NICENESS = "0"
 
 #: Progress: ``{task index: (label, cycles done, cycles in all)}`` for the running tasks.
 Running = dict[int, tuple[str, int, int]]
@@ -342,6 +349,7 @@ class RayExecutor(Executor):
             env["env_vars"]["NUMBA_CACHE_DIR"] = numba_cache_dir()
         if "ANIMAT_NO_NUMBA" in os.environ:
             env["env_vars"]["ANIMAT_NO_NUMBA"] = os.environ["ANIMAT_NO_NUMBA"]
+        wait_for_ray_shutdown()
         if not ray.is_initialized():
             kw: dict[str, Any] = {
                 "runtime_env": env,
@@ -354,11 +362,17 @@ class RayExecutor(Executor):
             else:  # a new local Ray, never one that happens to run here already
                 kw["address"] = "local"
                 kw["num_cpus"] = self.jobs or os.cpu_count() or 1
+            nice = not self.address and "RAY_worker_niceness" not in os.environ
+            if nice:  # read by the raylet that ray.init starts, then ours again
+                os.environ["RAY_worker_niceness"] = LOCAL_RAY_NICENESS
             try:
                 ray.init(**kw)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 where = self.address or "a local Ray"
                 raise ValueError(f"cannot start or join {where}: {exc}") from None
+            finally:
+                if nice:
+                    os.environ.pop("RAY_worker_niceness", None)
             self._started = True
         self._ray = ray
         return ray
@@ -434,10 +448,34 @@ class RayExecutor(Executor):
             raise
 
     def close(self) -> None:
+        """Release the actors; a Ray started here shuts down in the background (about a
+        second of stopping its processes, while the caller writes its report), and
+        :func:`wait_for_ray_shutdown` waits for it (as the next Ray executor and the
+        interpreter's exit do)."""
         if self._ray is not None and self._started:
-            with contextlib.suppress(Exception):
-                self._ray.shutdown()
+            global _shutdown
+            ray = self._ray
+
+            def stop():
+                with contextlib.suppress(Exception):
+                    ray.shutdown()
+
+            wait_for_ray_shutdown()
+            _shutdown = threading.Thread(target=stop, name="ray-shutdown")  # not a daemon:
+            _shutdown.start()  # the interpreter waits for it before it exits
         self._ray, self._started = None, False
+
+
+_shutdown: threading.Thread | None = None  # a local Ray shutting down in the background
+
+
+def wait_for_ray_shutdown(timeout: float | None = None) -> None:
+    """Wait until a local Ray that a :class:`RayExecutor` started has shut down."""
+    global _shutdown
+    if _shutdown is not None:
+        _shutdown.join(timeout)
+        if not _shutdown.is_alive():
+            _shutdown = None
 
 
 class _Progress:

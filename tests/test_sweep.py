@@ -167,6 +167,7 @@ def test_ray_executor_gives_identical_runs(local_sweep, tmp_path):
     assert "2 ray worker(s) on a local Ray" in log.getvalue()
     import ray
 
+    executors.wait_for_ray_shutdown(60)  # it shuts down in the background
     assert not ray.is_initialized()  # the Ray it started is shut down
 
 
