@@ -13,8 +13,9 @@ A rule set is the versioned JSON envelope of :mod:`controllers.ruleset` (see
 both learner kinds (``strength``: :class:`controllers.lcs.ClassifierSystem`; ``accuracy``:
 :class:`controllers.xcs.XCSClassifierSystem`) go in one binary, in any mix.
 
-Binary format, version 2 (all integers little-endian). The header is the same in
-versions 1 and 2:
+Binary format, version 3 (all integers little-endian): version 2's header, descriptors and
+tables, then a *runtime block* (below), then the metadata. The header is the same in
+versions 1, 2 and 3:
 
 ========  =====  ==============================================================
 offset    bytes  field
@@ -110,13 +111,43 @@ use, a fitness above 1, an action-set size below 1, a numerosity of 0 or above t
 population size, numerosities that sum to more than the population size, more records than
 the population size and repeated rules (``invalid_ruleset``).
 
-Version 1 (written before modules had kinds; still read, every module as ``strength``) has
-32-byte descriptors: name (16), population (2), conditions per rule (1), condition bits (1),
-action bits (1), bytes per condition (1), bytes per action (1), record size (1), table
-offset (4), table size (4). Version 2 exists because those descriptors have no room for a
-kind: firmware must know a table's record layout from the descriptor alone (not from the
-JSON metadata), and a version-1 reader must refuse (``unsupported_version``) a binary whose
-tables it could misread.
+**The runtime block** (version 3) lies between the last table and the metadata; it carries,
+as fixed-size numbers, everything the firmware (``firmware/``, C99 without a JSON or float
+parser) needs to run the rule set: tables end + block size + metadata size = total size.
+
+========  =====  ==============================================================
+offset    bytes  field
+========  =====  ==============================================================
+0         4      block size B (these 4 bytes included; a multiple of 8)
+4         1      architecture: 0 monolithic, 1 vectorial, 2 hierarchical, 3 switch,
+                 0xFF none that runs onboard (:data:`NO_ARCH`: learners of no
+                 architecture, inputs no robot sends, a table the layout leaves out)
+5         1      the coordinator's table index (descriptor order), 0xFF for none
+6         1      L, the layout's modules (0 with 0xFF)
+7         1      0
+8         8      ``stay_below`` (f64; 0.0 where the architecture has none)
+16        32     the excitation levels, 4 x f64
+48        16 L   per layout module: table index (1), inputs n (1, at most 7), n pairs
+                 (modality code, bits) (codes: ``contract.MODALITY_WIDTHS``'s order),
+                 zero padding to 16 bytes
+...              per table, in descriptor order: kind (1), F (1), 6 zero bytes, then
+                 F x f64: every field of the module's config in dataclass order
+                 (``LCSConfig``: 30, ``XCSConfig``: 27; ints and bools exactly, strings
+                 as the index of the value in its tuple of choices)
+...              zero padding to B
+========  =====  ==============================================================
+
+:func:`runtime_block` builds it from the rule set; reading a version-3 binary, the block
+must be exactly the one its rule set gives (``bad_layout`` otherwise), so the block and the
+JSON configs never disagree.
+
+Version 2 (no runtime block) is still read. Version 1 (written before modules had kinds;
+still read, every module as ``strength``) has 32-byte descriptors: name (16), population
+(2), conditions per rule (1), condition bits (1), action bits (1), bytes per condition (1),
+bytes per action (1), record size (1), table offset (4), table size (4). Version 2 exists
+because those descriptors have no room for a kind: firmware must know a table's record
+layout from the descriptor alone (not from the JSON metadata), and a version-1 reader must
+refuse (``unsupported_version``) a binary whose tables it could misread.
 
 **Fixed-point strengths**: unsigned Q16.16 (``round(strength * 65536)`` in 32 bits), so
 strengths up to 65535.99998 are exact to within half a step, ``2**-17`` (7.6e-6) absolute;
@@ -144,18 +175,33 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from controllers import Rule, ruleset_from_dict
+from contract import MODALITY_WIDTHS
+from controllers import LCSConfig, Rule, ruleset_from_dict
+from controllers.lcs_config import EFFECTOR_CHOICES, PAYMENTS
 from controllers.learner import DEFAULT_KIND
 from controllers.rules import MAX_BITS, unmask
 from controllers.ruleset import ENVELOPE_KEYS, MAX_DEPTH, RULESET_FORMAT, RULESET_VERSION
-from controllers.xcs_config import MAX_ACTION_BITS, XCSConfig
+from controllers.xcs_config import CROSSOVERS, MAX_ACTION_BITS, SELECTIONS, XCSConfig
 
 #: First bytes of every rule-set binary.
 MAGIC = b"ANRS"
 #: The binary format version this code writes.
-FORMAT_VERSION = 2
+FORMAT_VERSION = 3
 #: The binary format versions this code reads.
-READ_VERSIONS = (1, 2)
+READ_VERSIONS = (1, 2, 3)
+#: Architecture codes of the runtime block (version 3).
+ARCH_CODES = {"monolithic": 0, "vectorial": 1, "hierarchical": 2, "switch": 3}
+#: Modality codes of the runtime block: ``contract.MODALITY_WIDTHS``'s order.
+MODALITY_CODES = {name: code for code, name in enumerate(MODALITY_WIDTHS)}
+#: The runtime block's architecture code of a rule set of learners that form none of the
+#: architectures (it packs and unpacks, but runs nowhere).
+NO_ARCH = 0xFF
+#: Bytes of the runtime block before its layout records.
+BLOCK_HEAD = 48
+#: Bytes of one layout record of the runtime block.
+BLOCK_LAYOUT_RECORD = 16
+#: Most inputs one layout record holds.
+BLOCK_MAX_INPUTS = 7
 #: Learner kind -> its code in a module descriptor.
 KIND_CODES = {"strength": 0, "accuracy": 1}
 _KIND_NAMES = {code: kind for kind, code in KIND_CODES.items()}
@@ -849,6 +895,85 @@ def _ascii_field(text: str, what: str) -> bytes:
     return raw.ljust(16, b"\0")
 
 
+#: The codes of a config's string fields in the runtime block: the value's index here.
+_CHOICES = {
+    "payment": PAYMENTS,
+    "effector_choice": EFFECTOR_CHOICES,
+    "crossover": CROSSOVERS,
+    "selection": SELECTIONS,
+}
+_CONFIG_CLASSES = {"strength": LCSConfig, "accuracy": XCSConfig}
+
+
+def config_numbers(kind: str, config: Any) -> list[float]:
+    """A learner config's fields as the runtime block holds them: every field of its
+    dataclass, in order, as a float (ints and bools exactly, strings as their choice's
+    index)."""
+    import dataclasses
+
+    out = []
+    for f in dataclasses.fields(_CONFIG_CLASSES[kind]):
+        v = getattr(config, f.name)
+        if isinstance(v, str):
+            v = _CHOICES[f.name].index(v)
+        out.append(float(v))
+    return out
+
+
+def runtime_block(ruleset: Mapping[str, Any]) -> bytes:
+    """The runtime block of a (valid) rule set: what the firmware needs to run it without
+    reading the JSON metadata (format version 3; see the module docstring)."""
+    from controllers.architectures import from_dict
+
+    names = list(ruleset["modules"])
+    learners = ruleset_from_dict(ruleset, np.random.default_rng(0)).modules
+    try:
+        ctrl = from_dict(ruleset, np.random.default_rng(0))
+        used = [s.name for s in ctrl.specs] + [c for c in [ctrl.coordinator_name] if c]
+        runs = sorted(used) == sorted(names) and all(
+            len(spec.inputs) <= BLOCK_MAX_INPUTS
+            and all(m in MODALITY_CODES for m, _ in spec.inputs)
+            for spec in ctrl.specs
+        )
+    except ValueError:
+        runs = False
+    if not runs:  # learners of no architecture, or inputs no robot sends: code 0xFF
+        head = struct.pack("<IBBBBd4d", 0, NO_ARCH, 0xFF, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        return _block(bytearray(head), ruleset, names, learners)
+    coord = ctrl.coordinator_name
+    params = ctrl.params
+    levels = params.get("excitation_levels", (0.25, 0.5, 0.75, 1.0))
+    out = bytearray(
+        struct.pack(
+            "<IBBBBd4d",
+            0,
+            ARCH_CODES[ctrl.architecture],
+            names.index(coord) if coord is not None else 0xFF,
+            len(ctrl.specs),
+            0,
+            float(params.get("stay_below", 0.0)),
+            *(float(v) for v in levels),
+        )
+    )
+    for spec in ctrl.specs:
+        rec = bytes([names.index(spec.name), len(spec.inputs)])
+        for modality, bits in spec.inputs:
+            rec += bytes([MODALITY_CODES[modality], bits])
+        out += rec.ljust(BLOCK_LAYOUT_RECORD, b"\0")
+    return _block(out, ruleset, names, learners)
+
+
+def _block(out: bytearray, ruleset: Mapping[str, Any], names: list[str], learners) -> bytes:
+    """The block from its head and layout records: the parameter records, padding, size."""
+    for name in names:
+        kind = ruleset["modules"][name].get("kind", DEFAULT_KIND)
+        nums = config_numbers(kind, learners[name].config)
+        out += struct.pack(f"<BB6x{len(nums)}d", KIND_CODES[kind], len(nums), *nums)
+    out += b"\0" * (-len(out) % 8)
+    struct.pack_into("<I", out, 0, len(out))
+    return bytes(out)
+
+
 def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
     """Pack a rule set into the binary (see the module docstring for the layout).
 
@@ -896,6 +1021,8 @@ def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
         )
         tables.append(table)
         offset += len(table)
+    block = runtime_block(rs)
+    offset += len(block)
     extra = {k: v for k, v in rs.items() if k not in ENVELOPE_KEYS}
     meta = json.dumps(
         {"configs": configs, "extra": extra}, sort_keys=True, separators=(",", ":")
@@ -917,7 +1044,7 @@ def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
         0,
         len(meta),
     )
-    blob = bytearray(header + b"".join(descs) + b"".join(tables) + meta)
+    blob = bytearray(header + b"".join(descs) + b"".join(tables) + block + meta)
     struct.pack_into("<I", blob, _CRC_OFFSET, zlib.crc32(blob))
     return bytes(blob)
 
@@ -1086,6 +1213,9 @@ def unpack_ruleset(blob: bytes) -> dict[str, Any]:
     version, n_mod, meta_size = check_header(blob)
     arch = _text(blob[16:32], "architecture")
     tables, meta_at = _tables(blob, version, n_mod)
+    block_at = meta_at
+    if version >= 3:
+        meta_at += _block_size(blob, block_at, meta_size)
     if meta_at + meta_size != len(blob):
         raise PackError(
             "bad_layout", f"metadata of {meta_size} bytes at {meta_at} does not end the binary"
@@ -1134,4 +1264,25 @@ def unpack_ruleset(blob: bytes) -> dict[str, Any]:
         validate_ruleset(out)
     except ValueError as exc:
         raise PackError("invalid_ruleset", f"invalid rule set: {exc}") from None
+    if version >= 3:
+        try:
+            expected = runtime_block(out)
+        except ValueError as exc:
+            raise PackError("bad_layout", f"runtime block: {exc}") from None
+        if blob[block_at:meta_at] != expected:
+            raise PackError(
+                "bad_layout", "the runtime block does not match the rule set it comes with"
+            )
     return out
+
+
+def _block_size(blob: bytes, at: int, meta_size: int) -> int:
+    """The size a version-3 runtime block at ``at`` says it has, checked to fit."""
+    if at + 4 > len(blob):
+        raise PackError("bad_layout", "no runtime block after the tables")
+    (size,) = struct.unpack_from("<I", blob, at)
+    if size < BLOCK_HEAD or size % 8 or at + size + meta_size != len(blob):
+        raise PackError(
+            "bad_layout", f"a runtime block of {size} bytes at {at} does not fit the binary"
+        )
+    return size

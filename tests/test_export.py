@@ -300,11 +300,11 @@ def test_binary_is_compact_with_the_header_fields():
     rs = lcs_ruleset(2)
     blob = pack_ruleset(rs)
     magic, version, hsize, total = struct.unpack_from("<4sHHI", blob)
-    assert (magic, version, hsize, total) == (b"ANRS", 2, 40, len(blob))
+    assert (magic, version, hsize, total) == (b"ANRS", 3, 40, len(blob))
     assert header_crc(blob) == binary_crc(blob)
     assert blob[16:32].rstrip(b"\0") == b"monolithic"
     (meta,) = struct.unpack_from("<I", blob, 36)
-    assert check_header(blob) == (2, 1, meta)
+    assert check_header(blob) == (3, 1, meta)
     # the module descriptor: name, kind 0 (strength), record size, population, shape, table
     name, kind, reserved, record, pop, shape, offset, size = struct.unpack_from(
         "<16sBBHI8sII", blob, HEADER_SIZE
@@ -313,7 +313,13 @@ def test_binary_is_compact_with_the_header_fields():
     # 2 conditions of 1 byte + 1 action byte + 1 flag byte + 4 strength bytes
     assert (record, pop, shape) == (8, 300, bytes([2, 4, 4, 1, 1, 1, 0, 0]))
     assert (offset, size) == (HEADER_SIZE + DESCRIPTOR_SIZE, 300 * 8)
-    assert len(blob) == HEADER_SIZE + DESCRIPTOR_SIZE + 300 * 8 + meta
+    # version 3: the runtime block between the table and the metadata (monolithic, no
+    # coordinator, one layout module, then the module's 30 config numbers)
+    at = HEADER_SIZE + DESCRIPTOR_SIZE + 300 * 8
+    (block,) = struct.unpack_from("<I", blob, at)
+    assert block == 48 + 16 + 8 + 8 * 30
+    assert tuple(blob[at + 4 : at + 8]) == (0, 0xFF, 1, 0)
+    assert len(blob) == at + block + meta
 
 
 def _recrc(blob: bytearray) -> bytes:

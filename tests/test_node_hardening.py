@@ -323,7 +323,7 @@ def _fuzz(sim, images, n: int, seed: int) -> dict[str, int]:
 
 
 def test_fuzzed_valid_crc_deploys_never_kill_the_node(sim, images):
-    outcomes = _fuzz(sim, images, 30, seed=11)
+    outcomes = _fuzz(sim, images, 40, seed=11)
     assert len(outcomes) >= 3, outcomes  # the mutants reach different checks
 
 

@@ -126,10 +126,10 @@ def test_truncated_binary_is_rejected(rig, keep):
 def test_wrong_version_is_rejected_with_the_version(rig):
     node, host = rig
     bad = bytearray(BIN_B)
-    struct.pack_into("<H", bad, 4, 3)
-    with pytest.raises(DeployError, match="version 3") as err:
+    struct.pack_into("<H", bad, 4, 4)
+    with pytest.raises(DeployError, match="version 4") as err:
         deploy(_with_crc(bad), host)
-    assert err.value.reason == "unsupported_version" and err.value.detail == 3
+    assert err.value.reason == "unsupported_version" and err.value.detail == 4
     assert node.active_crc == zlib.crc32(BIN_A)
 
 
