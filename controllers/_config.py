@@ -130,10 +130,12 @@ def check_learner_args(config: Any, config_class: type, rng: Any) -> None:
     """The TypeErrors of a learner's constructor: its config class and a numpy Generator."""
     if not isinstance(config, config_class):
         raise TypeError(f"config must be an {config_class.__name__}, got {type(config).__name__}")
-    if not isinstance(rng, np.random.Generator):
+    from controllers.onboard_random import OnboardRandom
+
+    if not isinstance(rng, np.random.Generator | OnboardRandom):
         raise TypeError(
-            "rng must be a numpy.random.Generator, e.g. np.random.default_rng(seed); got "
-            f"{type(rng).__name__}"
+            "rng must be a numpy.random.Generator, e.g. np.random.default_rng(seed) (or a "
+            f"controllers.onboard_random.OnboardRandom); got {type(rng).__name__}"
         )
 
 

@@ -66,6 +66,36 @@ def nearest_direction(vx: float, vy: float, stay_below: float = 1e-6) -> int:
     return motor_message(int(np.round(angle / (np.pi / 4))) % 8, True)
 
 
+#: tan(22.5 degrees) = sqrt(2) - 1, the nearest double: the boundary between two of the 8
+#: directions in :func:`nearest_direction_exact`.
+TAN_22_5 = 0.41421356237309503
+
+
+def nearest_direction_exact(vx: float, vy: float, stay_below: float = 1e-6) -> int:
+    """:func:`nearest_direction` by comparisons instead of an arctangent: the onboard rule
+    (``docs/architecture.md``, "Onboard semantics"), the same in Python and in the C
+    firmware, which has no maths library.
+
+    Stay when shorter than ``stay_below``; else with ``a = |vx|``, ``b = |vy|``: north or
+    south when ``a <= TAN_22_5 * b``, east or west when ``b <= TAN_22_5 * a``, otherwise the
+    diagonal of the signs. It differs from :func:`nearest_direction` only for a vector on a
+    boundary to within rounding (a sum of N and NE of equal weight: the arctangent rounds
+    it by its last bit, this rule to N).
+    """
+    if vx * vx + vy * vy < stay_below * stay_below:
+        return STAY
+    a, b = abs(vx), abs(vy)
+    if a <= TAN_22_5 * b:
+        d = 0 if vy > 0 else 4
+    elif b <= TAN_22_5 * a:
+        d = 2 if vx > 0 else 6
+    elif vx > 0:
+        d = 1 if vy > 0 else 3
+    else:
+        d = 7 if vy > 0 else 5
+    return motor_message(d, True)
+
+
 def _message(messages: Mapping[str, int], inputs: Sequence[tuple[str, int]]) -> int:
     msg = 0
     for name, bits in inputs:
@@ -96,6 +126,9 @@ class Architecture(Controller):
     architecture = "architecture"
     coordinator_name: str | None = None
     reports_telemetry = True
+    #: How a summed or averaged move maps back to one of the 8 directions
+    #: (:func:`nearest_direction`; the onboard runtime sets :func:`nearest_direction_exact`).
+    direction = staticmethod(nearest_direction)
 
     def __init__(
         self,
@@ -282,7 +315,7 @@ class Vectorial(Architecture):
             ux, uy = motor_vector(p.motor)
             vx += ux
             vy += uy
-        return Decision(nearest_direction(vx, vy, self.stay_below), proposals, tuple(proposals))
+        return Decision(self.direction(vx, vy, self.stay_below), proposals, tuple(proposals))
 
 
 class Hierarchical(Architecture):
@@ -334,7 +367,7 @@ class Hierarchical(Architecture):
             vx += w * ux
             vy += w * uy
             wsum += w
-        return STAY if wsum <= 0 else nearest_direction(vx / wsum, vy / wsum, self.stay_below)
+        return STAY if wsum <= 0 else self.direction(vx / wsum, vy / wsum, self.stay_below)
 
 
 class Switch(Architecture):
