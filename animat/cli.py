@@ -497,11 +497,13 @@ def build_parser() -> argparse.ArgumentParser:
     add_arguments(p)
     p.set_defaults(func=cmd_bench)
 
+    from animat.decide import add_decide_parser
     from animat.export import add_export_parser
     from animat.hil import add_hil_parser
     from animat.plot import add_plot_parser
 
     add_export_parser(sub)
+    add_decide_parser(sub)
     add_hil_parser(sub, add_common)
     add_plot_parser(sub)
     return parser

@@ -1,0 +1,247 @@
+/*
+ * animat_fw.h - the onboard rule-set runtime of the animat robot (C99, no heap, no libc
+ * beyond <stdint.h>, <stddef.h> and <string.h>).
+ *
+ * The runtime checks a deployed rule-set binary ("image", format version 3: version 2 of
+ * sim2real/packing.py plus the runtime block) and executes it frozen (learning off): it
+ * makes bit for bit the decisions of the Python learners running frozen with
+ * controllers.onboard_random.OnboardRandom seeded alike (one splitmix64 stream shared by
+ * all learners, consumed in call order: the layout's modules in order, then the
+ * coordinator or switch) and controllers.architectures.nearest_direction_exact.
+ *
+ * Usage:
+ *     static afw_runtime rt;                       // static storage, no heap
+ *     uint32_t detail;
+ *     int r = afw_load(&rt, image, image_len, &detail);   // image must stay alive
+ *     if (r != AFW_OK) { ... afw_reason_name(r) ... }
+ *     afw_seed(&rt, seed);
+ *     uint32_t values[AFW_N_MODALITIES] = {0};  // by modality code
+ *     values[AFW_MOD_LIGHT] = 0xC; present = 1u << AFW_MOD_LIGHT;
+ *     uint8_t motor; afw_decide(&rt, values, present, &motor);
+ *
+ * Storage is static and sized at compile time (override with -D):
+ *   AFW_MAX_CLASSIFIERS  records per module table (default 4096); it also sizes the
+ *                        accuracy kind's prediction-array scratch (one slot per distinct
+ *                        action of a match set: at most one per classifier).
+ *   AFW_JSON_MAX_DEPTH   deepest nesting of objects/arrays the metadata may have (32).
+ * An image beyond AFW_MAX_CLASSIFIERS is refused with AFW_UNSUPPORTED_ARCHITECTURE (after
+ * every check of the image passed). The runtime keeps no copy of the tables: it reads the
+ * records in place on every decision.
+ *
+ * Compile with -ffp-contract=off (no fused multiply-add): the arithmetic follows the
+ * Python code's order of operations exactly, in IEEE-754 binary64.
+ */
+#ifndef ANIMAT_FW_H
+#define ANIMAT_FW_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+/* ---- limits ------------------------------------------------------------------------- */
+
+#define AFW_MAX_MODULES 9 /* tables: up to 8 modules + a coordinator */
+#ifndef AFW_MAX_CLASSIFIERS
+#define AFW_MAX_CLASSIFIERS 4096 /* records per module table */
+#endif
+#ifndef AFW_JSON_MAX_DEPTH
+#define AFW_JSON_MAX_DEPTH 32 /* nesting of the metadata's objects and arrays */
+#endif
+#define AFW_MAX_LAYOUT 8   /* layout modules */
+#define AFW_MAX_INPUTS 7   /* inputs per layout module */
+#define AFW_N_MODALITIES 10
+#define AFW_FORMAT_VERSION 3
+#define AFW_STRENGTH_FIELDS 30 /* fields of a strength module's parameter record */
+#define AFW_ACCURACY_FIELDS 27 /* fields of an accuracy module's parameter record */
+
+/* ---- reason codes (the DBC's deploy reasons) ------------------------------------------ */
+
+#define AFW_OK 0
+#define AFW_TRUNCATED 1
+#define AFW_BAD_MAGIC 2
+#define AFW_UNSUPPORTED_VERSION 3
+#define AFW_BAD_SIZE 4
+#define AFW_CRC_MISMATCH 5
+#define AFW_BAD_LAYOUT 6
+#define AFW_INVALID_RULESET 7
+#define AFW_UNSUPPORTED_ARCHITECTURE 8
+
+/* ---- modality codes (contract.MODALITY_WIDTHS order) ----------------------------------- */
+
+#define AFW_MOD_US 0           /* 4 bits */
+#define AFW_MOD_IR 1           /* 4 */
+#define AFW_MOD_TOUCH 2        /* 4 */
+#define AFW_MOD_LIGHT 3        /* 4 */
+#define AFW_MOD_LIGHT_DIST 4   /* 6 */
+#define AFW_MOD_LIGHT_B 5      /* 4 */
+#define AFW_MOD_LIGHT_B_DIST 6 /* 6 */
+#define AFW_MOD_HEAT 7         /* 4 */
+#define AFW_MOD_FOOD 8         /* 4 */
+#define AFW_MOD_PREDATOR 9     /* 4 */
+
+/* architecture codes of the runtime block */
+#define AFW_ARCH_MONOLITHIC 0
+#define AFW_ARCH_VECTORIAL 1
+#define AFW_ARCH_HIERARCHICAL 2
+#define AFW_ARCH_SWITCH 3
+
+/* learner kinds (descriptor kind byte) */
+#define AFW_KIND_STRENGTH 0
+#define AFW_KIND_ACCURACY 1
+
+/* afw_decide's results */
+#define AFW_DECIDE_OK 0
+#define AFW_DECIDE_MISSING 1 /* a modality the rule set reads is not present */
+#define AFW_DECIDE_RANGE 2   /* a value does not fit its modality's width */
+#define AFW_DECIDE_NOT_LOADED (-1)
+
+/* No proposal from a layout module (afw_last_proposals). */
+#define AFW_NO_PROPOSAL 0xFFu
+
+/* ---- the runtime (all state; put it in static storage) --------------------------------- */
+
+/* One learner (a table of the image), as the runtime reads it. */
+typedef struct afw_module {
+    const uint8_t *table; /* its records, inside the image */
+    uint32_t population;  /* records */
+    uint32_t record;      /* bytes per record */
+    uint8_t kind;         /* AFW_KIND_* */
+    uint8_t n_cond;       /* strength: conditions per rule (accuracy: 1) */
+    uint8_t cb;           /* condition bits */
+    uint8_t ab;           /* action bits */
+    uint8_t cond_bytes;
+    uint8_t act_bytes;
+    uint8_t flag_bytes;   /* strength only */
+    /* strength parameters */
+    uint8_t payment_action_set; /* payment == "action_set" */
+    uint8_t roulette;           /* effector_choice == "roulette" */
+    double bid_coefficient;
+    double bid_specificity;
+    double bid_noise;
+    double min_strength;
+    double max_strength;
+    /* accuracy parameters and state */
+    uint32_t n_actions;  /* actions in use (n_actions, or 2**action_bits) */
+    uint64_t block_base; /* stream state just before the first uniform of its block */
+    uint32_t block_cur;  /* uniforms of the block used */
+    uint32_t block_end;  /* uniforms in the block (0: empty) */
+    /* the last step */
+    double weight;       /* Learner.weight() after its last step */
+} afw_module;
+
+/* One module of the layout: the table it steps and the inputs it reads, MSB first. */
+typedef struct afw_layout_module {
+    uint8_t table;    /* index of its table (descriptor order) */
+    uint8_t n_inputs; /* 1..AFW_MAX_INPUTS */
+    uint8_t bits;     /* sum of its inputs' widths (its condition bits) */
+    uint8_t modality[AFW_MAX_INPUTS];
+    uint8_t width[AFW_MAX_INPUTS];
+} afw_layout_module;
+
+typedef struct afw_runtime {
+    const uint8_t *image; /* the loaded image (not copied) */
+    uint32_t image_len;
+    uint8_t loaded;       /* 1 after a successful afw_load */
+    uint8_t arch;         /* AFW_ARCH_* */
+    uint8_t coordinator;  /* its table index, 0xFF when none */
+    uint8_t n_layout;     /* layout modules */
+    uint8_t n_tables;
+    uint32_t reads;       /* bit c set when the rule set reads modality c */
+    double stay_below;
+    double levels[4];     /* hierarchical excitation levels of codes 00, 01, 10, 11 */
+    afw_layout_module layout[AFW_MAX_LAYOUT];
+    afw_module modules[AFW_MAX_MODULES];
+    uint64_t rng_state;   /* the shared splitmix64 stream */
+    uint8_t last_motor[AFW_MAX_LAYOUT]; /* the last decision's proposals, by layout module */
+    const char *error;    /* after a failed afw_load: the check that failed (static text) */
+    /* scratch of the accuracy kind's prediction array: one slot per distinct action of
+     * the match set, in order of first appearance */
+    uint32_t pa_act[AFW_MAX_CLASSIFIERS];
+    double pa_val[AFW_MAX_CLASSIFIERS];
+    double pa_fsum[AFW_MAX_CLASSIFIERS];
+} afw_runtime;
+
+/* ---- API ------------------------------------------------------------------------------ */
+
+/* sizeof(afw_runtime), for callers (ctypes) that allocate it themselves. */
+size_t afw_runtime_size(void);
+
+/* Check an image and prepare the runtime to run it. Returns AFW_OK or the reason code of
+ * the first failed check. The checks and their order are sim2real.packing's
+ * (unpack_ruleset):
+ *   1. the header (check_header): length, magic, version, header size, total size, CRC,
+ *      fields; then the architecture name (NUL-padded ASCII). Version 2 is refused here
+ *      (AFW_UNSUPPORTED_VERSION: no runtime block); version 1 after Python's checks of its
+ *      32-byte descriptors and of the metadata's place (AFW_BAD_LAYOUT where Python says
+ *      so, else AFW_UNSUPPORTED_VERSION);
+ *   2. the descriptors and tables (_tables, _descriptor): AFW_BAD_LAYOUT;
+ *   3. the runtime block's size (_block_size): AFW_BAD_LAYOUT;
+ *   4. the metadata: valid UTF-8, syntactically valid JSON (json.loads' grammar), nested at
+ *      most AFW_JSON_MAX_DEPTH deep (AFW_INVALID_RULESET); not interpreted;
+ *   5. repeated module names (AFW_INVALID_RULESET);
+ *   6. the block's parameter records located and read (AFW_BAD_LAYOUT when they cannot
+ *      be), then the records against each config (_strength_classifiers,
+ *      _accuracy_classifiers) and what the controllers' loader refuses that the binary
+ *      can express: pass-through or internal flags where off, a zero fitness, a table
+ *      the layout does not name (the name must appear in the metadata as
+ *      "name":"NAME", or "coordinator":"NAME" for the coordinator) (AFW_INVALID_RULESET);
+ *   7. the rest of the runtime block (Python recomputes it and compares): architecture
+ *      code and name, coordinator, layout records, widths, every table used once,
+ *      stay_below in [0, 2], levels in [0, 1] (AFW_BAD_LAYOUT);
+ *   8. what this build cannot run (AFW_UNSUPPORTED_ARCHITECTURE): learners of no
+ *      architecture (block code 0xFF), a strength module with internal messages, a table
+ *      above AFW_MAX_CLASSIFIERS.
+ * *detail (may be NULL) gets a number: the version for AFW_UNSUPPORTED_VERSION, the bytes
+ * present (or the header size) for AFW_TRUNCATED and AFW_BAD_SIZE as check_header gives
+ * them, else 0. The image must stay alive and unchanged while the runtime is used (the
+ * tables are read in place). After a successful afw_load the runtime is seeded with 0.
+ * On failure rt->error names the check and the runtime holds no rule set (afw_decide
+ * refuses). */
+int afw_load(afw_runtime *rt, const uint8_t *image, uint32_t len, uint32_t *detail);
+
+/* Seed the shared generator (splitmix64 state = seed) and reset the per-episode state:
+ * every accuracy module's block of uniforms is emptied, the last steps forgotten (as a
+ * freshly deployed Python controller). */
+void afw_seed(afw_runtime *rt, uint64_t seed);
+
+/* One decision. values[c] is modality c's message (c = AFW_MOD_*), present has bit c set
+ * when modality c was given. Writes the 4-bit motor message (direction << 1 | move).
+ * Returns AFW_DECIDE_OK; AFW_DECIDE_MISSING when a modality the rule set reads is absent,
+ * AFW_DECIDE_RANGE when a value read does not fit its width (the first such input in
+ * layout order decides which), and then nothing is stepped or drawn and *motor is 0
+ * (stay). Returns AFW_DECIDE_NOT_LOADED (-1) when no rule set is loaded. */
+int afw_decide(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_t present,
+               uint8_t *motor);
+
+/* "ok", "truncated", ... as the DBC's value table names the reason; "unknown" otherwise. */
+const char *afw_reason_name(int reason);
+
+/* The last decision's proposals: motors[k] for layout module k (AFW_NO_PROPOSAL when it
+ * did not propose), *n = the layout modules. Returns how many proposed. */
+int afw_last_proposals(const afw_runtime *rt, uint8_t motors[AFW_MAX_LAYOUT], uint8_t *n);
+
+/* The shared generator's state (for tests: how many numbers a decision drew). */
+uint64_t afw_rng_state(const afw_runtime *rt);
+
+/* Modality c's width in bits (0 for an unknown code) and name ("us", ...; NULL if unknown). */
+unsigned afw_modality_width(unsigned code);
+const char *afw_modality_name(unsigned code);
+
+/* The architecture of the loaded rule set (AFW_ARCH_*), and the name of a module table
+ * (its descriptor's name, NUL-terminated copy into buf of at least 17 bytes); for the
+ * host program. Return -1 / NULL when out of range or nothing is loaded. */
+int afw_architecture(const afw_runtime *rt);
+int afw_n_tables(const afw_runtime *rt);
+const char *afw_table_name(const afw_runtime *rt, unsigned k, char buf[17]);
+
+/* The CRC-32 (zlib/IEEE) of a buffer; crc starts at 0. */
+uint32_t afw_crc32(uint32_t crc, const uint8_t *data, size_t len);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* ANIMAT_FW_H */

@@ -1,0 +1,214 @@
+/* The architectures (controllers/architectures.py, frozen): monolithic, vectorial,
+ * hierarchical and switch, with the onboard nearest-direction rule
+ * (nearest_direction_exact) and contract.motor_vector. */
+#include "afw_internal.h"
+
+#define STAY 0u
+#define SQ 0.7071067811865476
+#define TAN_22_5 0.41421356237309503
+
+static const double DIR_X[8] = {0.0, SQ, 1.0, SQ, 0.0, -SQ, -1.0, -SQ};
+static const double DIR_Y[8] = {1.0, SQ, 0.0, -SQ, -1.0, -SQ, 0.0, SQ};
+static const char *const MOD_NAMES[AFW_N_MODALITIES] = {
+    "us", "ir", "touch", "light", "light_dist", "light_b", "light_b_dist", "heat", "food",
+    "predator"};
+static const uint8_t MOD_WIDTHS[AFW_N_MODALITIES] = {4, 4, 4, 4, 6, 4, 6, 4, 4, 4};
+
+size_t afw_runtime_size(void) { return sizeof(afw_runtime); }
+
+unsigned afw_modality_width(unsigned code)
+{
+    return code < AFW_N_MODALITIES ? MOD_WIDTHS[code] : 0u;
+}
+
+const char *afw_modality_name(unsigned code)
+{
+    return code < AFW_N_MODALITIES ? MOD_NAMES[code] : NULL;
+}
+
+const char *afw_reason_name(int reason)
+{
+    static const char *const names[] = {
+        "ok", "truncated", "bad_magic", "unsupported_version", "bad_size", "crc_mismatch",
+        "bad_layout", "invalid_ruleset", "unsupported_architecture"};
+    if (reason < 0 || reason > AFW_UNSUPPORTED_ARCHITECTURE)
+        return "unknown";
+    return names[reason];
+}
+
+void afw_seed(afw_runtime *rt, uint64_t seed)
+{
+    unsigned k;
+    rt->rng_state = seed;
+    for (k = 0; k < AFW_MAX_MODULES; k++) {
+        rt->modules[k].block_base = 0;
+        rt->modules[k].block_cur = 0;
+        rt->modules[k].block_end = 0;
+        rt->modules[k].weight = 0.0;
+    }
+    for (k = 0; k < AFW_MAX_LAYOUT; k++)
+        rt->last_motor[k] = AFW_NO_PROPOSAL;
+}
+
+uint64_t afw_rng_state(const afw_runtime *rt) { return rt->rng_state; }
+
+int afw_last_proposals(const afw_runtime *rt, uint8_t motors[AFW_MAX_LAYOUT], uint8_t *n)
+{
+    unsigned k;
+    int count = 0;
+    for (k = 0; k < AFW_MAX_LAYOUT; k++) {
+        motors[k] = k < rt->n_layout ? rt->last_motor[k] : AFW_NO_PROPOSAL;
+        if (motors[k] != AFW_NO_PROPOSAL)
+            count++;
+    }
+    if (n)
+        *n = rt->n_layout;
+    return count;
+}
+
+static uint32_t step(afw_runtime *rt, unsigned table, uint64_t msg)
+{
+    afw_module *m = &rt->modules[table];
+    return m->kind == 0 ? afw_strength_step(rt, m, msg) : afw_accuracy_step(rt, m, msg);
+}
+
+/* nearest_direction_exact */
+static uint8_t nearest(double vx, double vy, double stay_below)
+{
+    double a, b;
+    unsigned d;
+    if (vx * vx + vy * vy < stay_below * stay_below)
+        return STAY;
+    a = vx < 0.0 ? -vx : vx;
+    b = vy < 0.0 ? -vy : vy;
+    if (a <= TAN_22_5 * b)
+        d = vy > 0.0 ? 0u : 4u;
+    else if (b <= TAN_22_5 * a)
+        d = vx > 0.0 ? 2u : 6u;
+    else if (vx > 0.0)
+        d = vy > 0.0 ? 1u : 3u;
+    else
+        d = vy > 0.0 ? 7u : 5u;
+    return (uint8_t)(d << 1 | 1u);
+}
+
+static double vec_x(unsigned motor) { return (motor & 1u) ? DIR_X[(motor >> 1) & 7u] : 0.0; }
+static double vec_y(unsigned motor) { return (motor & 1u) ? DIR_Y[(motor >> 1) & 7u] : 0.0; }
+
+int afw_decide(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_t present,
+               uint8_t *motor)
+{
+    uint64_t msgs[AFW_MAX_LAYOUT];
+    uint8_t active[AFW_MAX_LAYOUT];
+    unsigned k, j, L, n_prop = 0;
+    *motor = STAY;
+    if (!rt->loaded)
+        return -1;
+    L = rt->n_layout;
+    /* every module's message (architectures._message), checked before anything steps */
+    for (k = 0; k < L; k++) {
+        const afw_layout_module *lm = &rt->layout[k];
+        uint64_t msg = 0;
+        for (j = 0; j < lm->n_inputs; j++) {
+            unsigned c = lm->modality[j], w = lm->width[j];
+            if (!(present >> c & 1u))
+                return AFW_DECIDE_MISSING;
+            if (values[c] >= (1u << w))
+                return AFW_DECIDE_RANGE;
+            msg = msg << w | values[c];
+        }
+        msgs[k] = msg;
+        /* active: its first input (the stimulus) is not zero; monolithic always acts */
+        active[k] = (uint8_t)(rt->arch == AFW_ARCH_MONOLITHIC || values[lm->modality[0]] != 0);
+    }
+    for (k = 0; k < AFW_MAX_LAYOUT; k++)
+        rt->last_motor[k] = AFW_NO_PROPOSAL;
+    for (k = 0; k < L; k++) {
+        if (!active[k])
+            continue;
+        rt->last_motor[k] = (uint8_t)step(rt, rt->layout[k].table, msgs[k]);
+        n_prop++;
+    }
+    switch (rt->arch) {
+    case AFW_ARCH_MONOLITHIC:
+        *motor = rt->last_motor[0];
+        break;
+    case AFW_ARCH_VECTORIAL: {
+        double vx = 0.0, vy = 0.0;
+        for (k = 0; k < L; k++) {
+            if (rt->last_motor[k] == AFW_NO_PROPOSAL)
+                continue;
+            vx += vec_x(rt->last_motor[k]);
+            vy += vec_y(rt->last_motor[k]);
+        }
+        *motor = nearest(vx, vy, rt->stay_below);
+        break;
+    }
+    case AFW_ARCH_HIERARCHICAL: {
+        uint64_t cmsg = 0;
+        uint32_t code;
+        double vx = 0.0, vy = 0.0, wsum = 0.0;
+        if (n_prop < 2) {
+            *motor = STAY;
+            for (k = 0; k < L; k++)
+                if (rt->last_motor[k] != AFW_NO_PROPOSAL)
+                    *motor = rt->last_motor[k];
+            break;
+        }
+        for (k = 0; k < L; k++) {
+            uint8_t mm = rt->last_motor[k];
+            cmsg = cmsg << 4 | (mm == AFW_NO_PROPOSAL ? 0u : mm);
+        }
+        code = step(rt, rt->coordinator, cmsg);
+        for (k = 0; k < L; k++) {
+            uint8_t mm = rt->last_motor[k];
+            double level = rt->levels[(code >> (2u * (L - 1u - k))) & 3u], w;
+            if (mm == AFW_NO_PROPOSAL)
+                continue;
+            w = rt->modules[rt->layout[k].table].weight * level;
+            vx += w * vec_x(mm);
+            vy += w * vec_y(mm);
+            wsum += w;
+        }
+        *motor = wsum <= 0.0 ? (uint8_t)STAY : nearest(vx / wsum, vy / wsum, rt->stay_below);
+        break;
+    }
+    case AFW_ARCH_SWITCH: {
+        uint32_t activity = 0, choice;
+        long best = -1;
+        double bestw = 0.0;
+        if (n_prop == 0) {
+            *motor = STAY;
+            break;
+        }
+        if (n_prop == 1) {
+            for (k = 0; k < L; k++)
+                if (rt->last_motor[k] != AFW_NO_PROPOSAL)
+                    *motor = rt->last_motor[k];
+            break;
+        }
+        for (k = 0; k < L; k++)
+            if (rt->last_motor[k] != AFW_NO_PROPOSAL)
+                activity |= 1u << (L - 1u - k);
+        choice = step(rt, rt->coordinator, activity) & activity;
+        if (choice == 0)
+            choice = activity; /* none chosen: every proposing module */
+        /* the largest weight; a tie goes to the earlier module */
+        for (k = 0; k < L; k++) {
+            double w;
+            if (!(choice >> (L - 1u - k) & 1u))
+                continue;
+            w = rt->modules[rt->layout[k].table].weight;
+            if (best < 0 || w > bestw) {
+                best = (long)k;
+                bestw = w;
+            }
+        }
+        *motor = rt->last_motor[best];
+        break;
+    }
+    default:
+        break;
+    }
+    return AFW_DECIDE_OK;
+}

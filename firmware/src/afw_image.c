@@ -1,0 +1,624 @@
+/* The image parser: sim2real/packing.py's checks of a version-3 binary, in its order and
+ * with its reason codes (check_header, the architecture name, _tables/_descriptor, the
+ * runtime block, the metadata, _strength_classifiers/_accuracy_classifiers and what
+ * the controllers' from_dict refuses), then what this build cannot run. */
+#include "afw_internal.h"
+
+#define HEADER_SIZE 40u
+#define DESC_SIZE 40u
+#define CRC_OFFSET 12u
+#define BLOCK_FIXED 48u
+#define N_STRENGTH_FIELDS 30u
+#define N_ACCURACY_FIELDS 27u
+#define TWO53 9007199254740992.0
+
+static const char *const ARCH_NAMES[4] = {"monolithic", "vectorial", "hierarchical", "switch"};
+static const uint8_t WIDTHS[AFW_N_MODALITIES] = {4, 4, 4, 4, 6, 4, 6, 4, 4, 4};
+
+/* strength (kind 0) config fields: 1 integer, 2/3 a choice of 2 (0/1), 4 a bool */
+static const uint8_t STRENGTH_INT[N_STRENGTH_FIELDS] = {
+    1, 1, 1, 1, 1, 1, 1, 0, 0, 0, 0, 0, 0, 2, 2, 4, 4, 4, 0, 0, 0, 0, 0, 0, 0, 0, 1, 1, 0, 0};
+static const uint8_t ACCURACY_INT[N_ACCURACY_FIELDS] = {
+    1, 1, 1, 0, 0, 0, 0, 0, 0, 1, 0, 2, 0, 1, 0, 1, 0, 0, 1, 4, 4, 0, 0, 0, 2, 0, 1};
+
+enum { S_CB = 0, S_AB = 1, S_POP = 2, S_MLS = 3, S_NCOND = 4, S_BIDC = 8, S_BIDSPEC = 9,
+       S_NOISE = 10, S_PAYMENT = 13, S_EFFECTOR = 14, S_INTERNAL = 16, S_PASS = 17,
+       S_MIN = 28, S_MAX = 29 };
+enum { A_CB = 0, A_AB = 1, A_POP = 2, A_NACT = 26 };
+
+static double f64_at(const uint8_t *p)
+{
+    uint64_t u = afw_u64(p);
+    double d;
+    memcpy(&d, &u, sizeof d);
+    return d;
+}
+
+static int finite(double d) { return d == d && d - d == 0.0; }
+
+static int integral(double d)
+{
+    return finite(d) && d >= 0.0 && d < TWO53 && (double)(uint64_t)d == d;
+}
+
+static unsigned nbytes(unsigned bits) { return (bits + 7u) / 8u; }
+
+/* packing._text: NUL-padded, non-empty, ASCII */
+static int text_ok(const uint8_t *p)
+{
+    unsigned n = 16, k;
+    while (n > 0 && p[n - 1u] == 0)
+        n--;
+    if (n == 0)
+        return 0;
+    for (k = 0; k < n; k++)
+        if (p[k] == 0 || p[k] >= 0x80)
+            return 0;
+    return 1;
+}
+
+static int name_is(const uint8_t *p, const char *name)
+{
+    unsigned k = 0;
+    for (; k < 16u && name[k]; k++)
+        if (p[k] != (uint8_t)name[k])
+            return 0;
+    return k == 16u || p[k] == 0;
+}
+
+#define FAIL(code, what)                                                                   \
+    do {                                                                                   \
+        rt->error = (what);                                                                \
+        return (code);                                                                     \
+    } while (0)
+
+/* The descriptors (packing._tables with _descriptor): stores the first AFW_MAX_MODULES;
+ * *end = where the tables end. */
+static int read_tables_v1(afw_runtime *rt, const uint8_t *img, uint32_t len, uint32_t n_mod,
+                          uint64_t *end)
+{
+    uint64_t expect = HEADER_SIZE + 32u * (uint64_t)n_mod;
+    uint32_t k;
+    if (expect > len)
+        FAIL(AFW_BAD_LAYOUT, "module descriptors do not fit the binary");
+    for (k = 0; k < n_mod; k++) {
+        const uint8_t *d = img + HEADER_SIZE + 32u * k;
+        uint32_t pop = afw_u16(d + 16), n = d[18], cb = d[19], ab = d[20];
+        uint32_t off = afw_u32(d + 24), size = afw_u32(d + 28), rec;
+        if (!text_ok(d))
+            FAIL(AFW_BAD_LAYOUT, "a module name is empty, not NUL-padded or not ASCII");
+        if (!(n >= 1u && n <= 8u && cb >= 1u && cb <= 62u && ab >= 1u && ab <= 62u))
+            FAIL(AFW_BAD_LAYOUT, "strength table: bad sizes");
+        rec = n * nbytes(2u * cb) + nbytes(2u * ab) + nbytes(2u * n + 1u) + 4u;
+        if (d[21] != nbytes(2u * cb) || d[22] != nbytes(2u * ab) || d[23] != rec)
+            FAIL(AFW_BAD_LAYOUT, "record layout does not match sizes");
+        if (pop < 1u)
+            FAIL(AFW_BAD_LAYOUT, "a strength table has no classifiers");
+        if ((uint64_t)off != expect || (uint64_t)size != (uint64_t)pop * rec ||
+            (uint64_t)off + size > len)
+            FAIL(AFW_BAD_LAYOUT, "a table does not fit the binary");
+        expect = (uint64_t)off + size;
+    }
+    *end = expect;
+    return AFW_OK;
+}
+
+static int read_tables(afw_runtime *rt, const uint8_t *img, uint32_t len, uint32_t n_mod,
+                       uint64_t *end)
+{
+    uint64_t expect = HEADER_SIZE + (uint64_t)DESC_SIZE * n_mod;
+    uint32_t k;
+    if (expect > len)
+        FAIL(AFW_BAD_LAYOUT, "module descriptors do not fit the binary");
+    for (k = 0; k < n_mod; k++) {
+        const uint8_t *d = img + HEADER_SIZE + DESC_SIZE * k;
+        const uint8_t *sh = d + 24;
+        uint8_t code = d[16];
+        uint32_t record = afw_u16(d + 18), pop = afw_u32(d + 20);
+        uint32_t off = afw_u32(d + 32), size = afw_u32(d + 36);
+        uint8_t want[8];
+        unsigned n = 1, cb, ab, condb, actb, flagb = 0, rec;
+        if (!text_ok(d))
+            FAIL(AFW_BAD_LAYOUT, "a module name is empty, not NUL-padded or not ASCII");
+        if (code > 1u)
+            FAIL(AFW_BAD_LAYOUT, "a learner kind code this runtime does not read");
+        if (code == 0) {
+            n = sh[0];
+            cb = sh[1];
+            ab = sh[2];
+            if (!(n >= 1u && n <= 8u && cb >= 1u && cb <= 62u && ab >= 1u && ab <= 62u))
+                FAIL(AFW_BAD_LAYOUT, "strength table: bad sizes");
+            condb = nbytes(2u * cb);
+            actb = nbytes(2u * ab);
+            flagb = nbytes(2u * n + 1u);
+            rec = n * condb + actb + flagb + 4u;
+            want[0] = (uint8_t)n;
+            want[1] = (uint8_t)cb;
+            want[2] = (uint8_t)ab;
+            want[3] = (uint8_t)condb;
+            want[4] = (uint8_t)actb;
+            want[5] = (uint8_t)flagb;
+            want[6] = 0;
+            want[7] = 0;
+        } else {
+            cb = sh[0];
+            ab = sh[1];
+            if (!(cb >= 1u && cb <= 62u && ab >= 1u && ab <= 12u))
+                FAIL(AFW_BAD_LAYOUT, "accuracy table: bad sizes");
+            condb = nbytes(2u * cb);
+            actb = nbytes(ab);
+            rec = condb + actb + 28u;
+            want[0] = (uint8_t)cb;
+            want[1] = (uint8_t)ab;
+            want[2] = (uint8_t)condb;
+            want[3] = (uint8_t)actb;
+            want[4] = 16;
+            want[5] = 31;
+            want[6] = 12;
+            want[7] = 0;
+        }
+        if (d[17] != 0 || memcmp(sh, want, 8) != 0 || record != rec)
+            FAIL(AFW_BAD_LAYOUT, "record layout does not match sizes");
+        if (code == 0 && pop < 1u)
+            FAIL(AFW_BAD_LAYOUT, "a strength table has no classifiers");
+        if ((uint64_t)off != expect || (uint64_t)size != (uint64_t)pop * rec ||
+            (uint64_t)off + size > len)
+            FAIL(AFW_BAD_LAYOUT, "a table does not fit the binary");
+        expect = (uint64_t)off + size;
+        if (k < AFW_MAX_MODULES) {
+            afw_module *m = &rt->modules[k];
+            m->table = img + off;
+            m->population = pop;
+            m->record = rec;
+            m->kind = code;
+            m->n_cond = (uint8_t)n;
+            m->cb = (uint8_t)cb;
+            m->ab = (uint8_t)ab;
+            m->cond_bytes = (uint8_t)condb;
+            m->act_bytes = (uint8_t)actb;
+            m->flag_bytes = (uint8_t)flagb;
+        }
+    }
+    *end = expect;
+    return AFW_OK;
+}
+
+/* What the load keeps per table beyond afw_module. */
+typedef struct {
+    const uint8_t *params; /* its parameter record's fields (F x f64) */
+    uint32_t population_size;
+    uint8_t pass_through;  /* strength: '*' allowed in actions */
+    uint8_t internal_on;   /* strength: internal messages enabled */
+} table_extra;
+
+/* The runtime block's size (packing._block_size): it lies between the tables and the
+ * metadata, which must end the image. */
+static int block_size(afw_runtime *rt, uint32_t len, uint64_t at, uint32_t meta_size,
+                      const uint8_t *img, uint32_t *B)
+{
+    if (at + 4u > len)
+        FAIL(AFW_BAD_LAYOUT, "no runtime block after the tables");
+    *B = afw_u32(img + at);
+    if (*B < BLOCK_FIXED || *B % 8u != 0 || at + *B + meta_size != len)
+        FAIL(AFW_BAD_LAYOUT, "the runtime block does not fit the binary");
+    return AFW_OK;
+}
+
+/* The parameter records (one per table, descriptor order): located and checked, and the
+ * fields the runtime uses taken. */
+static int block_params(afw_runtime *rt, const uint8_t *b, uint32_t B, uint32_t n_mod,
+                        table_extra *ex)
+{
+    uint32_t L = b[6], pos, t;
+    uint8_t arch = b[4];
+    if (n_mod > AFW_MAX_MODULES)
+        FAIL(AFW_BAD_LAYOUT, "more tables than a layout and a coordinator use");
+    if ((arch == 0xFFu) ? L != 0u : (L < 1u || L > AFW_MAX_LAYOUT))
+        FAIL(AFW_BAD_LAYOUT, "runtime block: layout modules outside 1..8");
+    if (B < BLOCK_FIXED + 16u * L)
+        FAIL(AFW_BAD_LAYOUT, "runtime block too small for its layout");
+    pos = BLOCK_FIXED + 16u * L;
+    for (t = 0; t < n_mod; t++) {
+        afw_module *m = &rt->modules[t];
+        uint32_t F = m->kind == 0 ? N_STRENGTH_FIELDS : N_ACCURACY_FIELDS, j;
+        const uint8_t *kinds = m->kind == 0 ? STRENGTH_INT : ACCURACY_INT;
+        const uint8_t *r;
+        double v[N_STRENGTH_FIELDS];
+        if (B - pos < 8u)
+            FAIL(AFW_BAD_LAYOUT, "parameter records do not fit the runtime block");
+        r = b + pos;
+        if (r[0] != m->kind)
+            FAIL(AFW_BAD_LAYOUT, "parameter record: kind differs from the descriptor's");
+        if (r[1] != F)
+            FAIL(AFW_BAD_LAYOUT, "parameter record: wrong number of fields");
+        for (j = 2; j < 8u; j++)
+            if (r[j] != 0)
+                FAIL(AFW_BAD_LAYOUT, "parameter record: reserved bytes are not zero");
+        if ((B - pos - 8u) / 8u < F)
+            FAIL(AFW_BAD_LAYOUT, "parameter records do not fit the runtime block");
+        for (j = 0; j < F; j++) {
+            v[j] = f64_at(r + 8 + 8 * j);
+            if (!finite(v[j]))
+                FAIL(AFW_BAD_LAYOUT, "parameter record: a field is not finite");
+            if (kinds[j] && !integral(v[j]))
+                FAIL(AFW_BAD_LAYOUT, "parameter record: an integer field is not integral");
+            if (kinds[j] >= 2u && v[j] > 1.0)
+                FAIL(AFW_BAD_LAYOUT, "parameter record: a choice or flag out of range");
+            if (v[j] > 4294967295.0 && (j == S_POP || j == S_CB || j == S_AB || j == S_NCOND))
+                FAIL(AFW_BAD_LAYOUT, "parameter record: a size out of range");
+        }
+        ex[t].params = r + 8;
+        pos += 8u + 8u * F;
+        if (m->kind == 0) {
+            m->bid_coefficient = v[S_BIDC];
+            m->bid_specificity = v[S_BIDSPEC];
+            m->bid_noise = v[S_NOISE];
+            m->payment_action_set = (uint8_t)(v[S_PAYMENT] != 0.0);
+            m->roulette = (uint8_t)(v[S_EFFECTOR] != 0.0);
+            m->min_strength = v[S_MIN];
+            m->max_strength = v[S_MAX];
+            ex[t].pass_through = (uint8_t)(v[S_PASS] != 0.0 && v[S_AB] == v[S_CB]);
+            ex[t].internal_on =
+                (uint8_t)(v[S_INTERNAL] != 0.0 && v[S_AB] == v[S_CB] && v[S_MLS] > 1.0);
+            ex[t].population_size = (uint32_t)v[S_POP];
+            m->n_actions = 0; /* unused by the strength kind */
+        } else {
+            ex[t].population_size = (uint32_t)v[A_POP];
+            if (v[A_NACT] > 4096.0)
+                FAIL(AFW_BAD_LAYOUT, "parameter record: n_actions out of range");
+            m->n_actions = (uint32_t)v[A_NACT];
+        }
+    }
+    for (; pos < B; pos++)
+        if (b[pos] != 0)
+            FAIL(AFW_BAD_LAYOUT, "runtime block: padding is not zero");
+    return AFW_OK;
+}
+
+/* The rest of the runtime block: architecture, coordinator, layout, excitation. */
+static int block_layout(afw_runtime *rt, const uint8_t *img, const uint8_t *b, uint32_t n_mod)
+{
+    uint32_t L = b[6], k, t;
+    uint8_t arch = b[4], coord = b[5];
+    uint8_t used[AFW_MAX_MODULES];
+    if (b[7] != 0)
+        FAIL(AFW_BAD_LAYOUT, "runtime block: reserved byte 7 is not 0");
+    rt->stay_below = f64_at(b + 8);
+    if (!finite(rt->stay_below) || !(rt->stay_below >= 0.0 && rt->stay_below <= 2.0))
+        FAIL(AFW_BAD_LAYOUT, "runtime block: stay_below is not a number in [0, 2]");
+    for (k = 0; k < 4; k++) {
+        rt->levels[k] = f64_at(b + 16 + 8 * k);
+        if (!finite(rt->levels[k]) || !(rt->levels[k] >= 0.0 && rt->levels[k] <= 1.0))
+            FAIL(AFW_BAD_LAYOUT, "runtime block: an excitation level is not in [0, 1]");
+    }
+    if (arch == 0xFFu) { /* learners of no architecture: valid, but nothing to run */
+        if (coord != 0xFFu)
+            FAIL(AFW_BAD_LAYOUT, "runtime block: no architecture, but a coordinator");
+        rt->arch = arch;
+        return AFW_OK;
+    }
+    if (arch > 3u)
+        FAIL(AFW_BAD_LAYOUT, "runtime block: unknown architecture code");
+    if (!name_is(img + 16, ARCH_NAMES[arch]))
+        FAIL(AFW_BAD_LAYOUT, "runtime block: architecture differs from the header's name");
+    memset(used, 0, sizeof used);
+    if (arch == AFW_ARCH_MONOLITHIC || arch == AFW_ARCH_VECTORIAL) {
+        if (coord != 0xFFu)
+            FAIL(AFW_BAD_LAYOUT, "runtime block: this architecture has no coordinator");
+    } else {
+        if (coord >= n_mod)
+            FAIL(AFW_BAD_LAYOUT, "runtime block: the coordinator is not a table");
+        used[coord] = 1;
+    }
+    if (arch == AFW_ARCH_MONOLITHIC && L != 1u)
+        FAIL(AFW_BAD_LAYOUT, "runtime block: a monolithic layout has one module");
+    rt->arch = arch;
+    rt->coordinator = coord;
+    rt->n_layout = (uint8_t)L;
+    rt->reads = 0;
+    for (k = 0; k < L; k++) {
+        const uint8_t *r = b + BLOCK_FIXED + 16u * k;
+        afw_layout_module *lm = &rt->layout[k];
+        uint32_t n = r[1], j, bits = 0;
+        if (r[0] >= n_mod || used[r[0]])
+            FAIL(AFW_BAD_LAYOUT, "layout: a table that is not one, or used twice");
+        used[r[0]] = 1;
+        if (n < 1u || n > AFW_MAX_INPUTS)
+            FAIL(AFW_BAD_LAYOUT, "layout: inputs outside 1..7");
+        for (j = 0; j < n; j++) {
+            uint8_t c = r[2 + 2 * j], w = r[3 + 2 * j];
+            if (c >= AFW_N_MODALITIES || w != WIDTHS[c])
+                FAIL(AFW_BAD_LAYOUT, "layout: unknown modality or wrong width");
+            lm->modality[j] = c;
+            lm->width[j] = w;
+            bits += w;
+            rt->reads |= 1u << c;
+        }
+        for (j = 2 + 2 * n; j < 16u; j++)
+            if (r[j] != 0)
+                FAIL(AFW_BAD_LAYOUT, "layout: padding is not zero");
+        lm->table = r[0];
+        lm->n_inputs = (uint8_t)n;
+        lm->bits = (uint8_t)bits;
+        if (rt->modules[r[0]].cb != bits || rt->modules[r[0]].ab != 4u)
+            FAIL(AFW_BAD_LAYOUT, "layout: a module's condition/action bits do not fit");
+    }
+    for (t = 0; t < n_mod; t++)
+        if (!used[t])
+            FAIL(AFW_BAD_LAYOUT, "a table is neither a layout module nor the coordinator");
+    if (coord != 0xFFu) {
+        const afw_module *m = &rt->modules[coord];
+        unsigned cb = arch == AFW_ARCH_HIERARCHICAL ? 4u * L : L;
+        unsigned ab = arch == AFW_ARCH_HIERARCHICAL ? 2u * L : L;
+        if (m->cb != cb || m->ab != ab)
+            FAIL(AFW_BAD_LAYOUT, "the coordinator's condition/action bits do not fit");
+    }
+    return AFW_OK;
+}
+
+/* 1 when the metadata's text holds "KEY":"NAME" (the compact JSON packing writes), NAME
+ * the NUL-padded 16-byte field at name. */
+static int meta_has(const uint8_t *meta, uint32_t size, const char *key, const uint8_t *name)
+{
+    uint8_t pat[48];
+    uint32_t n = 0, k, i;
+    pat[n++] = '"';
+    for (k = 0; key[k]; k++)
+        pat[n++] = (uint8_t)key[k];
+    pat[n++] = '"';
+    pat[n++] = ':';
+    pat[n++] = '"';
+    for (k = 0; k < 16u && name[k]; k++)
+        pat[n++] = name[k];
+    pat[n++] = '"';
+    for (i = 0; i + n <= size; i++)
+        if (meta[i] == '"' && memcmp(meta + i, pat, n) == 0)
+            return 1;
+    return 0;
+}
+
+/* What the controllers' loader refuses of the tables' names (Python: invalid_ruleset): a
+ * table the layout does not name. (A changed architecture name is Python's bad_layout:
+ * the runtime block it recomputes differs; block_layout checks it.) */
+static int names_known(afw_runtime *rt, const uint8_t *img, const uint8_t *b, uint32_t n_mod,
+                       const uint8_t *meta, uint32_t meta_size)
+{
+    uint32_t L = b[6], k, t;
+    uint8_t arch = b[4], coord = b[5];
+    (void)img;
+    if (arch == 0xFFu)
+        return AFW_OK;
+    for (t = 0; t < n_mod; t++) {
+        const uint8_t *name = img + HEADER_SIZE + DESC_SIZE * t;
+        int named = 0;
+        if (t == coord) {
+            named = meta_has(meta, meta_size, "coordinator", name);
+        } else {
+            for (k = 0; k < L && k < AFW_MAX_LAYOUT; k++)
+                if (b[BLOCK_FIXED + 16u * k] == t)
+                    named = 1;
+            if (named)
+                named = meta_has(meta, meta_size, "name", name);
+            else
+                named = 1; /* a table of no role: the block checks refuse it */
+        }
+        if (!named)
+            FAIL(AFW_INVALID_RULESET, "modules: a table the layout does not name");
+    }
+    return AFW_OK;
+}
+
+/* A strength table's records (_strength_classifiers, then what from_dict refuses). */
+static int strength_records(afw_runtime *rt, const afw_module *m, const table_extra *ex)
+{
+    uint32_t i, j;
+    const uint8_t *p = m->table;
+    uint64_t full_a = afw_low_mask(m->ab);
+    if (f64_at(ex->params + 8 * S_POP) != (double)m->population ||
+        f64_at(ex->params + 8 * S_NCOND) != (double)m->n_cond ||
+        f64_at(ex->params + 8 * S_CB) != (double)m->cb ||
+        f64_at(ex->params + 8 * S_AB) != (double)m->ab)
+        FAIL(AFW_INVALID_RULESET, "strength module: config sizes differ from the table's");
+    for (i = 0; i < m->population; i++, p += m->record) {
+        uint64_t care, val;
+        int extra;
+        uint32_t flags = 0, n = m->n_cond;
+        const uint8_t *fp = p + n * m->cond_bytes + m->act_bytes;
+        for (j = 0; j < n; j++) {
+            afw_masks(p + j * m->cond_bytes, m->cond_bytes, m->cb, &care, &val, &extra);
+            if (extra || (val & ~care))
+                FAIL(AFW_INVALID_RULESET, "strength rule: bad condition masks");
+        }
+        afw_masks(p + n * m->cond_bytes, m->act_bytes, m->ab, &care, &val, &extra);
+        if (extra || (val & ~care))
+            FAIL(AFW_INVALID_RULESET, "strength rule: bad action masks");
+        for (j = 0; j < m->flag_bytes; j++)
+            flags |= (uint32_t)fp[j] << (8u * j);
+        if (flags >> (2u * n + 1u))
+            FAIL(AFW_INVALID_RULESET, "strength rule: bad flag bits");
+        if (!ex->internal_on && (flags >> n) != 0)
+            FAIL(AFW_INVALID_RULESET, "strength rule: internal messages are off ('@', '=>')");
+        if (!ex->pass_through && care != full_a)
+            FAIL(AFW_INVALID_RULESET, "strength rule: pass-through '*' in the action is off");
+    }
+    return AFW_OK;
+}
+
+/* An accuracy table's records (_accuracy_classifiers, then what from_dict refuses). */
+static int accuracy_records(afw_runtime *rt, afw_module *m, const table_extra *ex)
+{
+    uint32_t i, k;
+    const uint8_t *p = m->table;
+    uint64_t total = 0, size = ex->population_size;
+    uint32_t top = (uint32_t)1u << m->ab;
+    if (f64_at(ex->params + 8 * A_CB) != (double)m->cb ||
+        f64_at(ex->params + 8 * A_AB) != (double)m->ab)
+        FAIL(AFW_INVALID_RULESET, "accuracy module: config sizes differ from the table's");
+    if (m->n_actions > top)
+        FAIL(AFW_INVALID_RULESET, "accuracy module: n_actions above 2**action_bits");
+    if (m->n_actions == 0)
+        m->n_actions = top;
+    if (m->population > size)
+        FAIL(AFW_INVALID_RULESET, "accuracy module: more classifiers than population_size");
+    for (i = 0; i < m->population; i++, p += m->record) {
+        uint64_t care, val;
+        int extra;
+        uint32_t act = 0;
+        const uint8_t *q = p + m->cond_bytes + m->act_bytes;
+        uint32_t fit = afw_u32(q + 8), asz = afw_u32(q + 12), num = afw_u32(q + 16);
+        afw_masks(p, m->cond_bytes, m->cb, &care, &val, &extra);
+        if (extra || (val & ~care))
+            FAIL(AFW_INVALID_RULESET, "accuracy rule: bad condition masks");
+        for (k = 0; k < m->act_bytes; k++)
+            act |= (uint32_t)p[m->cond_bytes + k] << (8u * k);
+        if (act >= m->n_actions)
+            FAIL(AFW_INVALID_RULESET, "accuracy rule: action not in use");
+        {
+            const uint8_t *o = m->table;
+            uint32_t r;
+            for (r = 0; r < i; r++, o += m->record)
+                if (memcmp(o, p, (size_t)m->cond_bytes + m->act_bytes) == 0)
+                    FAIL(AFW_INVALID_RULESET, "accuracy rule: repeats an earlier rule");
+        }
+        if (fit > 0x80000000u)
+            FAIL(AFW_INVALID_RULESET, "accuracy rule: fitness above 1");
+        if (asz < 4096u)
+            FAIL(AFW_INVALID_RULESET, "accuracy rule: action-set size below 1");
+        if (num < 1u || num > size)
+            FAIL(AFW_INVALID_RULESET, "accuracy rule: numerosity outside 1..population_size");
+        total += num;
+    }
+    if (total > size)
+        FAIL(AFW_INVALID_RULESET, "accuracy module: numerosities sum above population_size");
+    for (i = 0, p = m->table; i < m->population; i++, p += m->record)
+        if (afw_u32(p + m->cond_bytes + m->act_bytes + 8) == 0)
+            FAIL(AFW_INVALID_RULESET, "accuracy rule: fitness 0 (XCS fitness lies in (0, 1])");
+    return AFW_OK;
+}
+
+int afw_load(afw_runtime *rt, const uint8_t *img, uint32_t len, uint32_t *detail)
+{
+    static const uint8_t zeros[4] = {0, 0, 0, 0};
+    uint32_t dummy, version, hsize, total, crc, n_mod, meta_size, t, u, B = 0;
+    uint64_t tables_end = 0;
+    table_extra ex[AFW_MAX_MODULES];
+    int r;
+    if (!detail)
+        detail = &dummy;
+    *detail = 0;
+    memset(rt, 0, sizeof *rt);
+    memset(ex, 0, sizeof ex);
+    rt->coordinator = 0xFFu;
+    rt->error = "";
+    if (!img)
+        len = 0;
+    if (len < HEADER_SIZE) {
+        *detail = len;
+        FAIL(AFW_TRUNCATED, "shorter than the 40-byte header");
+    }
+    if (memcmp(img, "ANRS", 4) != 0)
+        FAIL(AFW_BAD_MAGIC, "bad magic: not an animat rule-set binary");
+    version = afw_u16(img + 4);
+    if (version < 1u || version > AFW_FORMAT_VERSION) {
+        *detail = version;
+        FAIL(AFW_UNSUPPORTED_VERSION, "not a format version of rule-set binaries");
+    }
+    hsize = afw_u16(img + 6);
+    if (hsize != HEADER_SIZE) {
+        *detail = hsize;
+        FAIL(AFW_BAD_SIZE, "header size is not 40");
+    }
+    total = afw_u32(img + 8);
+    if (total > len) {
+        *detail = len < 0xFFFFu ? len : 0xFFFFu;
+        FAIL(AFW_TRUNCATED, "shorter than the header's total size");
+    }
+    if (total < len) {
+        *detail = len < 0xFFFFu ? len : 0xFFFFu;
+        FAIL(AFW_BAD_SIZE, "longer than the header's total size");
+    }
+    crc = afw_crc32(0, img, CRC_OFFSET);
+    crc = afw_crc32(crc, zeros, 4);
+    crc = afw_crc32(crc, img + CRC_OFFSET + 4, len - CRC_OFFSET - 4);
+    if (crc != afw_u32(img + CRC_OFFSET))
+        FAIL(AFW_CRC_MISMATCH, "CRC-32 mismatch");
+    n_mod = afw_u16(img + 32);
+    meta_size = afw_u32(img + 36);
+    if (img[34] != 16u || img[35] != 0 || n_mod < 1u)
+        FAIL(AFW_BAD_LAYOUT, "bad header fields (modules, fraction bits, flags)");
+    if (!text_ok(img + 16))
+        FAIL(AFW_BAD_LAYOUT, "architecture name is empty, not NUL-padded or not ASCII");
+    if (version == 2u) { /* no runtime block: refused once the header checks pass */
+        *detail = version;
+        FAIL(AFW_UNSUPPORTED_VERSION, "version 2 carries no runtime block");
+    }
+    if (version == 1u) {
+        /* version 1 (32-byte descriptors, no runtime block): Python's checks of its
+         * layout, then refused by version (a valid one loads in Python, not here) */
+        r = read_tables_v1(rt, img, len, n_mod, &tables_end);
+        memset(rt, 0, sizeof *rt);
+        rt->coordinator = 0xFFu;
+        if (r != AFW_OK)
+            FAIL(r, "version 1: the descriptors do not fit the binary");
+        if (tables_end + meta_size != len)
+            FAIL(AFW_BAD_LAYOUT, "version 1: the metadata does not end the binary");
+        *detail = version;
+        FAIL(AFW_UNSUPPORTED_VERSION, "version 1 carries no runtime block");
+    }
+    if ((r = read_tables(rt, img, len, n_mod, &tables_end)) != AFW_OK)
+        return r;
+    if ((r = block_size(rt, len, tables_end, meta_size, img, &B)) != AFW_OK)
+        return r;
+    if (!afw_json_valid(img + (len - meta_size), meta_size, AFW_JSON_MAX_DEPTH))
+        FAIL(AFW_INVALID_RULESET, "metadata is not valid JSON (UTF-8, nesting limited)");
+    for (t = 0; t < n_mod; t++)
+        for (u = 0; u < t; u++)
+            if (memcmp(img + HEADER_SIZE + DESC_SIZE * t, img + HEADER_SIZE + DESC_SIZE * u,
+                       16) == 0)
+                FAIL(AFW_INVALID_RULESET, "module names repeat");
+    /* the records, against the runtime block's copy of each config */
+    if ((r = block_params(rt, img + tables_end, B, n_mod, ex)) != AFW_OK)
+        return r;
+    rt->n_tables = (uint8_t)n_mod;
+    for (t = 0; t < n_mod; t++) {
+        afw_module *m = &rt->modules[t];
+        r = m->kind == 0 ? strength_records(rt, m, &ex[t]) : accuracy_records(rt, m, &ex[t]);
+        if (r != AFW_OK)
+            return r;
+    }
+    if ((r = names_known(rt, img, img + tables_end, n_mod, img + (len - meta_size),
+                         meta_size)) != AFW_OK)
+        return r;
+    if ((r = block_layout(rt, img, img + tables_end, n_mod)) != AFW_OK)
+        return r;
+    /* what this build cannot run */
+    if (rt->arch == 0xFFu)
+        FAIL(AFW_UNSUPPORTED_ARCHITECTURE, "the learners form no architecture");
+    for (t = 0; t < n_mod; t++) {
+        const afw_module *m = &rt->modules[t];
+        if (m->kind == 0 && ex[t].internal_on)
+            FAIL(AFW_UNSUPPORTED_ARCHITECTURE,
+                 "a strength module with internal messages (no message list onboard)");
+        if (m->population > AFW_MAX_CLASSIFIERS)
+            FAIL(AFW_UNSUPPORTED_ARCHITECTURE, "a table exceeds AFW_MAX_CLASSIFIERS");
+    }
+    rt->image = img;
+    rt->image_len = len;
+    rt->loaded = 1;
+    rt->error = "";
+    afw_seed(rt, 0);
+    return AFW_OK;
+}
+
+int afw_architecture(const afw_runtime *rt) { return rt->loaded ? (int)rt->arch : -1; }
+
+int afw_n_tables(const afw_runtime *rt) { return rt->loaded ? (int)rt->n_tables : -1; }
+
+const char *afw_table_name(const afw_runtime *rt, unsigned k, char buf[17])
+{
+    if (!rt->loaded || k >= rt->n_tables)
+        return NULL;
+    memcpy(buf, rt->image + HEADER_SIZE + DESC_SIZE * k, 16);
+    buf[16] = '\0';
+    return buf;
+}

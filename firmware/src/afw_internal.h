@@ -1,0 +1,56 @@
+/* Internal interfaces of the runtime's translation units (not part of the public API). */
+#ifndef AFW_INTERNAL_H
+#define AFW_INTERNAL_H
+
+#include <string.h>
+
+#include "animat_fw.h"
+
+/* ---- afw_random.c: the onboard generator (controllers.onboard_random) ---------------- */
+
+#define AFW_GAMMA UINT64_C(0x9E3779B97F4A7C15)
+
+uint64_t afw_mix(uint64_t z);                     /* splitmix64's output function */
+double afw_uniform(uint64_t *state);              /* next uniform in [0, 1) */
+double afw_uniform_at(uint64_t base, uint32_t k); /* k-th uniform (0-based) after base */
+double afw_normal(uint64_t *state);               /* twelve uniforms summed, minus 6 */
+uint32_t afw_below(uint64_t *state, uint32_t n);  /* min((int)(u * n), n - 1) */
+/* The accuracy kind's block of uniforms: a fresh block of max(512, need) from the shared
+ * stream when fewer than need are left (the rest of the old one discarded). */
+void afw_block_need(uint64_t *state, afw_module *m, uint32_t need);
+double afw_block_draw(afw_module *m);
+
+/* ---- little-endian reads, masks ------------------------------------------------------ */
+
+static inline uint32_t afw_u16(const uint8_t *p) { return (uint32_t)p[0] | (uint32_t)p[1] << 8; }
+static inline uint32_t afw_u32(const uint8_t *p)
+{
+    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+static inline uint64_t afw_u64(const uint8_t *p)
+{
+    return (uint64_t)afw_u32(p) | (uint64_t)afw_u32(p + 4) << 32;
+}
+static inline uint64_t afw_low_mask(unsigned bits) /* bits 1..63 */
+{
+    return (UINT64_C(1) << bits) - 1u;
+}
+/* A packed condition ``care << bits | value`` of nbytes (<= 16) little-endian bytes:
+ * *care and *value (bits <= 62), *extra = whether any bit lies beyond 2 * bits. */
+void afw_masks(const uint8_t *p, unsigned nbytes, unsigned bits, uint64_t *care,
+               uint64_t *value, int *extra);
+unsigned afw_popcount(uint64_t x);
+
+/* ---- afw_strength.c / afw_accuracy.c: one frozen step -------------------------------- */
+
+/* The action of one frozen step on message msg; sets m->weight. */
+uint32_t afw_strength_step(afw_runtime *rt, afw_module *m, uint64_t msg);
+uint32_t afw_accuracy_step(afw_runtime *rt, afw_module *m, uint64_t msg);
+
+/* ---- afw_json.c ------------------------------------------------------------------------ */
+
+/* 1 when p[0..len) is valid UTF-8 holding one JSON value (Python json.loads' grammar,
+ * NaN/Infinity included), nested at most max_depth containers deep. */
+int afw_json_valid(const uint8_t *p, uint32_t len, unsigned max_depth);
+
+#endif
