@@ -55,6 +55,7 @@ def run_hil(
     out_dir: str | None = None,
     progress: bool | None = None,
     force: bool = False,
+    firmware: bool = False,
 ) -> Any:
     """Run one episode of ``preset`` over a virtual CAN bus; returns the runner's result.
 
@@ -75,6 +76,9 @@ def run_hil(
         progress: Show the runner's progress bar.
         force: Deploy a rule set made for another world or other inputs anyway (see
             :func:`check_ruleset_fits`).
+        firmware: With ``ruleset``: the node runs it in the compiled C runtime
+            (``make -C firmware host``) instead of the Python learners, frozen; the same
+            decisions, so the same ``episode.csv``.
 
     Raises:
         ConfigError/ValueError: For bad arguments, or a rule set that does not fit the
@@ -94,6 +98,15 @@ def run_hil(
         raise ConfigError("--ruleset runs the deployed rule set onboard; leave out --controller")
     if force and ruleset is None:
         raise ConfigError("--force is for --ruleset (deploy a rule set made for another preset)")
+    if firmware and ruleset is None:
+        raise ConfigError("--firmware runs a deployed rule set in the C runtime: give --ruleset")
+    if firmware and learning:
+        raise ConfigError("--firmware runs the rule set frozen (onboard learning is not in the "
+                          "firmware yet): leave out --learning")  # fmt: skip
+    if firmware:
+        from sim2real.firmware import load_library
+
+        load_library()  # not built: one clear line before any bus exists
     if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= 0xFFFFFFFF:
         raise ConfigError(f"--seed takes a whole number 0..4294967295, got {seed!r}")
     if log is None and out_dir is not None:
@@ -122,6 +135,7 @@ def run_hil(
             seed=seed,
             log=log,
             ruleset=ruleset,
+            engine="firmware" if firmware else "python",
         )
         rigs.append(rig)
         if onboard is not None:
@@ -149,6 +163,7 @@ def run_hil(
                     "drop": drop,
                     "node_id": rig.node.node_id,
                     "onboard": onboard is not None,
+                    "engine": ("firmware" if firmware else "python") if onboard else None,
                     "learning": bool(learning) if onboard is not None else None,
                     "ruleset": os.fspath(ruleset) if ruleset is not None else None,
                     "deployed_crc": (
@@ -319,6 +334,12 @@ def add_hil_parser(sub: Any, add_common: Any) -> None:
         help="with --ruleset: the onboard rule set learns from the rewards (default frozen)",
     )
     p.add_argument(
+        "--firmware",
+        action="store_true",
+        help="with --ruleset: the node runs it in the compiled C runtime (make -C firmware "
+        "host), frozen; the same decisions as the Python node",
+    )
+    p.add_argument(
         "--force",
         action="store_true",
         help="with --ruleset: deploy a rule set made for another world, inputs or modules "
@@ -393,6 +414,7 @@ def _run_cli(args: Any, out: str) -> Any:
         out_dir=out,
         progress=None if not args.quiet else False,
         force=args.force,
+        firmware=args.firmware,
     )
 
 
@@ -407,7 +429,8 @@ def _summary(result: Any) -> int:
     ]
     if hil["onboard"]:
         parts.append(
-            f"rule set {hil['deployed_crc']} onboard, learning {'on' if hil['learning'] else 'off'}"
+            f"rule set {hil['deployed_crc']} onboard ({hil['engine']}), learning "
+            f"{'on' if hil['learning'] else 'off'}"
         )
     parts.append(f"performance {perf:.3f}" if perf is not None else "performance n/a")
     parts.append(

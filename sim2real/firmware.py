@@ -154,3 +154,124 @@ def decide_lines(ctrl: Controller, lines: Iterable[str], out: IO[str]) -> int:
         out.write(f"{ctrl.decide(messages).motor:04b}\n")
         out.flush()
     return n
+
+
+# ---- the compiled runtime, through ctypes --------------------------------------------------
+
+#: Environment variable naming the firmware's host library (default: the repository's
+#: ``firmware/build/libanimat_fw.so``, built by ``make -C firmware host``).
+LIBRARY_ENV = "ANIMAT_FIRMWARE_LIB"
+_MODALITY_CODES = {name: code for code, name in enumerate(MODALITY_WIDTHS)}
+_LIBRARIES: dict[str, Any] = {}
+
+
+def library_path() -> str:
+    """Where the firmware's host library is (``ANIMAT_FIRMWARE_LIB`` or the repository's)."""
+    import os
+    from pathlib import Path
+
+    env = os.environ.get(LIBRARY_ENV)
+    if env:
+        return env
+    return str(Path(__file__).resolve().parents[1] / "firmware" / "build" / "libanimat_fw.so")
+
+
+def load_library(path: str | None = None):
+    """The firmware's host library, loaded once (ctypes).
+
+    Raises:
+        ValueError: when it is not built, saying how to build it.
+    """
+    import ctypes
+    import os
+
+    path = path or library_path()
+    if path in _LIBRARIES:
+        return _LIBRARIES[path]
+    if not os.path.isfile(path):
+        raise ValueError(
+            f"the firmware's host library {path} is not built: run make -C firmware host "
+            f"(or set {LIBRARY_ENV} to a built libanimat_fw.so)"
+        )
+    lib = ctypes.CDLL(path)
+    lib.afw_runtime_size.restype = ctypes.c_size_t
+    lib.afw_load.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint32,
+                             ctypes.POINTER(ctypes.c_uint32)]  # fmt: skip
+    lib.afw_seed.argtypes = [ctypes.c_void_p, ctypes.c_uint64]
+    lib.afw_decide.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32),
+                               ctypes.c_uint32, ctypes.POINTER(ctypes.c_uint8)]  # fmt: skip
+    lib.afw_reason_name.restype = ctypes.c_char_p
+    _LIBRARIES[path] = lib
+    return lib
+
+
+class FirmwareController(Controller):
+    """A deployed rule set decided by the compiled C runtime (frozen): the same decisions as
+    :func:`onboard_controller`'s, bit for bit.
+
+    Args:
+        ruleset: the (unpacked) rule set; it is packed here into the binary the runtime reads.
+        seed: the onboard generator's seed.
+        library: the host library's path (default :func:`library_path`).
+
+    Raises:
+        UnsupportedOnboard: for a rule set the firmware cannot run.
+        ValueError: when the library is not built, or the runtime rejects the binary.
+    """
+
+    name = "firmware"
+
+    def __init__(self, ruleset: Mapping[str, Any], seed: int = 0, library: str | None = None):
+        import ctypes
+
+        import numpy as np
+
+        from sim2real.packing import pack_ruleset
+
+        check_onboard(ruleset)
+        self._lib = lib = load_library(library)
+        self._specs = from_dict(ruleset, np.random.default_rng(0)).modules
+        blob = pack_ruleset(ruleset)
+        self._rt = ctypes.create_string_buffer(lib.afw_runtime_size())
+        self._image = ctypes.create_string_buffer(blob, len(blob))  # read in place: kept
+        detail = ctypes.c_uint32(0)
+        code = lib.afw_load(self._rt, self._image, len(blob), ctypes.byref(detail))
+        if code != 0:
+            reason = lib.afw_reason_name(code).decode()
+            err = UnsupportedOnboard if reason == "unsupported_architecture" else ValueError
+            raise err(f"the firmware refuses the rule set: {reason} (detail {detail.value})")
+        lib.afw_seed(self._rt, int(seed))
+        self._values = (ctypes.c_uint32 * len(MODALITY_WIDTHS))()
+        self._motor = ctypes.c_uint8(0)
+
+    @property
+    def modules(self):
+        return self._specs
+
+    @property
+    def learning(self) -> bool:
+        return False
+
+    @learning.setter
+    def learning(self, value: bool) -> None:
+        if value:
+            raise ValueError("onboard learning is not in the firmware yet (run it frozen)")
+
+    def decide(self, messages: Mapping[str, int]):
+        import ctypes
+
+        from controllers import Decision
+
+        present = 0
+        for name, v in messages.items():
+            code = _MODALITY_CODES.get(name)
+            if code is None:
+                continue  # a modality no rule set reads
+            self._values[code] = int(v)
+            present |= 1 << code
+        rc = self._lib.afw_decide(self._rt, self._values, present, ctypes.byref(self._motor))
+        if rc == 1:
+            raise ValueError(f"the rule set reads a modality not among {sorted(messages)}")
+        if rc != 0:
+            raise ValueError(f"a message does not fit its modality's width: {dict(messages)}")
+        return Decision(int(self._motor.value))

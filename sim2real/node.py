@@ -226,6 +226,8 @@ class RobotNode:
             :func:`~sim2real.transport.transfer_allowance` of its size (0.1 s per kB).
         max_ruleset_bytes: The largest rule-set binary the node accepts (its memory).
         trace_len: How many control periods :meth:`trace` keeps.
+        engine: What runs a deployed rule set: ``python`` (the learners under the onboard
+            semantics) or ``firmware`` (the C runtime of ``firmware/``, frozen).
 
     Raises:
         TypeError, ValueError: For a bad argument (the message says which).
@@ -244,6 +246,7 @@ class RobotNode:
         deploy_timeout_s: float = 5.0,
         max_ruleset_bytes: int = MAX_BINARY_SIZE,
         trace_len: int = 4096,
+        engine: str = "python",
     ):
         if not isinstance(bus, can.BusABC):
             raise TypeError(f"bus must be a python-can bus (can.BusABC), got {type(bus).__name__}")
@@ -262,7 +265,7 @@ class RobotNode:
             "period_s", robot.control_period if period_s is None else period_s
         )
         self._worker = _Worker(f"RobotNode-{node_id}-worker")
-        self._runtime = OnboardRuntime(self._worker.submit, self._onboard_error)
+        self._runtime = OnboardRuntime(self._worker.submit, self._onboard_error, engine)
         self._receiver = DeployReceiver(
             self.proto,
             self._send,

@@ -32,6 +32,8 @@ import numpy as np
 
 import controllers
 from controllers import ARCHITECTURES, Controller, LCSConfig, ModuleSpec, XCSConfig, from_dict
+from controllers.architectures import nearest_direction_exact
+from controllers.onboard_random import OnboardRandom
 from sim2real.protocol import (
     ALL_MODULES,
     DECIDE_BUSY,
@@ -100,18 +102,41 @@ class OnboardDecision(NamedTuple):
     repeated: bool
 
 
-def build_controller(ruleset: Mapping[str, Any], seed: int = 0) -> Controller:
-    """The controller a rule set describes, learning on, its generator seeded with ``seed``.
+#: What runs a deployed rule set on the node: the Python learners under the onboard
+#: semantics, or the C firmware runtime (``firmware/``, through ctypes).
+ENGINES = ("python", "firmware")
+
+
+def build_controller(
+    ruleset: Mapping[str, Any], seed: int = 0, engine: str = "python"
+) -> Controller:
+    """The controller a deployed rule set describes under the onboard semantics
+    (``docs/architecture.md``, "Onboard semantics and the firmware"): its draws from
+    ``OnboardRandom(seed)``, summed moves by the exact direction rule; learning on.
+
+    ``engine`` ``firmware`` runs it in the compiled C runtime instead (frozen only; the
+    same decisions, bit for bit: :class:`sim2real.firmware.FirmwareController`).
 
     Raises:
         UnsupportedRuleset: If the rule set's architecture is not one of
-            ``controllers.ARCHITECTURES``.
+            ``controllers.ARCHITECTURES`` (or one the firmware refuses).
         ValueError: If the rule set does not describe a controller (naming the field).
     """
     arch = ruleset.get("architecture")
     if arch not in ARCHITECTURES:
         raise UnsupportedRuleset(f"architecture {arch!r}: the node runs {', '.join(ARCHITECTURES)}")
-    return from_dict(ruleset, np.random.default_rng(int(seed)))
+    if engine == "firmware":
+        from sim2real.firmware import FirmwareController, UnsupportedOnboard
+
+        try:
+            return FirmwareController(ruleset, int(seed))
+        except UnsupportedOnboard as exc:
+            raise UnsupportedRuleset(str(exc)) from None
+    if engine != "python":
+        raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+    ctrl = from_dict(ruleset, OnboardRandom(int(seed)))
+    ctrl.direction = nearest_direction_exact
+    return ctrl
 
 
 def warm_up() -> float:
@@ -141,13 +166,19 @@ class OnboardRuntime:
             callbacks must come back on the thread that calls this runtime.
         on_error: Told ``(what, exception)`` when the controller raises (``"decide"``,
             ``"reward"``, ``"reset"`` or ``"rebuild"``); the default logs it.
+        engine: ``python`` (the learners under the onboard semantics) or ``firmware`` (the
+            compiled C runtime, frozen): :data:`ENGINES`.
     """
 
     def __init__(
         self,
         submit: Submit = run_now,
         on_error: Callable[[str, BaseException], object] | None = None,
+        engine: str = "python",
     ) -> None:
+        if engine not in ENGINES:
+            raise ValueError(f"engine must be one of {', '.join(ENGINES)}, got {engine!r}")
+        self.engine = engine
         self._submit = submit
         self._on_error = on_error
         self._tokens = itertools.count(1)
@@ -209,7 +240,7 @@ class OnboardRuntime:
         Raises:
             UnsupportedRuleset, ValueError: As :func:`build_controller`.
         """
-        controller = build_controller(ruleset, self._seed)
+        controller = build_controller(ruleset, self._seed, self.engine)
         controller.learning = self._learning
         return controller
 
@@ -256,7 +287,7 @@ class OnboardRuntime:
         ruleset, seed = self._ruleset, self._seed
 
         def job() -> Controller:
-            return build_controller(ruleset, seed)
+            return build_controller(ruleset, seed, self.engine)
 
         def done(controller: Any, exc: BaseException | None) -> None:
             self._built(token, controller, exc)

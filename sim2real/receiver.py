@@ -193,10 +193,10 @@ class DeployReceiver:
         if payload is not None:
             self._xfer = None
             self._judging = x
-            seed, sends = self.runtime.seed, self.sends
+            seed, sends, engine = self.runtime.seed, self.sends, self.runtime.engine
 
             def job() -> tuple[Verdict, Any, Any]:
-                return self._judge(payload, x.size, x.crc, seed, sends)
+                return self._judge(payload, x.size, x.crc, seed, sends, engine)
 
             def done(result: Any, exc: BaseException | None) -> None:
                 self._judged(x, seed, result, exc)
@@ -215,10 +215,16 @@ class DeployReceiver:
 
     @staticmethod
     def _judge(
-        payload: bytes, size: int, crc: int, seed: int, sends: dict[str, int] | None = None
+        payload: bytes,
+        size: int,
+        crc: int,
+        seed: int,
+        sends: dict[str, int] | None = None,
+        engine: str = "python",
     ) -> tuple[Verdict, Any, Any]:
-        """Check a received binary and build its controller (any thread; touches nothing);
-        with ``sends`` (modality -> bits), refuse one that reads any other message.
+        """Check a received binary and build its controller with the node's ``engine`` (any
+        thread; touches nothing); with ``sends`` (modality -> bits), refuse one that reads
+        any other message.
 
         Returns:
             ``(verdict, rule set, controller)``; the last two None when refused.
@@ -237,7 +243,7 @@ class DeployReceiver:
         except (ValueError, TypeError) as exc:
             return Verdict(False, "invalid_ruleset", 0, crc, str(exc)), None, None
         try:
-            controller = build_controller(ruleset, seed)
+            controller = build_controller(ruleset, seed, engine)
         except UnsupportedRuleset as exc:
             return Verdict(False, "unsupported_architecture", 0, crc, str(exc)), None, None
         except (ValueError, TypeError) as exc:

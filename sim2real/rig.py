@@ -128,6 +128,7 @@ def virtual_rig(
     channel: str | None = None,
     timeout_s: float = 5.0,
     retry_s: float | None = None,
+    engine: str = "python",
 ) -> Rig:
     """Serve ``robot`` over a virtual CAN bus and return the rig (its ``robot`` is a CanRobot).
 
@@ -145,6 +146,7 @@ def virtual_rig(
         timeout_s: The CanRobot's answer timeout.
         retry_s: The CanRobot's retransmission delay (default: 0.02 s + 3 x latency in
             lockstep).
+        engine: What runs a deployed rule set on the node (``python`` or ``firmware``).
 
     Raises:
         ValueError: For a bad log suffix, mode or impairment.
@@ -174,7 +176,15 @@ def virtual_rig(
         for b in made:
             b.shutdown()
         raise
-    node = RobotNode(node_bus, robot, node_id=node_id, watchdog_s=watchdog_s, mode=mode)
+    try:
+        node = RobotNode(
+            node_bus, robot, node_id=node_id, watchdog_s=watchdog_s, mode=mode, engine=engine
+        )
+    except BaseException:
+        notifier.stop()
+        for b in made:
+            b.shutdown()
+        raise
     rig = Rig(
         robot=None,  # type: ignore[arg-type] - set below
         node=node,

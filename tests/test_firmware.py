@@ -457,3 +457,47 @@ def test_the_c_unit_tests_pass_under_the_sanitisers():
     """``make -C firmware test``: the runtime's own C tests (generator, CRC-32, masks, the
     JSON checker), built with AddressSanitizer and UBSan."""
     _make("test")
+
+
+# ---- firmware in the loop -----------------------------------------------------------------
+
+
+@pytest.mark.parametrize("system", ["hierarchical-strength", "switch-mixed"])
+def test_hil_firmware_writes_the_python_nodes_episode_byte_for_byte(system, tmp_path):
+    """`animat hil PRESET --ruleset R --firmware`: the compiled runtime decides on the node's
+    side of the virtual bus; episode.csv is the Python node's, byte for byte."""
+    from animat.hil import run_hil
+
+    library()
+    preset, _sets = SYSTEMS[system]
+    rules = tmp_path / "rules.bin"
+    rules.write_bytes(trained(system))
+    runs = {}
+    for engine in ("python", "firmware"):
+        out = tmp_path / engine
+        res = run_hil(preset, cycles=300, seed=4, ruleset=str(rules), out_dir=str(out),
+                      progress=False, firmware=engine == "firmware")  # fmt: skip
+        assert res.metrics["hil"]["engine"] == engine
+        assert res.metrics["timing"]["bus"]["node"]["decisions"] == 300
+        runs[engine] = (out / "episode.csv").read_bytes()
+    assert runs["firmware"] == runs["python"]
+    motors = {line.split(b",")[3] for line in runs["firmware"].splitlines()[1:]}
+    assert len(motors) > 1, "the episode saw more than one move"
+
+
+def test_hil_firmware_mistakes_are_one_line(tmp_path, capsys, monkeypatch):
+    from animat.cli import main
+
+    rules = tmp_path / "rules.bin"
+    rules.write_bytes(trained("monolithic-strength"))
+    base = ["hil", "light-circle", "--cycles", "5", "--out", str(tmp_path / "o"), "-q"]
+    cases = [
+        (["--firmware"], "give --ruleset"),
+        (["--ruleset", str(rules), "--firmware", "--learning"], "leave out --learning"),
+    ]
+    monkeypatch.setenv("ANIMAT_FIRMWARE_LIB", str(tmp_path / "missing.so"))
+    cases.append((["--ruleset", str(rules), "--firmware"], "make -C firmware host"))
+    for extra, words in cases:
+        assert main([*base, *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], err

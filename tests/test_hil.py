@@ -130,7 +130,7 @@ def test_onboard_trained_rule_set_performs(tmp_path, capsys):
     assert m["timing"]["bus"]["node"]["rewards"] == 0, "learning frozen: no rewards sent"
     assert m["performance"] >= 0.8, m["performance"]
     out = capsys.readouterr().out
-    assert "onboard, learning off" in out
+    assert "onboard (python), learning off" in out
 
 
 def test_onboard_learning_on_receives_the_rewards(tmp_path):
@@ -221,10 +221,8 @@ def test_onboard_accuracy_rule_set_performs_as_the_local_frozen_run(tmp_path, ca
     onboard frozen: the same episode as the rule set run frozen here, on the same seed."""
     import zlib
 
-    import numpy as np
-
-    from controllers import from_dict
     from sim2real import load_ruleset, pack_ruleset
+    from sim2real.onboard import build_controller
 
     run_dir, hil_dir, local_dir = tmp_path / "train", tmp_path / "onboard", tmp_path / "local"
     assert main(["run", "light-circle", "--set", "lcs.kind=accuracy", "--cycles", "1000",
@@ -234,15 +232,15 @@ def test_onboard_accuracy_rule_set_performs_as_the_local_frozen_run(tmp_path, ca
     assert rs["modules"]["lcs"]["kind"] == "accuracy" and rs["modules"]["lcs"]["classifiers"]
     assert main(["hil", "light-circle", "--ruleset", str(ruleset), "--seed", "1",
                  "--cycles", "600", "--out", str(hil_dir), "-q"]) == 0  # fmt: skip
-    assert "onboard, learning off" in capsys.readouterr().out
+    assert "onboard (python), learning off" in capsys.readouterr().out
     m = json.loads((hil_dir / "metrics.json").read_text())
     assert m["controller"] == "onboard" and m["hil"]["learning"] is False
     node = m["timing"]["bus"]["node"]
     assert node["decisions"] == 600 and node["rewards"] == 0, "the node decides every move"
     assert m["hil"]["deployed_crc"] == f"0x{zlib.crc32(pack_ruleset(rs)):08x}"
 
-    def frozen(source):
-        ctrl = from_dict(source, np.random.default_rng(1))  # the node seeds it the same way
+    def frozen(source):  # as the node builds it: the onboard semantics, seeded the same way
+        ctrl = build_controller(source, 1)
         ctrl.learning = False
         return ctrl
 

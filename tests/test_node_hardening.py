@@ -440,7 +440,7 @@ def test_a_rebuild_that_raises_faults_and_decide_says_error(sim, images, monkeyp
 
 
 def test_a_decide_that_raises_faults_with_the_motors_stopped(sim, images, monkeypatch):
-    def bad_controller(ruleset, seed=0):
+    def bad_controller(ruleset, seed=0, engine="python"):
         return _BadDecisions()
 
     monkeypatch.setattr(sim2real.receiver, "build_controller", bad_controller)
@@ -630,7 +630,7 @@ def test_decide_answers_busy_until_the_rebuilt_controller_is_in():
     assert rt.decide(1, {"light": 3}).status == DECISIONS["busy"], "busy is not remembered"
     job, done = held.pop()
     done(job(), None)
-    local = controllers.from_dict(rs, np.random.default_rng(9))
+    local = sim2real.onboard.build_controller(rs, 9)  # the onboard semantics, seed 9
     local.learning = False
     for seq, light in enumerate([3, 5, 12, 0, 7, 9, 1, 15], start=2):
         d = rt.decide(seq, {"light": light})

@@ -16,6 +16,8 @@ from hypothesis import strategies as st
 import controllers
 import robot
 from controllers import LCSConfig, ModuleSpec, from_dict
+from controllers.architectures import nearest_direction_exact
+from controllers.onboard_random import OnboardRandom
 from sim2real import (
     CanRobot,
     DeployError,
@@ -235,8 +237,10 @@ def test_deploy_without_a_node_says_so():
 
 
 def _local(blob: bytes, seed: int, learning: bool):
-    """The rule set of ``blob`` run here, as the node runs it (seeded the same way)."""
-    ctrl = from_dict(unpack_ruleset(blob), np.random.default_rng(seed))
+    """The rule set of ``blob`` run here, as the node runs it: the onboard semantics
+    (``OnboardRandom(seed)``, the exact direction rule)."""
+    ctrl = from_dict(unpack_ruleset(blob), OnboardRandom(seed))
+    ctrl.direction = nearest_direction_exact
     ctrl.learning = learning
     return ctrl
 

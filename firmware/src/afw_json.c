@@ -93,6 +93,17 @@ static uint32_t scan_string(const uint8_t *p, uint32_t len, uint32_t i)
     return 0;
 }
 
+/* An object member's key and its colon at i: the index after the colon, or 0. */
+static uint32_t scan_key(const uint8_t *p, uint32_t len, uint32_t i)
+{
+    if (i >= len || p[i] != '"' || (i = scan_string(p, len, i)) == 0)
+        return 0;
+    i = skip_ws(p, len, i);
+    if (i >= len || p[i] != ':')
+        return 0;
+    return i + 1u;
+}
+
 static int lit(const uint8_t *p, uint32_t len, uint32_t i, const char *w, uint32_t *end)
 {
     uint32_t n = 0;
@@ -163,12 +174,8 @@ int afw_json_valid(const uint8_t *p, uint32_t len, unsigned max_depth)
                 depth--;
                 i++;
             } else if (open == '{') {
-                if (i >= len || p[i] != '"' || (i = scan_string(p, len, i)) == 0)
+                if ((i = scan_key(p, len, i)) == 0)
                     return 0;
-                i = skip_ws(p, len, i);
-                if (i >= len || p[i] != ':')
-                    return 0;
-                i++;
                 continue;
             } else {
                 continue;
@@ -189,14 +196,8 @@ int afw_json_valid(const uint8_t *p, uint32_t len, unsigned max_depth)
                 return 0;
             if (p[i] == ',') {
                 i = skip_ws(p, len, i + 1u);
-                if (stack[depth - 1u] == '{') {
-                    if (i >= len || p[i] != '"' || (i = scan_string(p, len, i)) == 0)
-                        return 0;
-                    i = skip_ws(p, len, i);
-                    if (i >= len || p[i] != ':')
-                        return 0;
-                    i++;
-                }
+                if (stack[depth - 1u] == '{' && (i = scan_key(p, len, i)) == 0)
+                    return 0;
                 break; /* a value follows */
             }
             if (p[i] == (stack[depth - 1u] == '{' ? '}' : ']')) {
