@@ -23,7 +23,7 @@ HDR := include/animat_fw.h src/afw_internal.h
 INC := -Iinclude -Isrc
 B ?= build
 
-.PHONY: host sanitize cortex-m4 cortex-m4-size test clean
+.PHONY: host sanitize cortex-m4 cortex-m4-size qemu test clean
 .DEFAULT_GOAL := host
 
 host: $(B)/animat_fw_host $(B)/libanimat_fw.so
@@ -87,3 +87,19 @@ cortex-m4-size:
 	  -o $(B)/m4/probe.elf target/probe.c $(B)/m4/image.c $(SRC)
 	@$(ARM_SIZE) $(B)/m4/probe.elf | awk 'NR==2 {printf "{\"text\": %d, \"data\": %d, \"bss\": %d, ", $$1, $$2, $$3}'
 	@$(ARM_NM) -S -t d $(B)/m4/probe.elf | awk '$$4 == "afw_rt" {printf "\"runtime\": %d}\n", $$2 + 0}'
+
+# The host program for QEMU's mps2-an386 (Cortex-M4) with semihosting for its files,
+# stdin and stdout: the same program and line format as build/animat_fw_host, run with
+#   qemu-system-arm -M mps2-an386 -nographic -monitor none -serial none \
+#     -semihosting-config enable=on,target=native,arg=animat_fw_host,arg=RULES.bin \
+#     -kernel build/m4/animat_fw_host.elf < LINES
+QEMU_FLAGS := -mcpu=cortex-m4 -mthumb -O2 -std=c99 -Wall -Wextra -Werror -Wconversion -ffp-contract=off
+qemu: $(B)/m4/animat_fw_host.elf
+
+$(B)/m4/animat_fw_host.elf: host/main.c target/qemu_start.c target/mps2.ld $(SRC) $(HDR)
+	@command -v $(ARM_CC) >/dev/null 2>&1 || { \
+	  echo "qemu: $(ARM_CC) not found; install gcc-arm-none-eabi and libnewlib-arm-none-eabi" >&2; \
+	  exit 2; }
+	@mkdir -p $(B)/m4
+	$(ARM_CC) $(QEMU_FLAGS) $(DEFS) -DMAX_IMAGE='(1u << 20)' $(INC) --specs=rdimon.specs \
+	  -T target/mps2.ld -Wl,--gc-sections -o $@ target/qemu_start.c host/main.c $(SRC)

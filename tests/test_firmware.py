@@ -501,3 +501,37 @@ def test_hil_firmware_mistakes_are_one_line(tmp_path, capsys, monkeypatch):
         assert main([*base, *extra]) == 2
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and words in err[0], err
+
+
+QEMU = shutil.which("qemu-system-arm")
+
+
+@pytest.mark.firmware
+@pytest.mark.skipif(
+    ARM is None or QEMU is None,
+    reason="the lockstep check under QEMU needs arm-none-eabi-gcc and qemu-system-arm: "
+    "apt-get install gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm",
+)
+def test_lockstep_under_qemu_on_a_cortex_m4(tmp_path):
+    """The host program built for a Cortex-M4 (software double from libgcc) and run on QEMU's
+    mps2-an386 board, files, stdin and stdout by semihosting: the Python reference's lines,
+    12,000 decisions over four architectures and both kinds."""
+    _make("qemu")
+    elf = str(FW / "build" / "m4" / "animat_fw_host.elf")
+    total = 0
+    for k, system in enumerate(["hierarchical-strength", "vectorial-accuracy",
+                                "switch-mixed", "monolithic-accuracy"]):  # fmt: skip
+        blob = trained(system)
+        path = tmp_path / f"{system}.bin"
+        path.write_bytes(blob)
+        stream = random_stream(np.random.default_rng(40 + k), 3000)
+        cmd = [QEMU, "-M", "mps2-an386", "-nographic", "-monitor", "none", "-serial", "none",
+               "-semihosting-config",
+               f"enable=on,target=native,arg=animat_fw_host,arg=--seed,arg={k},arg={path}",
+               "-kernel", elf]  # fmt: skip
+        proc = _run(cmd, _lines(stream), timeout=300)
+        assert proc.returncode == 0, proc.stderr
+        want = [f"{m:04b}" for m in python_motors(blob, k, stream)]
+        assert proc.stdout.split() == want, system
+        total += len(want)
+    assert total >= 10_000

@@ -19,7 +19,9 @@
 #include "animat_fw.h"
 
 #define PROG "animat_fw_host"
+#ifndef MAX_IMAGE
 #define MAX_IMAGE (16u << 20)
+#endif
 #define MAX_LINE 8192
 
 static afw_runtime rt;
