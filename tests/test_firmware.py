@@ -28,7 +28,7 @@ from hypothesis import strategies as st
 
 from contract import MODALITY_WIDTHS
 from controllers.onboard_random import OnboardRandom
-from sim2real.firmware import LineError, onboard_controller, parse_line
+from sim2real.firmware import LineError, load_library, onboard_controller, parse_line
 from sim2real.packing import PackError, pack_ruleset, unpack_ruleset
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,15 +53,7 @@ def _make(target: str) -> None:
 def library() -> ctypes.CDLL:
     """The host build's shared library (the host program is built with it)."""
     _make("host")
-    lib = ctypes.CDLL(str(FW / "build" / "libanimat_fw.so"))
-    lib.afw_runtime_size.restype = ctypes.c_size_t
-    lib.afw_load.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint32,
-                             ctypes.POINTER(ctypes.c_uint32)]  # fmt: skip
-    lib.afw_seed.argtypes = [ctypes.c_void_p, ctypes.c_uint64]
-    lib.afw_decide.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32), ctypes.c_uint32,
-                               ctypes.POINTER(ctypes.c_uint8)]  # fmt: skip
-    lib.afw_reason_name.restype = ctypes.c_char_p
-    return lib
+    return load_library(str(FW / "build" / "libanimat_fw.so"))
 
 
 class Firmware:
