@@ -23,7 +23,7 @@ HDR := include/animat_fw.h src/afw_internal.h
 INC := -Iinclude -Isrc
 B ?= build
 
-.PHONY: host sanitize cortex-m4 cortex-m4-size qemu test clean
+.PHONY: host sanitize cortex-m4 cortex-m4-size qemu node test clean
 .DEFAULT_GOAL := host
 
 host: $(B)/animat_fw_host $(B)/libanimat_fw.so
@@ -103,3 +103,17 @@ $(B)/m4/animat_fw_host.elf: host/main.c target/qemu_start.c target/mps2.ld $(SRC
 	@mkdir -p $(B)/m4
 	$(ARM_CC) $(QEMU_FLAGS) $(DEFS) -DMAX_IMAGE='(1u << 20)' $(INC) --specs=rdimon.specs \
 	  -T target/mps2.ld -Wl,--gc-sections -o $@ target/qemu_start.c host/main.c $(SRC)
+
+# The node loop skeleton (node/afw_node.c) and the frame packing that cantools generates
+# from the DBC into build/gen/ (robot.c, robot.h): build/libanimat_fw_node.so for the tests.
+# PYTHON is a Python with cantools (the repository's .venv when there is one).
+PYTHON ?= $(if $(wildcard ../.venv/bin/python),../.venv/bin/python,python3)
+GEN := $(B)/gen
+node: $(B)/libanimat_fw_node.so
+
+$(GEN)/robot.c $(GEN)/robot.h: ../sim2real/robot.dbc
+	@mkdir -p $(GEN)
+	$(PYTHON) -m cantools generate_c_source $< -o $(GEN)
+
+$(B)/libanimat_fw_node.so: node/afw_node.c node/afw_node.h $(GEN)/robot.c $(GEN)/robot.h $(SRC) $(HDR)
+	$(CC) $(CFLAGS_HOST) $(DEFS) $(INC) -Inode -I$(GEN) -shared -o $@ node/afw_node.c $(GEN)/robot.c $(SRC)

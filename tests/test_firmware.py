@@ -527,3 +527,84 @@ def test_lockstep_under_qemu_on_a_cortex_m4(tmp_path):
         assert proc.stdout.split() == want, system
         total += len(want)
     assert total >= 10_000
+
+
+# ---- the node loop skeleton: frames packed by cantools' generated C ------------------------
+
+
+class _Frame(ctypes.Structure):
+    _fields_ = [("id", ctypes.c_uint32), ("len", ctypes.c_uint8), ("data", ctypes.c_uint8 * 8)]
+
+
+@functools.cache
+def node_library() -> ctypes.CDLL:
+    _make("node")  # generates build/gen/robot.{c,h} from sim2real/robot.dbc, then compiles
+    lib = ctypes.CDLL(str(FW / "build" / "libanimat_fw_node.so"))
+    lib.afw_runtime_size.restype = lib.afw_node_size.restype = ctypes.c_size_t
+    lib.afw_load.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint32,
+                             ctypes.POINTER(ctypes.c_uint32)]  # fmt: skip
+    lib.afw_node_init.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint8, ctypes.c_int]
+    lib.afw_node_sense.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32),
+                                   ctypes.c_uint32]  # fmt: skip
+    lib.afw_node_sensor_frame.argtypes = [ctypes.c_void_p, ctypes.c_uint32,
+                                          ctypes.POINTER(_Frame)]  # fmt: skip
+    lib.afw_node_receive.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Frame),
+                                     ctypes.POINTER(_Frame)]  # fmt: skip
+    return lib
+
+
+def _frame(msg) -> _Frame:
+    f = _Frame(msg.arbitration_id, len(msg.data))
+    for k, b in enumerate(msg.data):
+        f.data[k] = b
+    return f
+
+
+def test_node_skeleton_speaks_the_dbc_and_decides_as_python():
+    """The C node skeleton, its frames packed by the C that cantools generates from
+    robot.dbc: OnboardControl and Decide from the Python protocol go in, its Decision
+    frames decode with the Python protocol to the Python reference's motors, and its
+    SensorMsgs frame is the Python node's, byte for byte (node id 3)."""
+    import can
+
+    from sim2real.protocol import MODALITIES, Protocol
+
+    lib = node_library()
+    proto = Protocol(3)
+    blob = trained("switch-mixed")
+    rt = ctypes.create_string_buffer(lib.afw_runtime_size())
+    image = ctypes.create_string_buffer(blob, len(blob))
+    assert lib.afw_load(rt, image, len(blob), ctypes.byref(ctypes.c_uint32())) == 0
+    node = ctypes.create_string_buffer(lib.afw_node_size())
+    lib.afw_node_init(node, rt, 3, 1)
+    reply = _Frame()
+
+    def ask(seq):
+        rc = lib.afw_node_receive(node, _frame(proto.encode("Decide", Seq=seq)), reply)
+        assert rc == 1
+        msg = can.Message(arbitration_id=reply.id, data=bytes(reply.data[: reply.len]),
+                          is_extended_id=False)  # fmt: skip
+        name, sig = proto.decode(msg, sender="Robot")
+        assert name == "Decision" and sig["Seq"] == seq
+        return sig["Status"], sig["Motor"]
+
+    assert ask(1)[0] == 2  # onboard_off until OnboardControl
+    control = proto.encode("OnboardControl", Enable=1, Learning=0, Seed=77)
+    assert lib.afw_node_receive(node, _frame(control), reply) == 0
+    stream = random_stream(np.random.default_rng(12), 400)
+    want = python_motors(blob, 77, stream)
+    for k, m in enumerate(stream):
+        values = (ctypes.c_uint32 * 10)(*[m[n] for n in MODALITIES_ORDER])
+        lib.afw_node_sense(node, values, 0x3FF)
+        assert ask(k & 0xFF) == (0, want[k]), k
+        out = _Frame()
+        assert lib.afw_node_sensor_frame(node, k, ctypes.byref(out)) == 0
+        sig = {s: m[n] for n, s, _bits in MODALITIES}
+        py = proto.encode("SensorMsgs", **sig, Present=0x3FF, Cycle8=k & 0xFF)
+        assert (out.id, bytes(out.data[: out.len])) == (py.arbitration_id, bytes(py.data))
+    learn = proto.encode("OnboardControl", Enable=1, Learning=1, Seed=77)
+    lib.afw_node_receive(node, _frame(learn), reply)
+    assert ask(9)[0] == 3  # error: the firmware cannot learn yet
+
+
+MODALITIES_ORDER = list(MODALITY_WIDTHS)

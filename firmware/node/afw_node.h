@@ -1,0 +1,64 @@
+/*
+ * afw_node.h - a node loop skeleton around the runtime: the CAN frames a robot's
+ * microcontroller exchanges with the host for onboard decisions, packed and unpacked by the
+ * code that cantools generates from sim2real/robot.dbc (make -C firmware node), so that the
+ * DBC stays the one source of the protocol.
+ *
+ * What it covers: the robot's SensorMsgs publication (from its own sensors' messages),
+ * OnboardControl (execution on or off, learning, the seed) and Decide -> Decision (the
+ * motor message of the latest sensor messages, with the Decision.Status codes). A robot's
+ * firmware calls afw_node_sense with each new reading and hands every received frame to
+ * afw_node_receive, sending the reply it returns. Not covered yet: motor commands and the
+ * watchdog, heartbeats, the deploy transfer (ISO-TP), rewards (learning), the realtime
+ * clock. Frame ids are the DBC's for the node id given (node_id << 5 | command id).
+ */
+#ifndef ANIMAT_FW_NODE_H
+#define ANIMAT_FW_NODE_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "animat_fw.h"
+
+/* Decision.Status (the DBC's value table). */
+#define AFW_STATUS_OK 0u
+#define AFW_STATUS_NO_RULESET 1u
+#define AFW_STATUS_ONBOARD_OFF 2u
+#define AFW_STATUS_ERROR 3u
+
+typedef struct afw_node {
+    afw_runtime *rt;      /* the runtime, loaded (or not: has_ruleset 0) */
+    uint8_t node_id;      /* 0..62 */
+    uint8_t has_ruleset;
+    uint8_t enabled;      /* OnboardControl.Enable */
+    uint8_t learning;     /* OnboardControl.Learning (the firmware cannot learn yet) */
+    uint32_t seed;        /* OnboardControl.Seed */
+    uint32_t values[AFW_N_MODALITIES]; /* the latest sensor messages, by modality code */
+    uint32_t present;     /* bit c: modality c was read */
+} afw_node;
+
+/* One CAN frame: a standard 11-bit id and up to 8 data bytes. */
+typedef struct afw_frame {
+    uint32_t id;
+    uint8_t len;
+    uint8_t data[8];
+} afw_frame;
+
+/* sizeof(afw_node), for bindings (ctypes). */
+size_t afw_node_size(void);
+
+/* A node over rt (has_ruleset: afw_load succeeded on it); execution off, seed 0. */
+void afw_node_init(afw_node *n, afw_runtime *rt, uint8_t node_id, int has_ruleset);
+
+/* The robot's newest sensor messages (values by modality code, present bits). */
+void afw_node_sense(afw_node *n, const uint32_t values[AFW_N_MODALITIES], uint32_t present);
+
+/* The SensorMsgs frame of the newest messages (cycle: its low 8 bits go in Cycle8);
+ * returns 0, or -1 when a value does not fit its signal. */
+int afw_node_sensor_frame(const afw_node *n, uint32_t cycle, afw_frame *out);
+
+/* A frame from the host: 1 when `reply` is to be sent, 0 when none is due (a frame of no
+ * interest, or OnboardControl), -1 for a frame of this node that does not unpack. */
+int afw_node_receive(afw_node *n, const afw_frame *in, afw_frame *reply);
+
+#endif /* ANIMAT_FW_NODE_H */
