@@ -43,8 +43,12 @@ pytestmark = pytest.mark.skipif(
 
 
 def _make(target: str) -> None:
+    # PYTHON: the Python (with cantools) that generates the node's frame packing from the DBC
     proc = subprocess.run(
-        ["make", "-s", "-C", str(FW), target], capture_output=True, text=True, timeout=600
+        ["make", "-s", "-C", str(FW), target, f"PYTHON={sys.executable}"],
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
