@@ -80,25 +80,13 @@ class OnboardRandom:
 
     def random(self, size=None, out: np.ndarray | None = None):
         """Uniforms: one float (no ``size``), or an array of ``size``, or into ``out``."""
-        if out is not None:
-            flat = out.reshape(-1)
-            for k in range(flat.size):
-                flat[k] = self.uniform()
-            return out
-        if size is None:
+        if out is None and size is None:
             return self.uniform()
-        a = np.empty(size)
-        return self.random(out=a)
+        return _fill(np.empty(size) if out is None else out, self.uniform)
 
     def standard_normal(self, size=None):
         """Normals (see the module docstring): one float, or an array of ``size``."""
-        if size is None:
-            return self.normal()
-        a = np.empty(size)
-        flat = a.reshape(-1)
-        for k in range(flat.size):
-            flat[k] = self.normal()
-        return a
+        return self.normal() if size is None else _fill(np.empty(size), self.normal)
 
     def integers(self, low, high=None, size=None):
         """Integers in ``low .. high - 1`` (``0 .. low - 1`` without ``high``)."""
@@ -107,8 +95,11 @@ class OnboardRandom:
             raise ValueError(f"integers: high ({hi}) must exceed low ({lo})")
         if size is None:
             return lo + self.below(hi - lo)
-        a = np.empty(size, np.int64)
-        flat = a.reshape(-1)
-        for k in range(flat.size):
-            flat[k] = lo + self.below(hi - lo)
-        return a
+        return _fill(np.empty(size, np.int64), lambda: lo + self.below(hi - lo))
+
+
+def _fill(a: np.ndarray, draw) -> np.ndarray:
+    """``a`` filled in C order, one ``draw()`` after another (any layout: ``a.flat``)."""
+    for k in range(a.size):
+        a.flat[k] = draw()
+    return a

@@ -21,15 +21,19 @@ just made; read and checked, and ignored while frozen); the answer is one line, 
 
 from __future__ import annotations
 
+import ctypes
 import math
+import os
 from collections.abc import Iterable, Mapping
+from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
+
 from contract import MODALITY_WIDTHS
-from controllers import Controller
-from controllers.architectures import from_dict, nearest_direction_exact
+from controllers import Controller, Decision
+from controllers.architectures import from_dict
 from controllers.learner import DEFAULT_KIND
-from controllers.onboard_random import OnboardRandom
 
 
 class UnsupportedOnboard(ValueError):
@@ -67,9 +71,10 @@ def onboard_controller(ruleset: Mapping[str, Any], seed: int = 0) -> Controller:
         UnsupportedOnboard: for a rule set the firmware cannot run.
         ValueError: for an invalid rule set (naming the field).
     """
+    from sim2real.onboard import build_controller  # the node's own (which imports this)
+
     check_onboard(ruleset)
-    ctrl = from_dict(ruleset, OnboardRandom(seed))
-    ctrl.direction = nearest_direction_exact
+    ctrl = build_controller(ruleset, seed)
     ctrl.learning = False
     return ctrl
 
@@ -167,9 +172,6 @@ _LIBRARIES: dict[str, Any] = {}
 
 def library_path() -> str:
     """Where the firmware's host library is (``ANIMAT_FIRMWARE_LIB`` or the repository's)."""
-    import os
-    from pathlib import Path
-
     env = os.environ.get(LIBRARY_ENV)
     if env:
         return env
@@ -182,9 +184,6 @@ def load_library(path: str | None = None):
     Raises:
         ValueError: when it is not built, saying how to build it.
     """
-    import ctypes
-    import os
-
     path = path or library_path()
     if path in _LIBRARIES:
         return _LIBRARIES[path]
@@ -222,10 +221,6 @@ class FirmwareController(Controller):
     name = "firmware"
 
     def __init__(self, ruleset: Mapping[str, Any], seed: int = 0, library: str | None = None):
-        import ctypes
-
-        import numpy as np
-
         from sim2real.packing import pack_ruleset
 
         check_onboard(ruleset)
@@ -257,11 +252,7 @@ class FirmwareController(Controller):
         if value:
             raise ValueError("onboard learning is not in the firmware yet (run it frozen)")
 
-    def decide(self, messages: Mapping[str, int]):
-        import ctypes
-
-        from controllers import Decision
-
+    def decide(self, messages: Mapping[str, int]) -> Decision:
         present = 0
         for name, v in messages.items():
             code = _MODALITY_CODES.get(name)

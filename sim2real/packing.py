@@ -164,6 +164,7 @@ starts a fresh episode (an accuracy module's clock resumes at its newest time st
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import stat
@@ -909,8 +910,6 @@ def config_numbers(kind: str, config: Any) -> list[float]:
     """A learner config's fields as the runtime block holds them: every field of its
     dataclass, in order, as a float (ints and bools exactly, strings as their choice's
     index)."""
-    import dataclasses
-
     out = []
     for f in dataclasses.fields(_CONFIG_CLASSES[kind]):
         v = getattr(config, f.name)
@@ -923,10 +922,9 @@ def config_numbers(kind: str, config: Any) -> list[float]:
 def runtime_block(ruleset: Mapping[str, Any]) -> bytes:
     """The runtime block of a (valid) rule set: what the firmware needs to run it without
     reading the JSON metadata (format version 3; see the module docstring)."""
-    from controllers.architectures import from_dict
+    from controllers.architectures import EXCITATION_LEVELS, from_dict
 
     names = list(ruleset["modules"])
-    learners = ruleset_from_dict(ruleset, np.random.default_rng(0)).modules
     try:
         ctrl = from_dict(ruleset, np.random.default_rng(0))
         used = [s.name for s in ctrl.specs] + [c for c in [ctrl.coordinator_name] if c]
@@ -938,11 +936,12 @@ def runtime_block(ruleset: Mapping[str, Any]) -> bytes:
     except ValueError:
         runs = False
     if not runs:  # learners of no architecture, or inputs no robot sends: code 0xFF
+        learners = ruleset_from_dict(ruleset, np.random.default_rng(0)).modules
         head = struct.pack("<IBBBBd4d", 0, NO_ARCH, 0xFF, 0, 0, 0.0, 0.0, 0.0, 0.0, 0.0)
         return _block(bytearray(head), ruleset, names, learners)
     coord = ctrl.coordinator_name
     params = ctrl.params
-    levels = params.get("excitation_levels", (0.25, 0.5, 0.75, 1.0))
+    levels = params.get("excitation_levels", EXCITATION_LEVELS)
     out = bytearray(
         struct.pack(
             "<IBBBBd4d",
@@ -960,7 +959,7 @@ def runtime_block(ruleset: Mapping[str, Any]) -> bytes:
         for modality, bits in spec.inputs:
             rec += bytes([MODALITY_CODES[modality], bits])
         out += rec.ljust(BLOCK_LAYOUT_RECORD, b"\0")
-    return _block(out, ruleset, names, learners)
+    return _block(out, ruleset, names, ctrl.learners)  # every table is one of them
 
 
 def _block(out: bytearray, ruleset: Mapping[str, Any], names: list[str], learners) -> bytes:

@@ -543,10 +543,8 @@ class _Frame(ctypes.Structure):
 @functools.cache
 def node_library() -> ctypes.CDLL:
     _make("node")  # generates build/gen/robot.{c,h} from sim2real/robot.dbc, then compiles
-    lib = ctypes.CDLL(str(FW / "build" / "libanimat_fw_node.so"))
-    lib.afw_runtime_size.restype = lib.afw_node_size.restype = ctypes.c_size_t
-    lib.afw_load.argtypes = [ctypes.c_void_p, ctypes.c_char_p, ctypes.c_uint32,
-                             ctypes.POINTER(ctypes.c_uint32)]  # fmt: skip
+    lib = load_library(str(FW / "build" / "libanimat_fw_node.so"))  # the runtime's bindings
+    lib.afw_node_size.restype = ctypes.c_size_t
     lib.afw_node_init.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_uint8, ctypes.c_int]
     lib.afw_node_sense.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32),
                                    ctypes.c_uint32]  # fmt: skip

@@ -79,8 +79,9 @@ def test_the_exact_direction_rule_agrees_with_the_arctangent_off_the_boundaries(
     vy = 2.603218874814671
     vx = 1.078288563773865
     assert abs(vx / vy - t) < 1e-15
-    assert nearest_direction_exact(vx, vy) == (0 << 1 | 1 if vx <= t * vy else 1 << 1 | 1)
-    assert nearest_direction(vx, vy) != nearest_direction_exact(vx, vy)
+    assert vx <= t * vy  # on the north side of the boundary by the documented comparison
+    assert nearest_direction_exact(vx, vy) == 0b0001  # N, move
+    assert nearest_direction(vx, vy) == 0b0011  # the arctangent rounds it to NE
 
 
 def _hier(kind="strength"):

@@ -15,9 +15,7 @@ from hypothesis import strategies as st
 
 import controllers
 import robot
-from controllers import LCSConfig, ModuleSpec, from_dict
-from controllers.architectures import nearest_direction_exact
-from controllers.onboard_random import OnboardRandom
+from controllers import LCSConfig, ModuleSpec
 from sim2real import (
     CanRobot,
     DeployError,
@@ -28,7 +26,7 @@ from sim2real import (
     pack_ruleset,
     unpack_ruleset,
 )
-from sim2real.onboard import OnboardRuntime, RewardOutcome, RewardRefused
+from sim2real.onboard import OnboardRuntime, RewardOutcome, RewardRefused, build_controller
 from sim2real.packing import HEADER_SIZE, binary_crc
 from sim2real.protocol import ALL_MODULES, REASONS, Protocol
 from sim2real.testing import no_open_buses, unique_channel, wait_until  # noqa: F401
@@ -239,8 +237,7 @@ def test_deploy_without_a_node_says_so():
 def _local(blob: bytes, seed: int, learning: bool):
     """The rule set of ``blob`` run here, as the node runs it: the onboard semantics
     (``OnboardRandom(seed)``, the exact direction rule)."""
-    ctrl = from_dict(unpack_ruleset(blob), OnboardRandom(seed))
-    ctrl.direction = nearest_direction_exact
+    ctrl = build_controller(unpack_ruleset(blob), seed)
     ctrl.learning = learning
     return ctrl
 
