@@ -703,7 +703,9 @@ class ClassifierSystem(Learner):
         check_keys(st, "state", ("cycle", "ga_clock", "learning", "pending", "action_set"),
                    ("experience",))  # fmt: skip
         cycle = check_int(st["cycle"], "state.cycle", 0, 2**62)  # the kernels' int64
-        ga_clock = check_int(st["ga_clock"], "state.ga_clock", 0, cfg.ga_period)
+        # with the GA off (ga_replace 0) the clock counts on past the period, harmlessly
+        top = cfg.ga_period if cfg.ga_replace else 2**62
+        ga_clock = check_int(st["ga_clock"], "state.ga_clock", 0, top)
         if not isinstance(st["learning"], bool):
             raise ValueError("state.learning: must be true or false")
         pending = st["pending"]

@@ -645,7 +645,10 @@ class XCSClassifierSystem(Learner):
                 raise ValueError(f"state.{key}: must be true or false")
         msg = check_int(st["message"], "state.message", -1, self._cmask)
         action = check_int(st["action"], "state.action", -1, cfg.actions_used - 1)
-        matched = check_int(st["matched"], "state.matched", 0, n)
+        # |[M]| when the last action was chosen: a GA or covering since may have deleted
+        # some of those classifiers, so it is bounded by the population, not by n
+        matched = check_int(st["matched"], "state.matched", 0,
+                            max(n, cfg.population_size + cfg.actions_used))  # fmt: skip
         aset = st["action_set"]
         if not isinstance(aset, list):
             raise ValueError("state.action_set: must be a list of classifier indices")

@@ -827,3 +827,16 @@ def test_config_is_immutable():
     assert dataclasses.replace(cfg, bid_noise=0.5).bid_noise == 0.5
     with pytest.raises(ValueError, match="bid_noise"):
         dataclasses.replace(cfg, bid_noise=-1.0)
+
+
+def test_a_learner_without_a_ga_reloads_after_more_cycles_than_its_period():
+    # ga_replace 0: the GA never runs and its clock counts on past ga_period
+    cfg = LCSConfig(population_size=30, ga_replace=0, ga_period=5)
+    lcs = ClassifierSystem(cfg, np.random.default_rng(0))
+    for t in range(40):
+        lcs.step([t % 16])
+        lcs.reward(1.0)
+    saved = lcs.to_dict()
+    assert saved["state"]["ga_clock"] > cfg.ga_period
+    again = ClassifierSystem.from_dict(saved, np.random.default_rng(1))
+    assert again.to_dict() == saved
