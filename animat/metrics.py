@@ -13,6 +13,15 @@ the ceiling, distances and danger, collected by a hook.
   ``performance / ceiling`` is how close a learner came to what its inputs allow. Where the
   controllers read distance codes (two lights), ``ceiling_without_distance`` is the same
   over the direction messages alone: what the distance codes are worth.
+- **switches_per_100**: for a controller that names the module in control each cycle
+  (switch, tinbergen), the changes of the module in control (the governing behaviour of the
+  controller; "none in control" counts as one) per 100 cycles of the evaluation window.
+- **centers** (tinbergen): every center, its ``name``, ``level``, ``parents`` and the
+  cycle it was ``created_at`` (0: given by the preset).
+- **novel** (a predator that appears late, ``predator.appear_at``): the ``first_cycle`` it
+  is in the arena, the cycle its stimulus first reached the sensors (``first_sensed``),
+  and each behaviour's performance ``before`` it (over as many cycles as the
+  evaluation window, ending at its appearance) and ``after`` (the evaluation window).
 """
 
 from __future__ import annotations
@@ -71,6 +80,12 @@ def ceiling(tuples: Sequence[tuple[int, ...]], masks: Sequence[int]) -> float | 
     return round(best / len(masks), 6)
 
 
+def switches_per_100(in_control: Sequence[str | None]) -> float:
+    """Changes of the module in control between consecutive cycles, per 100 cycles."""
+    changes = sum(a != b for a, b in zip(in_control, in_control[1:], strict=False))
+    return round(100.0 * changes / len(in_control), 4)
+
+
 class EpisodeMetrics(Hook):
     """Collects the per-cycle judgements and computes the run's metrics.
 
@@ -91,6 +106,9 @@ class EpisodeMetrics(Hook):
         self.modules: dict[str, list[tuple[int, bool]]] = {}
         self.tuples: list[tuple[int, ...]] = []
         self.masks: list[int] = []
+        self.in_control: list[str | None] = [None] * cycles
+        self.first_sensed: int | None = None  # a late predator's first cycle on the sensors
+        self.names_control = False
         self.done = 0
 
     def on_start(self, info: EpisodeInfo) -> None:
@@ -110,6 +128,11 @@ class EpisodeMetrics(Hook):
         j = record.judgement
         self.correct[t] = j.correct
         self.governed[t] = j.behaviour
+        if self.first_sensed is None and record.seen.get("predator"):
+            self.first_sensed = record.cycle
+        self.in_control[t] = ic = record.decision.in_control
+        if ic is not None:
+            self.names_control = True
         scene = record.scene
         rx, ry = scene.robot_after
         after = scene.sources_after
@@ -119,8 +142,8 @@ class EpisodeMetrics(Hook):
         if self.danger_r is not None:
             hx, hy = after["heat"]
             self.danger[t] = math.hypot(hx - rx, hy - ry) < self.danger_r
-        for name, ok in j.modules.items():
-            self.modules[name].append((t, ok))
+        for name, ok in j.modules.items():  # modules (and the complete model's centers)
+            self.modules.setdefault(name, []).append((t, ok))
         if t >= self.start and j.behaviour:
             seen = record.seen
             self.tuples.append(tuple(seen[m] for m in self.reads))
@@ -164,6 +187,23 @@ class EpisodeMetrics(Hook):
             m["danger_rate"] = round(float(np.mean(self.danger[start:n])), 6)
         if cfg.food.enabled:
             m["meals"] = info.robot.meals
+        if self.names_control and n - start >= 2:
+            m["switches_per_100"] = switches_per_100(self.in_control[start:n])
+        describe = getattr(info.controller, "describe_centers", None)
+        if describe is not None:
+            m["centers"] = describe()
+        appear = cfg.predator.appear_at if cfg.predator.enabled else 0
+        if appear and n > appear:  # a novel stimulus: the behaviours before and after it
+            w = n - start
+            m["novel"] = {
+                "stimulus": "predator",
+                "first_cycle": info.offset + appear + 1,
+                "first_sensed": self.first_sensed,
+                "before": {b: window_performance(correct[:appear], governed[:appear],
+                                                 max(0, appear - w), b)
+                           for b in info.task.names},
+                "after": dict(m["behaviours"]),
+            }  # fmt: skip
         if self.modules and cfg.training.rewards == "modules":
             m["modules"] = {
                 name: (

@@ -18,6 +18,8 @@ from controllers import ModuleSpec
 from controllers.architectures import ARCHITECTURES, EXCITATION_LEVELS
 from controllers.learner_config import CONFIG_CLASSES as KINDS
 from controllers.learner_config import LearnerConfig, learner_settings
+from controllers.tinbergen import DEFAULTS as TINBERGEN
+from controllers.tinbergen import centers_from_params
 from robot.config import ConfigError, check_choice, check_range, override
 from robot.worlds import WorldConfig, world_config
 
@@ -31,18 +33,56 @@ class ArchConfig:
     """The controller's architecture.
 
     Attributes:
-        name: ``monolithic``, ``vectorial``, ``hierarchical`` or ``switch``. The modules
-            follow from the world: one per stimulus (light, light_b, danger for heat, food,
-            predator); monolithic has one LCS reading all of them.
-        stay_below: vectorial/hierarchical: a summed (averaged) move shorter than this is
-            "stay" (none: the architecture's own, ``controllers.architectures.STAY_BELOW``).
+        name: ``monolithic``, ``vectorial``, ``hierarchical``, ``switch`` or ``tinbergen``
+            (the complete model's instinct centers). The modules follow from the world: one
+            per stimulus (light, light_b, danger for heat, food, predator); monolithic has
+            one LCS reading all of them.
+        stay_below: vectorial/hierarchical/tinbergen: a summed (averaged) move shorter than
+            this is "stay" (none: the architecture's own, ``controllers.architectures.
+            STAY_BELOW``; tinbergen 0.3).
         excitation_levels: hierarchical: a module's excitation for the coordinator's 2-bit
             codes 00, 01, 10, 11.
+        centers: tinbergen: the centers above the modules, ``default`` (the world's
+            hierarchy: :func:`tinbergen_centers`) or ``NAME:CHILD,CHILD;NAME:CHILD,...``
+            (children before parents; a child may have several parents).
+        motivations: tinbergen: ``MODULE:MODALITY,...``, a motivation message per module
+            (``food:hunger``, where the robot publishes it: ``sensors.hunger_bits``); the
+            default, ``default``, is ``food:hunger`` where the world has both; ``none``.
+        release_threshold: tinbergen: a center is released when its activation reaches
+            this (0: the releasing mechanisms are off, released whenever above 0).
+        release_hysteresis: tinbergen: a released center stays released down to
+            ``release_threshold - release_hysteresis``.
+        inhibition: tinbergen: the weight of the inhibition a released center sends its
+            same-level neighbours (times its activation).
+        stimulus_gain: tinbergen: the excitation of a present stimulus.
+        motivation_gain: tinbergen: the excitation of a full motivation.
+        parent_gain: tinbergen: the scale of a parent's signals to its children.
+        parent_levels: tinbergen: a parent's signal for its 2-bit codes 00, 01, 10, 11, in
+            [-1, 1] (negative: inhibition).
+        associate: tinbergen: association's window (cycles; 0: off): two same-level
+            centers without a common ancestor released together on ``associate_threshold``
+            of the window's cycles get a common center above them.
+        associate_threshold: tinbergen: the fraction of the window (0.2).
+        unknown: tinbergen: modules (``predator``, ``food,predator``) the hand-given
+            hierarchy lacks: the controller starts without them and creates a center for
+            each the first cycle its stimulus appears (extendibility; "" none).
     """
 
     name: str = "monolithic"
     stay_below: float | None = None
     excitation_levels: tuple[float, float, float, float] = EXCITATION_LEVELS
+    centers: str = "default"
+    motivations: str = "default"
+    release_threshold: float = TINBERGEN["release_threshold"]
+    release_hysteresis: float = TINBERGEN["release_hysteresis"]
+    inhibition: float = TINBERGEN["inhibition"]
+    stimulus_gain: float = TINBERGEN["stimulus_gain"]
+    motivation_gain: float = TINBERGEN["motivation_gain"]
+    parent_gain: float = TINBERGEN["parent_gain"]
+    parent_levels: tuple[float, float, float, float] = TINBERGEN["parent_levels"]
+    associate: int = TINBERGEN["associate"]
+    associate_threshold: float = TINBERGEN["associate_threshold"]
+    unknown: str = ""
 
     def __post_init__(self):
         check_choice("arch", "name", self.name, ARCHITECTURES)
@@ -52,6 +92,144 @@ class ArchConfig:
             raise ConfigError("arch.excitation_levels takes 4 numbers in [0, 1]")
         for v in self.excitation_levels:
             check_range("arch", "excitation_levels", v, 0, 1)
+        for key in ("release_threshold", "release_hysteresis", "inhibition", "stimulus_gain",
+                    "parent_gain"):  # fmt: skip
+            check_range("arch", key, getattr(self, key), 0, 100)
+        check_range("arch", "motivation_gain", self.motivation_gain, -100, 100)
+        if len(self.parent_levels) != 4:
+            raise ConfigError("arch.parent_levels takes 4 numbers in [-1, 1]")
+        for v in self.parent_levels:
+            check_range("arch", "parent_levels", v, -1, 1)
+        check_range("arch", "associate", self.associate, 0, 10**6, whole="cycles")
+        check_range("arch", "associate_threshold", self.associate_threshold, 0, 1)
+        parse_centers(self.centers)
+        parse_motivations(self.motivations)
+        if not isinstance(self.unknown, str):
+            raise ConfigError(f"arch.unknown takes module names, e.g. predator; got "
+                              f"{self.unknown!r}")  # fmt: skip
+
+    @property
+    def unknown_modules(self) -> list[str]:
+        """``unknown`` as a list of module names."""
+        return [m.strip() for m in self.unknown.split(",") if m.strip()]
+
+
+def parse_centers(text: str) -> list[dict[str, Any]] | None:
+    """``arch.centers``: None for ``default``, [] for ``none``, else ``[{"name",
+    "children"}]``."""
+    if not isinstance(text, str):
+        raise ConfigError(f"arch.centers takes default, none or NAME:CHILD,CHILD;..., got {text!r}")
+    if text.strip() == "default":
+        return None
+    if text.strip() == "none":
+        return []
+    out = []
+    for part in text.split(";"):
+        name, sep, kids = part.partition(":")
+        children = [c.strip() for c in kids.split(",") if c.strip()]
+        if not sep or not name.strip() or len(children) < 2:
+            raise ConfigError(
+                f"arch.centers: {part!r} is not NAME:CHILD,CHILD (a center over two or more "
+                "modules or centers), e.g. survive:predator,light;forage:food,light;"
+                "drive:survive,forage"
+            )
+        out.append({"name": name.strip(), "children": children})
+    return out
+
+
+def parse_motivations(text: str) -> dict[str, str] | None:
+    """``arch.motivations``: None for ``default``, else ``{module: modality}``."""
+    if not isinstance(text, str):
+        raise ConfigError(f"arch.motivations takes default, none or MODULE:MODALITY,..., "
+                          f"got {text!r}")  # fmt: skip
+    text = text.strip()
+    if text == "default":
+        return None
+    if text == "none":
+        return {}
+    out = {}
+    for part in text.split(","):
+        module, sep, modality = part.partition(":")
+        if not sep or not module.strip() or not modality.strip():
+            raise ConfigError(
+                f"arch.motivations: {part!r} is not MODULE:MODALITY (e.g. food:hunger)"
+            )
+        out[module.strip()] = modality.strip()
+    return out
+
+
+def tinbergen_centers(modules: Sequence[str]) -> list[dict[str, Any]]:
+    """The default hierarchy above a world's modules.
+
+    - light, food and predator (Rob2, ``three``): ``survive`` over predator and light,
+      ``forage`` over food and light, ``drive`` over both (three levels; light has two
+      parents);
+    - with heat too (``danger``): ``survive`` over predator, danger and light;
+    - any other world: one center, ``drive``, over all its modules (two levels; none for
+      a single module).
+    """
+    have = set(modules)
+    if len(modules) < 2:
+        return []
+    if {"light", "food", "predator"} <= have:
+        threats = [m for m in modules if m in ("predator", "danger")]
+        return [
+            {"name": "survive", "children": [*threats, "light"]},
+            {"name": "forage", "children": ["food", "light"]},
+            {"name": "drive", "children": ["survive", "forage"]},
+        ]
+    return [{"name": "drive", "children": list(modules)}]
+
+
+def arch_params(cfg: RunConfig) -> dict[str, Any]:
+    """The architecture's ``params`` (its rule set's ``layout.params``) from the config."""
+    a = cfg.arch
+    params: dict[str, Any] = {"excitation_levels": list(a.excitation_levels)}
+    if a.stay_below is not None:
+        params["stay_below"] = a.stay_below
+    if a.name != "tinbergen":
+        return params
+    every = stimulus_modules(cfg)
+    unknown = a.unknown_modules
+    missing = [m for m in unknown if m not in {s.name for s in every}]
+    if missing:
+        raise ConfigError(f"arch.unknown: no module {missing} in this world (modules: "
+                          f"{', '.join(s.name for s in every)})")  # fmt: skip
+    modules = [m.name for m in every if m.name not in unknown]
+    centers = parse_centers(a.centers)
+    wanted = parse_motivations(a.motivations)
+    if wanted is None:
+        wanted = {"food": "hunger"} if "food" in modules and cfg.sensors.hunger_bits else {}
+    motivations = {}
+    for module, modality in wanted.items():
+        if module not in modules:
+            raise ConfigError(f"arch.motivations: no module {module!r} in this world "
+                              f"(modules: {', '.join(modules)})")  # fmt: skip
+        if modality != "hunger":
+            raise ConfigError(f"arch.motivations: the robot's motivation messages are hunger "
+                              f"(sensors.hunger_bits), got {modality!r}")  # fmt: skip
+        if not (cfg.food.enabled and cfg.sensors.hunger_bits):
+            raise ConfigError(
+                "arch.motivations names hunger, which the robot publishes only "
+                "in a world with food and --set sensors.hunger_bits=2 (1-8)"
+            )
+        motivations[module] = [modality, cfg.sensors.hunger_bits]
+    params.pop("excitation_levels")
+    params.update(
+        centers=centers if centers is not None else tinbergen_centers(modules),
+        motivations=motivations,
+        release_threshold=a.release_threshold,
+        release_hysteresis=a.release_hysteresis,
+        inhibition=a.inhibition,
+        stimulus_gain=a.stimulus_gain,
+        motivation_gain=a.motivation_gain,
+        parent_gain=a.parent_gain,
+        parent_levels=list(a.parent_levels),
+        associate=a.associate,
+        associate_threshold=a.associate_threshold,
+        candidates=[m.to_dict() for m in every if m.name in unknown],
+    )
+    return params
 
 
 @dataclass(frozen=True)
@@ -138,9 +316,17 @@ class RunConfig(WorldConfig):
 
     def __post_init__(self):
         super().__post_init__()
-        for arch in ("switch", "hierarchical"):
+        for arch in ("switch", "hierarchical", "tinbergen"):
             if self.arch.name == arch and len(stimulus_modules(self)) < 2:
                 raise ConfigError(f"arch.name={arch} needs a world with at least two stimuli")
+        if self.arch.name == "tinbergen":  # the centers and motivations fit the world
+            params = arch_params(self)
+            try:
+                centers_from_params(params["centers"],
+                                    [m.name for m in module_specs(self, "tinbergen")])  # fmt: skip
+            except ValueError as exc:
+                raise ConfigError(f"arch.centers: {exc}".replace("layout.params.centers", "")
+                                  .replace(": : ", ": ")) from None  # fmt: skip
         if self.training.phase1_cycles and self.arch.name == "monolithic":
             raise ConfigError("training.phase1_cycles (two-phase) needs modules, not monolithic")
 
@@ -172,6 +358,9 @@ def module_specs(world: WorldConfig, architecture: str) -> list[ModuleSpec]:
     mods = stimulus_modules(world)
     if architecture == "monolithic":
         return [ModuleSpec("lcs", tuple(i for m in mods for i in m.inputs), "")]
+    if architecture == "tinbergen":  # without those it is to discover (arch.unknown)
+        unknown = getattr(getattr(world, "arch", None), "unknown_modules", [])
+        return [m for m in mods if m.name not in unknown]
     return mods
 
 
@@ -377,6 +566,12 @@ _SMALL_COORD = Learners(
     strength=dict(population_size=60, p_wildcard=0.33),
     accuracy=dict(_ROBOT_XCS, population_size=400, payoff_range=1.5),
 )
+# The complete model's centers: a strength LCS of 150 rules (three-tinbergen, tuning seeds
+# 0-3: 60 rules 0.967, 150 rules 0.977; accuracy centers of 200 or 400 classifiers 0.94).
+_CENTERS = Learners(
+    strength=dict(population_size=150, p_wildcard=0.33),
+    accuracy=dict(_ROBOT_XCS, population_size=400, payoff_range=1.5),
+)
 # Heat and light: a larger coordinator (its payoffs include the heat pain, up to 2 more).
 _COORD = Learners(
     strength=dict(population_size=200, p_wildcard=0.33),
@@ -428,6 +623,25 @@ PRESETS: dict[str, Preset] = {
                42000, dict(arch=ArchConfig(name="switch"),
                            training=TrainingConfig(phase1_cycles=30000, phase2_cycles=0),
                            lcs=_PHASE1_MODULES, coordinator=_SMALL_COORD)),
+        Preset("three-tinbergen", "three",
+               "Rob2: the complete model: light, food and predator centers, the centers above "
+               "grown by association; hunger as motivation",
+               42000, dict(arch=ArchConfig(name="tinbergen", centers="none", associate=500),
+                           training=TrainingConfig(rewards="modules"), lcs=_MODULES,
+                           coordinator=_CENTERS, sensors=dict(hunger_bits=2))),
+        Preset("four-tinbergen", "four",
+               "Rob2: the complete model with heat too: survive over predator, heat and "
+               "light, forage over food and light, drive over both",
+               42000, dict(arch=ArchConfig(name="tinbergen", associate=500),
+                           training=TrainingConfig(rewards="modules"), lcs=_MODULES,
+                           coordinator=_CENTERS, sensors=dict(hunger_bits=2))),
+        Preset("novel-tinbergen", "three",
+               "Rob2: the complete model meets a predator it has no center for at cycle "
+               "20,000 and grows one",
+               30000, dict(arch=ArchConfig(name="tinbergen", unknown="predator", associate=500),
+                           training=TrainingConfig(rewards="modules"), lcs=_MODULES,
+                           coordinator=_CENTERS, sensors=dict(hunger_bits=2),
+                           predator=dict(appear_at=20000))),
     )
 }  # fmt: skip
 

@@ -182,6 +182,15 @@ EXPERIMENTS: tuple[Experiment, ...] = (
         ("training.phase1_cycles=3000",),
         block=1000,
     ),
+    # the complete model (section IV-A), beyond the paper's experiments
+    Experiment("three-tinbergen", "three-tinbergen", block=1000),
+    Experiment(
+        "three-tinbergen-norelease", "three-tinbergen", ("arch.release_threshold=0",), block=1000
+    ),  # fmt: skip
+    Experiment("three-tinbergen-given", "three-tinbergen", ("arch.centers=default",), block=1000),
+    Experiment("novel-tinbergen", "novel-tinbergen", block=500),
+    Experiment("four-tinbergen", "four-tinbergen", block=1000),
+    Experiment("four-switch", "four-tinbergen", ("arch.name=switch",), block=1000),
 )
 _BY_KEY = {e.key: e for e in EXPERIMENTS}
 
@@ -204,7 +213,12 @@ def _behaviour_blocks(correct, governed, name, block) -> list[float | None]:
 
 
 #: Config keys counted in cycles, scaled with ``--scale``.
-SCALED_KEYS = ("training.freeze_at", "training.phase1_cycles", "light.switch_cycle")
+SCALED_KEYS = (
+    "training.freeze_at",
+    "training.phase1_cycles",
+    "light.switch_cycle",
+    "predator.appear_at",
+)
 
 
 def scaled_sets(exp: Experiment, scale: float) -> tuple[list[str], int, int]:
@@ -222,6 +236,7 @@ def scaled_sets(exp: Experiment, scale: float) -> tuple[list[str], int, int]:
         "training.freeze_at": cfg.training.freeze_at,
         "training.phase1_cycles": cfg.training.phase1_cycles,
         "light.switch_cycle": cfg.light.switch_cycle,
+        "predator.appear_at": cfg.predator.appear_at,
     }
     given = {x.split("=")[0]: int(x.split("=")[1]) for x in sets if x.split("=")[0] in defaults}
     sets = [x for x in sets if x.split("=")[0] not in defaults]
@@ -262,7 +277,8 @@ def run_one(exp: Experiment, seed: int, scale: float) -> dict[str, Any]:
         "dist_eval": round(float(np.nanmean(res.distance[start:])), 5),
         "wall_s": round(time.perf_counter() - t0, 3),
     }
-    for k in ("mean_distance_first_100", "mean_distance_last_100", "danger_rate", "meals"):
+    for k in ("mean_distance_first_100", "mean_distance_last_100", "danger_rate", "meals",
+              "switches_per_100", "novel", "centers"):  # fmt: skip
         if k in m:
             out[k] = m[k]
     names = sorted({g for g in res.behaviour if g})
@@ -605,6 +621,61 @@ def _switch_vs_monolithic(runs: Runs) -> Outcome:
     )
 
 
+def _means(runs: Runs, key: str, field_: str = "performance") -> float:
+    v = _clean(runs.values(key, field_))
+    return float(v.mean()) if v.size else math.nan
+
+
+def _complete_vs_two_phase(runs: Runs) -> Outcome:
+    a = runs.values("three-tinbergen", "performance")
+    b = runs.values("three-switch-two-phase", "performance")
+    ok = _means(runs, "three-tinbergen") >= _means(runs, "three-switch-two-phase")
+    return Outcome(
+        f"complete model {_fmt(a)}, two-phase switch {_fmt(b)}, complete - two-phase "
+        f"{_fmt_diff(paired(a, b))}",
+        "yes" if ok else "no",
+    )
+
+
+def _release(runs: Runs) -> Outcome:
+    on, off = "three-tinbergen", "three-tinbergen-norelease"
+    s_on, s_off = runs.values(on, "switches_per_100"), runs.values(off, "switches_per_100")
+    p_on, p_off = runs.values(on, "performance"), runs.values(off, "performance")
+    cut = 1 - _means(runs, on, "switches_per_100") / _means(runs, off, "switches_per_100")
+    loss = _means(runs, off) - _means(runs, on)
+    return Outcome(
+        f"switches per 100 cycles: with the releasing mechanisms {_fmt(s_on, 2)}, without "
+        f"{_fmt(s_off, 2)} (cut {100 * cut:.0f} %); performance {_fmt(p_on)} against "
+        f"{_fmt(p_off)}",
+        "yes" if cut >= 0.5 and loss <= 0.01 else "no",
+    )
+
+
+def _novel(runs: Runs) -> Outcome:
+    rs = runs.by_exp["novel-tinbergen"]
+    delay, new, lost = [], [], []
+    for r in rs:
+        nv, grown = r.get("novel") or {}, {c["name"]: c for c in r.get("centers") or []}
+        sensed = nv.get("first_sensed")
+        made = grown.get(nv.get("stimulus", ""), {}).get("created_at")
+        delay.append(None if sensed is None or not made else made - sensed)
+        new.append(nv.get("after", {}).get("predator"))
+        before, after = nv.get("before", {}), nv.get("after", {})
+        drops = [before[b] - after[b] for b in ("light", "food")
+                 if before.get(b) is not None and after.get(b) is not None]  # fmt: skip
+        lost.append(max(drops) if drops else None)
+    new_mean, lost_mean = (float(np.mean(v)) if (v := _clean(x)).size else math.nan
+                           for x in (new, lost))  # fmt: skip
+    ok = (all(d is not None and 0 <= d <= 100 for d in delay)  # every seed
+          and new_mean >= 0.8 and lost_mean <= 0.05)  # the means over seeds  # fmt: skip
+    return Outcome(
+        f"cycles from the predator's first sensing to its center: {_fmt(delay, 0)}; predator "
+        f"performance in the evaluation window {_fmt(new)}; the largest loss of light or food "
+        f"against the window before it appeared {_fmt(lost)}",
+        "yes" if ok else "no",
+    )
+
+
 #: The claims, in the report's order.
 CLAIMS: tuple[Claim, ...] = (
     Claim("light-circle", "Fig. 11: good after 250 cycles, learned after 900",
@@ -654,6 +725,25 @@ CLAIMS: tuple[Claim, ...] = (
           "Figs. 20-21: the switch (black box) is a little lower than the monolithic",
           "monolithic above the black-box switch (paired)",
           ("three-monolithic", "three-switch"), _switch_vs_monolithic),
+    Claim("complete-vs-two-phase",
+          "IV-A: the complete model (characteristics 4-6, 9, 11 added to the 1993 system's)",
+          "three-tinbergen's mean performance >= three-switch-two-phase's, same cycles",
+          ("three-tinbergen", "three-switch-two-phase"), _complete_vs_two_phase),
+    Claim("complete-release",
+          "IV-A, 5: innate releasing mechanisms serve \"to eliminate chaotic behavior\"",
+          "switches of the module in control per 100 cycles cut by >= 50 % against "
+          "arch.release_threshold=0, performance not lower by more than 0.01",
+          ("three-tinbergen", "three-tinbergen-norelease"), _release),
+    Claim("complete-novel",
+          "IV-A, extendibility: a new classifier system for a novel situation",
+          "a center for the late predator within 100 cycles of its first sensing (every seed); "
+          "predator >= 0.8 in the evaluation window, light and food lose <= 0.05 (means)",
+          ("novel-tinbergen",), _novel),
+    Claim("complete-four", "IV-A: a second level of coordination over four behaviours",
+          "four-tinbergen above the switch over the same four behaviours (paired)",
+          ("four-tinbergen", "four-switch"),
+          _compare("four-tinbergen", "four-switch", "performance", ("complete model", "switch"),
+                   higher)),
 )  # fmt: skip
 
 
@@ -709,7 +799,8 @@ def _behaviour_runs(runs: list[dict], name: str) -> list[dict]:
 
 
 def figures(runs: Runs, out_dir: str) -> list[str]:
-    """Redraw Figs. 11, 13, 18 (both two-lights readings), 20, 21 and 22 as PNG files."""
+    """Redraw Figs. 11, 13, 18 (both two-lights readings), 20, 21 and 22 as PNG files, and
+    the complete model's (``complete_three.png``, ``complete_novel.png``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -773,6 +864,29 @@ def figures(runs: Runs, out_dir: str) -> list[str]:
         if "three-switch" in by:
             _band(ax, by["three-switch"], "perf_curve", "black-box switch", color="C7")
         save(fig, "fig22.png", "Fig. 22: two-phase reward policy", "cycle", "performance")
+    if "three-tinbergen" in by:
+        fig, ax = plt.subplots(figsize=(6, 3.6))
+        _band(ax, by["three-tinbergen"], "perf_curve", "complete model", color="k")
+        if "three-tinbergen-norelease" in by:
+            _band(ax, by["three-tinbergen-norelease"], "perf_curve",
+                  "complete model, releasing off", color="C7")  # fmt: skip
+        if "three-switch-two-phase" in by:
+            _band(ax, by["three-switch-two-phase"], "perf_curve", "two-phase switch", "offset",
+                  color="C0")  # fmt: skip
+        save(fig, "complete_three.png", "The complete model, three behaviours", "cycle",
+             "performance")  # fmt: skip
+    if "novel-tinbergen" in by:
+        fig, ax = plt.subplots(figsize=(6, 3.6))
+        rs = by["novel-tinbergen"]
+        for beh, c in (("predator", "C3"), ("light", "C1"), ("food", "C2")):
+            br = _behaviour_runs(rs, beh)
+            if br:
+                _band(ax, br, "bc", beh, color=c)
+        first = (rs[0].get("novel") or {}).get("first_cycle")
+        if first:
+            ax.axvline(first, color="k", linestyle=":", label="the predator enters")
+        save(fig, "complete_novel.png", "The complete model meets a predator", "cycle",
+             "performance")  # fmt: skip
     return made
 
 

@@ -36,7 +36,14 @@ from animat.episode_csv import EpisodeCsv
 from animat.files import check_folder, write_json
 from animat.metrics import EpisodeMetrics
 from animat.oracle import OracleController
-from animat.presets import RunConfig, get_preset, module_specs, randomized, resolve
+from animat.presets import (
+    RunConfig,
+    arch_params,
+    get_preset,
+    module_specs,
+    randomized,
+    resolve,
+)
 from animat.progress import ProgressBar
 from animat.tasks import Scene, Task, make_task
 from controllers import Controller, FixedController, RandomController, architectures
@@ -47,9 +54,7 @@ from robot.sim import SimRobot
 
 def build_controller(cfg: RunConfig, rng: np.random.Generator) -> Controller:
     """The preset's architecture of classifier systems, fresh."""
-    params: dict[str, Any] = {"excitation_levels": list(cfg.arch.excitation_levels)}
-    if cfg.arch.stay_below is not None:
-        params["stay_below"] = cfg.arch.stay_below
+    params = arch_params(cfg)
     return architectures.build(
         cfg.arch.name,
         module_specs(cfg, cfg.arch.name),
@@ -101,8 +106,11 @@ class EpisodeResult:
 
 
 def controller_reads(cfg: RunConfig) -> tuple[str, ...]:
-    """Every modality the preset's controllers read (the monolithic LCS reads them all)."""
-    return tuple(m for m, _ in module_specs(cfg, "monolithic")[0].inputs)
+    """Every modality the preset's controllers read (the monolithic LCS reads them all;
+    the complete model its motivations too, e.g. ``hunger``)."""
+    reads = tuple(m for m, _ in module_specs(cfg, "monolithic")[0].inputs)
+    motivations = arch_params(cfg).get("motivations", {})
+    return reads + tuple(dict.fromkeys(m for m, _ in motivations.values() if m not in reads))
 
 
 def ruleset_made_for(preset: str, cfg: RunConfig) -> dict[str, Any]:

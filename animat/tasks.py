@@ -463,8 +463,19 @@ class Task:
         on, not only inside the danger radius). The robot's position after the proposal is
         predicted as one step in the proposed direction (the proposal may not be the move
         performed).
+
+        ``behaviour`` may name several, ``"predator|light"`` (the complete model's center
+        over those modules, proposing its subtree's move): the first of them, in the task's
+        priority order, that is active judges it (none active: correct, payoff 0).
         """
-        b = self.judges[behaviour]
+        if "|" in behaviour:  # a center's subtree: the first active of its behaviours
+            names = behaviour.split("|")
+            b = next((x for x in self.behaviours if x.name in names
+                      and x.active(scene, self.cfg)), None)  # fmt: skip
+            if b is None:
+                return True, 0.0
+        else:
+            b = self.judges[behaviour]
         predicted = self.predicted(motor, scene)
         ok = b.correct(motor, predicted, self.cfg)
         return ok, b.payoff(ok, motor, predicted, self.cfg)

@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 
 from contract import STAY, motor_message, motor_vector
-from controllers.base import Controller, Decision, ModuleSpec, Proposal
+from controllers.base import Controller, Decision, ModuleSpec, Proposal, check_payoff_names
 from controllers.learner import Learner, make_learner, sized
 from controllers.ruleset import RuleSet, ruleset_from_dict, ruleset_to_dict
 
@@ -125,6 +125,8 @@ class Architecture(Controller):
     name = "lcs"
     architecture = "architecture"
     coordinator_name: str | None = None
+    #: The keys of the architecture's ``layout.params``.
+    param_keys: tuple[str, ...] = ("stay_below", "excitation_levels")
     reports_telemetry = True
     #: How a summed or averaged move maps back to one of the 8 directions
     #: (:func:`nearest_direction`; the onboard runtime sets :func:`nearest_direction_exact`).
@@ -238,11 +240,7 @@ class Architecture(Controller):
         move was not performed) or per learner (a mapping: each judged on its own)."""
         acted = self.last.acted
         if isinstance(payoff, Mapping):
-            unknown = set(payoff) - set(self.learners)
-            if unknown:
-                raise ValueError(
-                    f"payoff for unknown learner(s) {sorted(unknown)}; has {list(self.learners)}"
-                )
+            check_payoff_names(payoff, list(self.learners))
             for name, p in payoff.items():
                 if name in acted:
                     self.learners[name].reward(p)
@@ -417,11 +415,16 @@ def _levels(value: Any) -> tuple[float, float, float, float]:
     return levels  # type: ignore[return-value]
 
 
+# The complete model builds on Architecture (it lives in its own module).
+from controllers.tinbergen import Tinbergen, centers_from_params  # noqa: E402
+from controllers.tinbergen import build_learners as build_tinbergen_learners  # noqa: E402
+
 ARCHITECTURES: dict[str, type[Architecture]] = {
     "monolithic": Monolithic,
     "vectorial": Vectorial,
     "hierarchical": Hierarchical,
     "switch": Switch,
+    "tinbergen": Tinbergen,
 }
 
 
@@ -437,13 +440,16 @@ def build(
     """Build an architecture with fresh learners.
 
     Args:
-        architecture: ``monolithic``, ``vectorial``, ``hierarchical`` or ``switch``.
+        architecture: ``monolithic``, ``vectorial``, ``hierarchical``, ``switch`` or
+            ``tinbergen`` (:mod:`controllers.tinbergen`; its ``params`` name the centers).
         specs: the modules (a monolithic architecture takes exactly one).
         base: the modules' learner config, either kind (``LCSConfig`` or ``XCSConfig``);
             bit widths are set from each module's inputs.
         rng: seeds one child generator per learner, in module order, the coordinator last.
-        coordinator: the coordinator's or switch's learner config (default: ``base``).
-        params: architecture parameters (``stay_below``, ``excitation_levels``).
+        coordinator: the coordinator's or switch's learner config (default: ``base``);
+            tinbergen: every higher center's.
+        params: architecture parameters (``stay_below``, ``excitation_levels``; tinbergen:
+            :data:`controllers.tinbergen.PARAM_KEYS`).
         backend: the learners' backend (``numba``/``numpy``/None).
     """
     if architecture not in ARCHITECTURES:
@@ -454,6 +460,11 @@ def build(
     specs = tuple(specs)
     if architecture == "monolithic" and len(specs) != 1:
         raise ValueError("a monolithic architecture has exactly one module")
+    if cls is Tinbergen:
+        learners, growth = build_tinbergen_learners(
+            specs, params or {}, base, coordinator or base, rng, backend
+        )
+        return Tinbergen(specs, learners, params, growth)
     seeds = rng.spawn(len(specs) + 1)
     learners = {
         s.name: make_learner(sized(base, s.bits, 4), seeds[k], backend=backend)
@@ -482,9 +493,8 @@ def from_dict(
     return from_ruleset(rs)
 
 
-#: The keys of a rule set's ``layout`` and of its ``params``.
+#: The keys of a rule set's ``layout``.
 LAYOUT_KEYS = ("modules", "coordinator", "params")
-PARAM_KEYS = ("stay_below", "excitation_levels")
 
 
 def from_ruleset(rs: RuleSet) -> Architecture:
@@ -522,15 +532,19 @@ def from_ruleset(rs: RuleSet) -> Architecture:
     missing = [s.name for s in specs if s.name not in rs.modules]
     if cls.coordinator_name and cls.coordinator_name not in rs.modules:
         missing.append(cls.coordinator_name)
-    if missing:
-        raise ValueError(f"modules: missing {missing} named in the layout")
     params = layout.get("params") or {}
     if not isinstance(params, Mapping):
         raise ValueError("layout.params: must be an object")
-    unknown = [k for k in params if k not in PARAM_KEYS]
+    if cls is Tinbergen:
+        centers = centers_from_params(params.get("centers", []), [s.name for s in specs])
+        missing += [c.name for c in centers if c.name not in rs.modules]
+    if missing:
+        raise ValueError(f"modules: missing {missing} named in the layout")
+    unknown = [k for k in params if k not in cls.param_keys]
     if unknown:
         raise ValueError(
-            f"layout.params: unknown key(s) {unknown}; the parameters are {', '.join(PARAM_KEYS)}"
+            f"layout.params: unknown key(s) {unknown}; the parameters are "
+            f"{', '.join(cls.param_keys)}"
         )
     return cls(specs, rs.modules, params)
 

@@ -98,6 +98,13 @@ class Decision:
     overruled: tuple[str, ...] = ()
 
 
+def check_payoff_names(payoff: Mapping[str, float], names: Sequence[str]) -> None:
+    """``ValueError`` naming the learners of a per-learner payoff that are not ``names``."""
+    unknown = set(payoff) - set(names)
+    if unknown:
+        raise ValueError(f"payoff for unknown learner(s) {sorted(unknown)}; has {list(names)}")
+
+
 class Controller(ABC):
     """One robot brain. Subclasses implement :meth:`decide`; learning ones also :meth:`reward`.
 

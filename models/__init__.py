@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 
 MODELS_DIR = os.path.dirname(os.path.abspath(__file__))
-BUILTIN = ("rob1", "rob2", "arena", "rob1_diff", "rob2_diff")
+BUILTIN = ("rob1", "rob2", "rob2h", "arena", "rob1_diff", "rob2_diff", "rob2h_diff")
 
 
 class ModelError(ValueError):
@@ -24,6 +24,7 @@ def model_path(name: str) -> str:
     path = os.path.abspath(os.path.expanduser(name))
     if not os.path.isfile(path):
         raise ModelError(
-            f"MJCF file not found: {name} (use robot.model=rob1, rob2 or a path to an .xml file)"
+            f"MJCF file not found: {name} (use robot.model=rob1, rob2, rob2h or a path to an "
+            ".xml file)"
         )
     return path

@@ -227,6 +227,10 @@ def random_place(
     return best
 
 
+#: Where a predator that has not appeared yet waits (m, on both axes): far outside the arena.
+AWAY = 100.0
+
+
 class PredatorMover:
     """Chases the robot at ``speed`` when within ``chase_radius``, else wanders at half speed.
 
@@ -247,6 +251,9 @@ class PredatorMover:
         self.x, self.y = self.cfg.x, self.cfg.y
         self.heading = float(rng.uniform(0, 2 * math.pi))
         self.catches = 0
+        self.t = 0
+        if self.cfg.appear_at:  # it waits outside the arena until its cycle comes
+            return AWAY, AWAY
         return self.x, self.y
 
     def position(self) -> tuple[float, float]:
@@ -254,6 +261,11 @@ class PredatorMover:
 
     def step(self, dt: float, robot: tuple[float, float]) -> tuple[float, float]:
         cfg = self.cfg
+        self.t += 1
+        if self.t < cfg.appear_at:
+            return AWAY, AWAY
+        if self.t == cfg.appear_at:  # it enters the arena at its start position
+            return self.x, self.y
         dx, dy = robot[0] - self.x, robot[1] - self.y
         d = math.hypot(dx, dy)
         if d < cfg.catch_radius:

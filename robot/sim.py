@@ -697,6 +697,10 @@ class SimRobot(RobotInterface):
         internal = {}
         if wc.food.enabled:
             internal = {"hunger": self.hunger, "hungry": 1.0 if self.hungry else 0.0}
+            if cfg.hunger_bits:  # the hunger level as a message (a motivation)
+                top = (1 << cfg.hunger_bits) - 1
+                msgs["hunger"] = min(top, int(self.hunger * (1 << cfg.hunger_bits)))
+                widths["hunger"] = cfg.hunger_bits
         raw["compass"] = (heading,)
         msgs = self._corrupt.messages(msgs, widths)
         return Observation(self.cycle, msgs, widths, raw, internal)

@@ -108,7 +108,7 @@ def build_world(cfg: WorldConfig) -> BuiltWorld:
 
     diff = cfg.robot.body == "diff"
     name = cfg.robot.model
-    if diff and name in ("rob1", "rob2"):
+    if diff and name in ("rob1", "rob2", "rob2h"):
         name += "_diff"
     path = model_path(name)
     robot = _load(path)

@@ -8,7 +8,7 @@ key (``light.radius=0.8``, see :func:`robot.config.override`).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from robot.config import ConfigError, check_choice, check_range
 
@@ -54,7 +54,8 @@ class BodyConfig:
     """The robot body.
 
     Attributes:
-        model: ``rob1``, ``rob2`` or a path to an MJCF file defining the same named sites,
+        model: ``rob1``, ``rob2``, ``rob2h`` (Rob2 with Rob1's heat sensors, for the
+            ``four`` world) or a path to an MJCF file defining the same named sites,
             joints, actuators and sensors (see models/common/chassis.xml).
         speed: robot speed in m/s along any of the 8 directions (0.2 m/s = 0.02 m a cycle).
         x, y: start position in metres.
@@ -65,7 +66,7 @@ class BodyConfig:
             it never turns) or ``diff`` (differential drive: the same chassis and sensors on
             a free joint, two driven wheels and two frictionless casters; the motor layer
             turns it toward the commanded direction, then drives; see :class:`MotorConfig`).
-            ``rob1`` and ``rob2`` have both bodies (models/rob1_diff.xml, rob2_diff.xml).
+            ``rob1``, ``rob2`` and ``rob2h`` have both bodies (models/rob1_diff.xml, ...).
     """
 
     model: str = "rob1"
@@ -254,6 +255,9 @@ class PredatorConfig:
         catch_radius: at this distance it has caught the robot and retreats to a random
             place at least 1.5 m away.
         power: source power (intensity scale).
+        appear_at: the predator enters the arena (at ``x``, ``y``) only after this many
+            cycles; until then it waits far outside it (at ``AWAY`` = 100 m, where nothing
+            senses it and no task judges it). 0: there from the start.
     """
 
     enabled: bool = False
@@ -264,6 +268,7 @@ class PredatorConfig:
     sense_range: float = 1.0
     catch_radius: float = 0.2
     power: float = 1.0
+    appear_at: int = 0
 
     def __post_init__(self):
         check_range("predator", "x", self.x)
@@ -273,6 +278,7 @@ class PredatorConfig:
         check_range("predator", "sense_range", self.sense_range, 0, 50, lo_open=True)
         check_range("predator", "catch_radius", self.catch_radius, 0, 5)
         check_range("predator", "power", self.power, 0, lo_open=True)
+        check_range("predator", "appear_at", self.appear_at, 0, whole="cycles")
 
 
 @dataclass(frozen=True)
@@ -301,6 +307,10 @@ class SensorConfig:
             heading east). No effect on the holonomic body, whose faces never turn.
         delay_steps: the sensor layer reads the world as it was this many physics steps
             before the end of the cycle (robot pose; sources as they were then); 0: now.
+        hunger_bits: Rob2 (a world with food): publish the robot's hunger as the message
+            ``hunger`` of this many bits, the level ``min(2**bits - 1, floor(hunger *
+            2**bits))`` (a motivation for the ``tinbergen`` architecture); 0 (default): not
+            published.
 
     Sensor realism (:class:`robot.sensors.Corruptor`; every key 0 = off, the default, and
     an off feature draws no random number). The suggested values are a datasheet's figure
@@ -368,6 +378,7 @@ class SensorConfig:
     dropout_prob: float = 0.0
     frame: str = "absolute"
     delay_steps: int = 0
+    hunger_bits: int = 0
 
     def __post_init__(self):
         check_range("sensors", "light_threshold", self.light_threshold, 0, lo_open=True)
@@ -399,6 +410,7 @@ class SensorConfig:
         check_range("sensors", "light_bits", self.light_bits, 0, 24, whole="bits")
         check_range("sensors", "light_full_scale", self.light_full_scale, 0, lo_open=True)
         check_range("sensors", "dropout_prob", self.dropout_prob, 0, 1)
+        check_range("sensors", "hunger_bits", self.hunger_bits, 0, 8, whole="bits")
 
 
 @dataclass(frozen=True)
@@ -544,6 +556,12 @@ def _three() -> WorldConfig:
     )
 
 
+def _four() -> WorldConfig:
+    # Rob2's three behaviours plus the heat of heat-light, on the light's circular path.
+    return replace(_three(), robot=BodyConfig(model="rob2h"),
+                   heat=HeatConfig(enabled=True, x=0.0, y=1.2))  # fmt: skip
+
+
 #: Named worlds (the worlds the presets use). ``robot.make(name)`` builds one.
 WORLDS: dict[str, Callable[[], WorldConfig]] = {
     "light-circle": _light_circle,
@@ -553,6 +571,7 @@ WORLDS: dict[str, Callable[[], WorldConfig]] = {
     "heat-light": _heat_light,
     "two-lights": _two_lights,
     "three": _three,
+    "four": _four,
 }
 
 

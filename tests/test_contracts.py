@@ -98,10 +98,11 @@ def test_every_preset_runs_and_repeats(tmp_path, preset, controller):
         kinds = {n: m["kind"] for n, m in rs["modules"].items()}
         want = "accuracy" if "lcs.kind=accuracy" in sets else "strength"
         coord = rs["layout"]["coordinator"]
-        assert all(k == want for n, k in kinds.items() if n != coord), kinds
-        if coord is not None:
-            cwant = "accuracy" if "coordinator.kind=accuracy" in sets else "strength"
-            assert kinds[coord] == cwant, kinds
+        # the coordinator, or the complete model's centers above the modules
+        coords = {coord} | {c["name"] for c in rs["layout"]["params"].get("centers", [])}
+        assert all(k == want for n, k in kinds.items() if n not in coords), kinds
+        cwant = "accuracy" if "coordinator.kind=accuracy" in sets else "strength"
+        assert all(kinds[c] == cwant for c in coords if c is not None), kinds
 
 
 class Boom(Controller):

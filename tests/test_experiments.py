@@ -28,8 +28,13 @@ CONTRACT = [
 ]  # fmt: skip
 
 
+#: The complete model's presets (issue 13), beyond the paper's experiments.
+COMPLETE_MODEL = ["three-tinbergen", "four-tinbergen", "novel-tinbergen"]
+
+
 def test_every_contract_preset_exists():
-    assert sorted(PRESETS) == sorted(CONTRACT)
+    assert sorted(PRESETS) == sorted(CONTRACT + COMPLETE_MODEL)
+    assert {PRESETS[n].config().arch.name for n in COMPLETE_MODEL} == {"tinbergen"}
     arch = {n: PRESETS[n].config().arch.name for n in CONTRACT}
     assert arch["two-lights-vectorial"] == "vectorial"
     assert arch["two-lights-hierarchical"] == arch["heat-light"] == "hierarchical"
@@ -161,7 +166,9 @@ def test_reproduce_pipeline_small(tmp_path):
     a, b = data["runs"]["light-circle"][0]["eval_window"]
     assert (a, b) == (41, 50)  # 50 cycles at this scale
     assert f"over cycles {a}-{b}" in report  # the window of the scaled runs, not 800-1000
-    assert set(data["runs"]) == set(keys) | {"three-switch-two-phase-short", "three-monolithic"}
+    # the claims' companions (complete-vs-two-phase compares three-tinbergen with two-phase)
+    assert set(data["runs"]) == set(keys) | {"three-switch-two-phase-short", "three-monolithic",
+                                             "three-tinbergen"}  # fmt: skip
     assert len(data["runs"]["light-circle"]) == 2
     assert all(r["ceiling"] is not None for rs in data["runs"].values() for r in rs)
     for fig in ("fig11.png", "fig13.png", "fig21.png", "fig22.png"):
@@ -173,7 +180,28 @@ def test_reproduce_pipeline_small(tmp_path):
 
 
 def test_experiments_cover_every_preset():
-    assert {e.preset for e in EXPERIMENTS} == set(CONTRACT)
+    assert {e.preset for e in EXPERIMENTS} == set(CONTRACT + COMPLETE_MODEL)
+
+
+def test_reproduce_reports_the_complete_model(tmp_path):
+    keys = ["three-tinbergen", "novel-tinbergen", "four-switch"]
+    res = reproduce(seeds=1, out_dir=str(tmp_path), jobs=1, scale=0.03, only=keys, log=None)
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert set(data["runs"]) >= {
+        "three-tinbergen-norelease",
+        "three-switch-two-phase",
+        "four-tinbergen",
+    }  # the claims' companions
+    novel = data["runs"]["novel-tinbergen"][0]
+    assert novel["novel"]["first_cycle"] == 601  # appear_at 20,000 scaled by 0.03, plus 1
+    assert novel["cycles"] == 900 and "centers" in novel
+    assert data["runs"]["three-tinbergen"][0]["switches_per_100"] >= 0
+    rows = {c["id"]: c for c in res["claims"]}
+    for cid in ("complete-vs-two-phase", "complete-release", "complete-novel", "complete-four"):
+        assert rows[cid]["verdict"] in ("yes", "no", "inconclusive"), rows[cid]
+    assert "switches per 100 cycles" in rows["complete-release"]["ours"]
+    for fig in ("complete_three.png", "complete_novel.png"):
+        assert (tmp_path / fig).read_bytes()[:4] == b"\x89PNG"
 
 
 # ------------------------------------------------------------------ full length (slow)

@@ -33,6 +33,7 @@ IDS = {
     "animat/HeatLight-v0": ("heat-light", "heat-light"),
     "animat/TwoLights-v0": ("two-lights", "two-lights-monolithic"),
     "animat/Three-v0": ("three", "three-monolithic"),
+    "animat/Four-v0": ("four", "four-tinbergen"),
 }
 
 # The README's examples ("Gymnasium environment"), run as written by the tests below.

@@ -1,0 +1,572 @@
+"""The complete model's architecture: Tinbergen's instinct centers (paper section IV-A).
+
+A hierarchy of *centers*, each a classifier system of either kind. The lowest level's
+centers (the *leaves*) are the behaviour modules, each on its own stimulus, as in the other
+architectures; the centers above (*higher centers*) coordinate their children. A center
+may have several parents (characteristic 11). Each cycle, from the top level down
+(``docs/architecture.md``, "The complete model"):
+
+1. **Stimulus.** A leaf's stimulus ``s`` is 1 when its stimulus field is not ``0000``
+   (the other architectures' "active"), else 0; a higher center's is 1 when any leaf below
+   it is stimulated.
+2. **Excitation** ``E = stimulus_gain * s + motivation_gain * M + sum of the parents'
+   signals``. ``M`` in [0, 1] is the center's motivation, read from the robot's internal
+   state as a message (Rob2's ``hunger`` level, ``M = value / (2**bits - 1)``; 0 for a
+   center without one). A parent's signal to a child is ``parent_gain`` times the level
+   (``parent_levels``) its 2-bit code for that child names: positive levels excite,
+   negative ones inhibit.
+3. **Inhibition** (competition, characteristic 6): ``I = inhibition * sum of max(A', 0)``
+   over the same level's other centers that were *released* on the previous cycle and are
+   still stimulated, ``A'`` their activation then (a center whose stimulus has gone stops
+   inhibiting at once). The **activational status** is ``A = E - I``.
+4. **Release** (the innate releasing mechanism, characteristic 5): a stimulated center is
+   released when ``A >= release_threshold``, and stays released while
+   ``A >= release_threshold - release_hysteresis`` (hysteresis: once released, a center
+   is not dropped for a dip of its activation); one without its stimulus never is. With
+   ``release_threshold`` 0 the releasing mechanisms are off: a stimulated center is
+   released whenever ``A > 0``.
+5. **Higher levels learn.** A released higher center with at least two stimulated
+   leaves below it (a conflict to settle) steps its learner on the stimulus bits of the
+   leaves below it (its receptive field, in leaf order) and answers one 2-bit code per
+   child; the codes are its signals to its children this cycle (0 otherwise). It
+   proposes its *subtree's move*, the activation-weighted average of the released leaves
+   below it (as in 6), judged under per-module rewards by the first active behaviour of
+   its leaves (``Proposal.behaviour`` ``"predator|light"``); a black-box payoff pays it
+   for the performed move.
+6. **The move** (characteristic 8): every stimulated leaf steps its learner and proposes a
+   move (so that under per-module rewards each learns from its own behaviour, released or
+   not); the performed move is the activation-weighted average of the *released* leaves'
+   proposed direction vectors, mapped to the nearest direction ("stay" when shorter than
+   ``stay_below``, or when no leaf is released). The released leaf with the largest
+   weight is the one *in control*; stimulated leaves that were not released are
+   *overruled* (a black-box payoff reaches them with ``executed=False``).
+
+**Growth** (characteristic 4 and extendibility), when the controller was built fresh
+(:class:`Growth`; a loaded rule set keeps its centers):
+
+- **Association** (``associate`` = a window of W cycles, 0: off): over the last W cycles,
+  the controller counts for each pair of same-level centers the cycles in which both were
+  released, unless a center already covers the leaves below both (a common ancestor, or
+  one of the two itself: that one is adopted as their coordinator, nothing is made).
+  When a pair's count reaches ``associate_threshold * W``, a center is created above the
+  two, named after the leaves below it (``light+food``); it learns from then on, as every
+  center does, and the counts start again.
+- **Extendibility** (``candidates``: modules the robot can sense but no center handles):
+  the first cycle a candidate's stimulus is present, it becomes a new leaf with a fresh
+  learner, under a new center over it and the hierarchy's top centers (or lone leaves),
+  named after the leaves below it; the others keep what they learned.
+
+Each center's ``created_at`` is the controller's cycle it was created in (0: given).
+
+The centers above the leaves travel in the rule set's ``layout.params.centers`` (``[{"name",
+"children"}]``, children before parents), the motivations in ``layout.params.motivations``
+(``{leaf: [modality, bits]}``).
+"""
+
+from __future__ import annotations
+
+import collections
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from contract import STAY, motor_vector
+from controllers.architectures import Architecture, _message
+from controllers.base import Decision, ModuleSpec, Proposal
+from controllers.learner import Learner, make_learner, sized
+
+#: Defaults of the numeric parameters (``arch.*`` keys of a run's config).
+DEFAULTS: dict[str, Any] = {
+    "release_threshold": 0.5,
+    "release_hysteresis": 0.25,
+    "inhibition": 0.5,
+    "stimulus_gain": 1.0,
+    "motivation_gain": 1.0,
+    "parent_gain": 2.0,
+    "parent_levels": (-1.0, 0.0, 0.5, 1.0),
+    "stay_below": 0.3,
+    "associate": 0,
+    "associate_threshold": 0.2,
+}
+#: The keys of a tinbergen layout's ``params``.
+PARAM_KEYS = (*DEFAULTS, "centers", "motivations", "candidates")
+#: The most children a higher center may have (its answer is 2 bits per child).
+MAX_CHILDREN = 8
+
+
+@dataclass(frozen=True)
+class Center:
+    """A center above the leaves: its name, its children (centers or leaves) and level."""
+
+    name: str
+    children: tuple[str, ...]
+    level: int = 2
+
+
+def centers_from_params(value: Any, leaves: Sequence[str]) -> tuple[Center, ...]:
+    """Read ``layout.params.centers``: higher centers, each after its children.
+
+    Raises:
+        ValueError: naming the bad entry.
+    """
+    if not isinstance(value, list | tuple):
+        raise ValueError(
+            "layout.params.centers: takes a list of centers above the leaves, e.g. "
+            '[{"name": "root", "children": ["light", "food"]}] (or [] for none)'
+        )
+    level = {leaf: 1 for leaf in leaves}
+    out: list[Center] = []
+    for k, c in enumerate(value):
+        where = f"layout.params.centers[{k}]"
+        if not isinstance(c, Mapping) or set(c) - {"name", "children", "level"}:
+            raise ValueError(f"{where}: takes name and children, got {c!r}")
+        name, children = c.get("name"), c.get("children")
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"{where}.name: must be a non-empty string, got {name!r}")
+        if name in level:
+            raise ValueError(f"{where}.name: {name!r} is used twice (center names are unique)")
+        if (not isinstance(children, list | tuple) or not 2 <= len(children) <= MAX_CHILDREN
+                or not all(isinstance(ch, str) for ch in children)):  # fmt: skip
+            raise ValueError(
+                f"{where}.children: takes 2 to {MAX_CHILDREN} center names, got {children!r}"
+            )
+        if len(set(children)) != len(children):
+            raise ValueError(f"{where}.children: names a child twice: {list(children)}")
+        unknown = [ch for ch in children if ch not in level]
+        if unknown:
+            raise ValueError(
+                f"{where}.children: {unknown} are not leaves or centers listed before it "
+                f"(leaves: {list(leaves)}; list a center after its children)"
+            )
+        lv = 1 + max(level[ch] for ch in children)
+        if "level" in c and c["level"] != lv:
+            raise ValueError(f"{where}.level: {name!r} lies on level {lv}, got {c['level']!r}")
+        level[name] = lv
+        out.append(Center(name, tuple(children), lv))
+    return tuple(out)
+
+
+def _number(params: Mapping[str, Any], key: str, lo: float, hi: float) -> float:
+    v = params.get(key, DEFAULTS[key])
+    if isinstance(v, bool) or not isinstance(v, int | float) or not lo <= v <= hi:
+        raise ValueError(f"layout.params.{key}: takes a number in [{lo:g}, {hi:g}], got {v!r}")
+    return float(v)
+
+
+class Tinbergen(Architecture):
+    """Instinct centers with excitation, inhibition, release and motivation (module doc).
+
+    Args:
+        specs: the leaves (behaviour modules), in order.
+        learners: one learner per leaf and per higher center, by name.
+        params: the layout's parameters: ``centers``, ``motivations``, the numbers of
+            :data:`DEFAULTS` and the growth keys (``associate``, ``associate_threshold``,
+            ``candidates``).
+        growth: what new centers are made of (:class:`Growth`); without it (a loaded rule
+            set) the hierarchy does not grow.
+    """
+
+    architecture = "tinbergen"
+    param_keys = PARAM_KEYS
+
+    def __init__(self, specs, learners, params=None, growth: Growth | None = None):
+        params = dict(params or {})
+        leaves = [s.name for s in specs]
+        self.centers = centers_from_params(params.get("centers", []), leaves)
+        higher = {c.name: learners.get(c.name) for c in self.centers}
+        missing = [n for n, lr in higher.items() if lr is None]
+        if missing:
+            raise ValueError(f"no learner for center(s) {missing}")
+        super().__init__(specs, {n: learners[n] for n in leaves}, params)
+        for c in self.centers:
+            self._check_center_learner(c, higher[c.name], leaves)
+            self.learners[c.name] = higher[c.name]
+        p = self.params
+        self.threshold = _number(p, "release_threshold", 0.0, 100.0)
+        self.hysteresis = _number(p, "release_hysteresis", 0.0, 100.0)
+        self.inhibition = _number(p, "inhibition", 0.0, 100.0)
+        self.stimulus_gain = _number(p, "stimulus_gain", 0.0, 100.0)
+        self.motivation_gain = _number(p, "motivation_gain", -100.0, 100.0)
+        self.parent_gain = _number(p, "parent_gain", 0.0, 100.0)
+        self.stay_below = _number(p, "stay_below", 0.0, 2.0)
+        self.associate = int(_number(p, "associate", 0, 10**6))
+        self.associate_threshold = _number(p, "associate_threshold", 0.0, 1.0)
+        levels = p.get("parent_levels", DEFAULTS["parent_levels"])
+        try:
+            self.parent_levels = tuple(float(v) for v in levels)
+        except (TypeError, ValueError):
+            self.parent_levels = ()
+        if len(self.parent_levels) != 4 or not all(-1 <= v <= 1 for v in self.parent_levels):
+            raise ValueError(
+                "layout.params.parent_levels: takes 4 numbers in [-1, 1] (one per 2-bit "
+                f"code; negative inhibits), got {levels!r}"
+            )
+        for key in DEFAULTS:
+            value = getattr(self, {"release_threshold": "threshold",
+                                   "release_hysteresis": "hysteresis"}.get(key, key))  # fmt: skip
+            p[key] = list(value) if isinstance(value, tuple) else value
+        self.motivations = self._motivations(p.get("motivations") or {}, leaves)
+        p["motivations"] = {k: [m, b] for k, (m, b) in self.motivations.items()}
+        cands = p.get("candidates") or []
+        if not isinstance(cands, list | tuple):
+            raise ValueError("layout.params.candidates: takes a list of modules")
+        self.candidates = [ModuleSpec.from_dict(c) for c in cands]
+        clash = [c.name for c in self.candidates if c.name in leaves]
+        if clash:
+            raise ValueError(f"layout.params.candidates: {clash} are leaves already")
+        p["candidates"] = [c.to_dict() for c in self.candidates]
+        self.growth = growth
+        #: When each center was created (controller cycles; 0: given).
+        self.created_at = dict.fromkeys((*leaves, *(c.name for c in self.centers)), 0)
+        self.cycle = 0
+        self._together: collections.deque[tuple[str, ...]] = collections.deque()
+        self._pairs: collections.Counter[tuple[str, str]] = collections.Counter()
+        self._rebuild()
+        self.reset_state()
+
+    def _check_center_learner(self, c: Center, learner: Any, leaves: Sequence[str]) -> None:
+        field_bits = len(self.receptive_field(c.name, leaves, self.centers))
+        cfg = learner.config
+        if cfg.condition_bits != field_bits or cfg.action_bits != 2 * len(c.children):
+            raise ValueError(
+                f"center {c.name!r} reads the {field_bits} stimulus bits of the leaves "
+                f"below it and answers {2 * len(c.children)} bits (2 per child); its "
+                f"learner has condition_bits={cfg.condition_bits}, "
+                f"action_bits={cfg.action_bits}"
+            )
+
+    def _rebuild(self) -> None:
+        """The structures that follow from the leaves and the centers."""
+        leaves = [s.name for s in self.specs]
+        self.params["centers"] = [{"name": c.name, "children": list(c.children)}
+                                  for c in self.centers]  # fmt: skip
+        self.params["candidates"] = [c.to_dict() for c in self.candidates]
+        self._stimulus_shift = tuple(s.bits - s.inputs[0][1] for s in self.specs)
+        self._names = tuple(leaves)
+        # the evaluation order: levels from the top down, each in layout order
+        self.names = (*leaves, *(c.name for c in self.centers))
+        self.level = {n: 1 for n in leaves} | {c.name: c.level for c in self.centers}
+        self.top = max(self.level.values())
+        self.parents: dict[str, list[tuple[str, int]]] = {n: [] for n in self.names}
+        for c in self.centers:
+            for k, ch in enumerate(c.children):
+                self.parents[ch].append((c.name, k))
+        self.field = {c.name: self.receptive_field(c.name, leaves, self.centers)
+                      for c in self.centers}  # fmt: skip
+        self.by_level = {lv: [n for n in self.names if self.level[n] == lv]
+                         for lv in range(1, self.top + 1)}  # fmt: skip
+        self._leaf_index = {n: k for k, n in enumerate(leaves)}
+        self._center = {c.name: c for c in self.centers}
+        behaviour = {s.name: s.behaviour for s in self.specs}
+        #: What judges a center's proposal under per-module rewards: its leaves' behaviours
+        self._subtree_behaviour = {
+            c: "|".join(b for leaf in self.field[c] if (b := behaviour[leaf])) or ""
+            for c in self.field
+        }
+
+    @staticmethod
+    def receptive_field(name: str, leaves: Sequence[str], centers: Sequence[Center]) -> list[str]:
+        """The leaves below a center, in leaf order (the bits its learner reads)."""
+        kids = {c.name: c.children for c in centers}
+        below: set[str] = set()
+        todo = [name]
+        while todo:
+            n = todo.pop()
+            for ch in kids.get(n, ()):
+                if ch in kids:
+                    todo.append(ch)
+                else:
+                    below.add(ch)
+        return [leaf for leaf in leaves if leaf in below]
+
+    @staticmethod
+    def _motivations(value: Any, leaves: Sequence[str]) -> dict[str, tuple[str, int]]:
+        if not isinstance(value, Mapping):
+            raise ValueError("layout.params.motivations: takes {leaf: [modality, bits]}")
+        out = {}
+        for leaf, spec in value.items():
+            if leaf not in leaves:
+                raise ValueError(
+                    f"layout.params.motivations: {leaf!r} is not a leaf (leaves: {list(leaves)})"
+                )
+            ok = (isinstance(spec, list | tuple) and len(spec) == 2 and isinstance(spec[0], str)
+                  and isinstance(spec[1], int) and not isinstance(spec[1], bool)
+                  and 1 <= spec[1] <= 8)  # fmt: skip
+            if not ok:
+                raise ValueError(
+                    f"layout.params.motivations.{leaf}: takes [modality, bits] with 1 to 8 "
+                    f"bits, e.g. ['hunger', 2]; got {spec!r}"
+                )
+            out[leaf] = (spec[0], spec[1])
+        return out
+
+    # -- state -------------------------------------------------------------------------------
+
+    def reset_state(self) -> None:
+        """Forget the previous cycle's activations, releases and co-activity (a fresh
+        episode)."""
+        self._together.clear()
+        self._pairs.clear()
+        self.activation = dict.fromkeys(self.names, 0.0)
+        self.released = dict.fromkeys(self.names, False)
+        self.excitation_in = dict.fromkeys(self.names, 0.0)
+        self.inhibition_in = dict.fromkeys(self.names, 0.0)
+        self.stimulus = dict.fromkeys(self.names, 0)
+        self.signals: dict[str, tuple[float, ...]] = {}
+
+    def reset(self) -> None:
+        super().reset()
+        self.reset_state()
+
+    # -- one cycle ---------------------------------------------------------------------------
+
+    def _decide(self, messages: Mapping[str, int]) -> Decision:
+        self.cycle += 1
+        if self.candidates and self.growth is not None:
+            self._extend(messages)
+        leaf_msgs: dict[str, int] = {}
+        stim = dict.fromkeys(self.names, 0)
+        for s, shift in zip(self.specs, self._stimulus_shift, strict=True):
+            msg = _message(messages, s.inputs)
+            leaf_msgs[s.name] = msg
+            stim[s.name] = int((msg >> shift) != 0)
+        for c in self.centers:  # children first: a center's stimulus is any leaf below it
+            stim[c.name] = int(any(stim[leaf] for leaf in self.field[c.name]))
+        motivation = {}
+        for leaf, (modality, bits) in self.motivations.items():
+            motivation[leaf] = _message(messages, ((modality, bits),)) / ((1 << bits) - 1)
+        prev_a, prev_r = self.activation, self.released
+        act, rel = dict(prev_a), dict(prev_r)
+        signal = dict.fromkeys(self.names, 0.0)  # the parents' signals, summed
+        inhib = dict.fromkeys(self.names, 0.0)
+        signals: dict[str, tuple[float, ...]] = {}
+        acted: list[str] = []
+        for lv in range(self.top, 0, -1):
+            names = self.by_level[lv]
+            for n in names:
+                e = (self.stimulus_gain * stim[n] + self.motivation_gain * motivation.get(n, 0.0)
+                     + signal[n])  # fmt: skip
+                i = self.inhibition * sum(
+                    max(prev_a[o], 0.0) for o in names if o != n and prev_r[o] and stim[o]
+                )
+                a = e - i
+                act[n], inhib[n] = a, i
+                if not stim[n]:
+                    rel[n] = False
+                elif self.threshold == 0.0:
+                    rel[n] = a > 0.0
+                else:
+                    low = self.threshold - self.hysteresis if prev_r[n] else self.threshold
+                    rel[n] = a >= low
+            for n in names:
+                c = self._center.get(n)
+                if c is None or not rel[n] or sum(stim[leaf] for leaf in self.field[n]) < 2:
+                    continue  # released, and a conflict below it: two stimulated leaves
+                msg = 0
+                for leaf in self.field[n]:
+                    msg = (msg << 1) | stim[leaf]
+                code = self.learners[n].step([msg])
+                k = len(c.children)
+                levels = tuple(
+                    self.parent_gain * self.parent_levels[(code >> (2 * (k - 1 - j))) & 3]
+                    for j in range(k)
+                )
+                signals[n] = levels
+                for ch, x in zip(c.children, levels, strict=True):
+                    signal[ch] += x
+                acted.append(n)
+        proposals: dict[str, Proposal] = {}
+        best, best_w = None, -1.0
+        for s in self.specs:
+            n = s.name
+            if not stim[n]:
+                continue
+            proposals[n] = Proposal(self.learners[n].step([leaf_msgs[n]]), s.behaviour)
+            if rel[n] and act[n] > best_w:
+                best, best_w = n, act[n]
+        motor = self._average(self._names, proposals, act, rel)
+        for n in acted:  # a center proposes its subtree's move: its released leaves' average
+            leaves = self.field[n]
+            proposals[n] = Proposal(self._average(leaves, proposals, act, rel),
+                                    self._subtree_behaviour[n])  # fmt: skip
+        self.activation, self.released = act, rel
+        self.excitation_in, self.inhibition_in, self.stimulus = signal, inhib, stim
+        self.signals = signals
+        if self.associate and self.growth is not None:
+            self._associate([n for n in self.names if rel[n]])
+        overruled = tuple(n for n in proposals if n in self._leaf_index and not rel[n])
+        stepped = tuple(n for n in proposals if n in self._leaf_index)
+        return Decision(motor, proposals, (*stepped, *acted), in_control=best,
+                        excitation={n: act[n] for n in self.names},
+                        overruled=overruled)  # fmt: skip
+
+    def _average(self, leaves, proposals, act, rel) -> int:
+        """The move of the released ones of ``leaves``: the nearest direction to their
+        proposals' activation-weighted average ("stay" when shorter than ``stay_below``, or
+        when none is released)."""
+        vx = vy = wsum = 0.0
+        for n in leaves:
+            p = proposals.get(n)
+            if p is None or not rel[n]:
+                continue
+            w = act[n]
+            ux, uy = motor_vector(p.motor)
+            vx += w * ux
+            vy += w * uy
+            wsum += w
+        return STAY if wsum <= 0.0 else self.direction(vx / wsum, vy / wsum, self.stay_below)
+
+    # -- rule sets and telemetry -------------------------------------------------------------
+
+    def telemetry(self, top: int = 3) -> dict[str, dict[str, Any]]:
+        """The learners' telemetry plus, per center, its ``activation``, ``released``,
+        ``excitation_in`` (the parents' signals) and ``inhibition_in``, and ``stimulus``."""
+        out = super().telemetry(top)
+        for n in self.names:
+            info = out[n]
+            info["activation"] = float(self.activation[n])
+            info["released"] = bool(self.released[n])
+            info["excitation_in"] = float(self.excitation_in[n])
+            info["inhibition_in"] = float(self.inhibition_in[n])
+            info["stimulus"] = bool(self.stimulus[n])
+            info.pop("excitation", None)
+        return out
+
+    def describe_centers(self) -> list[dict[str, Any]]:
+        """Every center: ``name``, ``level``, ``parents`` and ``created_at`` (the
+        controller's cycle it was created in; 0: given)."""
+        return [
+            {
+                "name": n,
+                "level": self.level[n],
+                "parents": [p for p, _ in self.parents[n]],
+                "created_at": self.created_at.get(n, 0),
+            }  # fmt: skip
+            for n in self.names
+        ]
+
+    # -- growth --------------------------------------------------------------------------------
+
+    def _extend(self, messages: Mapping[str, int]) -> None:
+        """Extendibility: a candidate module whose stimulus appears becomes a new leaf, under
+        a new center over it and the hierarchy's top centers (or lone leaves)."""
+        for spec in list(self.candidates):
+            if any(m not in messages for m, _ in spec.inputs):
+                continue
+            msg = _message(messages, spec.inputs)
+            if not msg >> (spec.bits - spec.inputs[0][1]):
+                continue
+            tops = [n for n in self.names if not self.parents[n]]
+            self.candidates.remove(spec)
+            self.specs = (*self.specs, spec)
+            self.learners[spec.name] = self.growth.leaf(spec)
+            self.created_at[spec.name] = self.cycle
+            self._grown()
+            self._add_center([*tops, spec.name])
+
+    def _associate(self, released: Sequence[str]) -> None:
+        """Association: count, over the last ``associate`` cycles, the cycles in which each
+        pair of same-level centers without a common ancestor were released together; a
+        pair released together on at least ``associate_threshold`` of them gets a common
+        center above it."""
+        window = self.associate
+        pairs = tuple(
+            (a, b)
+            for i, a in enumerate(released)
+            for b in released[i + 1:]
+            if self.level[a] == self.level[b] and not self._covered(a, b)
+        )  # fmt: skip
+        self._together.append(pairs)
+        self._pairs.update(pairs)
+        if len(self._together) > window:
+            self._pairs.subtract(self._together.popleft())
+        if len(self._together) < window:
+            return
+        need = self.associate_threshold * window
+        for pair in pairs:
+            if self._pairs[pair] >= need:
+                self._add_center(list(pair))
+                self._together.clear()
+                self._pairs.clear()
+                return
+
+    def _covered(self, a: str, b: str) -> bool:
+        """Whether a center already covers the leaves below ``a`` and ``b`` (a common
+        ancestor, or one of the two itself): then it is their coordinator already."""
+        below = {*self.field.get(a, [a]), *self.field.get(b, [b])}
+        return any(below <= set(f) for f in self.field.values())
+
+    def _add_center(self, children: list[str]) -> None:
+        """A new center over ``children``, named after the leaves below it (``light+food``;
+        a ``'`` added while the name is taken)."""
+        if len(children) < 2:
+            return
+        children = children[:MAX_CHILDREN]
+        leaves = [s.name for s in self.specs]
+        below = {leaf for ch in children for leaf in (self.field.get(ch) or [ch])}
+        name = "+".join(leaf for leaf in leaves if leaf in below)
+        while name in self.level:
+            name += "'"
+        c = Center(name, tuple(children), 1 + max(self.level[ch] for ch in children))
+        self.centers = (*self.centers, c)
+        bits = len(self.receptive_field(name, leaves, self.centers))
+        self.learners[name] = self.growth.center(bits, 2 * len(children))
+        self.created_at[name] = self.cycle
+        self._grown()
+
+    def _grown(self) -> None:
+        """After a new center: the structures again, and a resting state for it."""
+        self._rebuild()
+        for d in (self.activation, self.excitation_in, self.inhibition_in):
+            for n in self.names:
+                d.setdefault(n, 0.0)
+        for n in self.names:
+            self.released.setdefault(n, False)
+            self.stimulus.setdefault(n, 0)
+
+
+@dataclass
+class Growth:
+    """What new centers are made of: the leaves' and the centers' learner configs, and the
+    generator that seeds each new learner (one child per new center, in creation order)."""
+
+    base: Any
+    coordinator: Any
+    rng: np.random.Generator
+    backend: str | None = None
+
+    def leaf(self, spec: ModuleSpec) -> Learner:
+        return make_learner(sized(self.base, spec.bits, 4), self.rng.spawn(1)[0],
+                            backend=self.backend)  # fmt: skip
+
+    def center(self, bits: int, action_bits: int) -> Learner:
+        cfg = sized(self.coordinator, bits, action_bits, internal_messages=False)
+        return make_learner(cfg, self.rng.spawn(1)[0], backend=self.backend)
+
+
+def build_learners(
+    specs: Sequence[ModuleSpec],
+    params: Mapping[str, Any],
+    base: Any,
+    coordinator: Any,
+    rng: np.random.Generator,
+    backend: str | None = None,
+) -> tuple[dict[str, Learner], Growth]:
+    """Fresh learners for a tinbergen layout: a leaf's from ``base`` sized to its inputs,
+    a higher center's from ``coordinator`` sized to its receptive field and children. One
+    child generator per learner, leaves first, then the centers in layout order, then one
+    for the centers the hierarchy grows (:class:`Growth`)."""
+    leaves = [s.name for s in specs]
+    centers = centers_from_params(params.get("centers", []), leaves)
+    seeds = rng.spawn(len(specs) + len(centers))
+    out: dict[str, Learner] = {
+        s.name: make_learner(sized(base, s.bits, 4), seeds[k], backend=backend)
+        for k, s in enumerate(specs)
+    }
+    for k, c in enumerate(centers):
+        bits = len(Tinbergen.receptive_field(c.name, leaves, centers))
+        cfg = sized(coordinator, bits, 2 * len(c.children), internal_messages=False)
+        out[c.name] = make_learner(cfg, seeds[len(specs) + k], backend=backend)
+    return out, Growth(base, coordinator, rng.spawn(1)[0], backend)

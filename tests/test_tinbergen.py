@@ -1,0 +1,390 @@
+"""The complete model (controllers/tinbergen.py): activation, inhibition, release,
+motivation, the parents' signals, the move, rule sets, and the three-tinbergen preset."""
+
+import json
+
+import numpy as np
+import pytest
+
+from animat.presets import parse_centers, resolve
+from animat.runner import resolve_config, run_episode
+from controllers import LCSConfig, ModuleSpec, XCSConfig
+from controllers import architectures as A
+from controllers.tinbergen import Tinbergen, centers_from_params
+from robot.config import ConfigError
+from robot.sim import SimRobot
+
+N, E, S, STAY = 0b0001, 0b0101, 0b1001, 0b0000
+THREE = [
+    ModuleSpec("light", (("light", 4),), "light"),
+    ModuleSpec("food", (("food", 4),), "food"),
+    ModuleSpec("predator", (("predator", 4),), "predator"),
+]
+CENTERS = [
+    {"name": "survive", "children": ["predator", "light"]},
+    {"name": "forage", "children": ["food", "light"]},
+    {"name": "drive", "children": ["survive", "forage"]},
+]
+
+
+class Fixed:
+    """A stand-in learner: always answers ``action``; records its messages."""
+
+    def __init__(self, action, weight=1.0):
+        self.action, self.w, self.calls, self.paid = action, weight, [], []
+
+    def step(self, msgs):
+        self.calls.append(list(msgs))
+        return self.action
+
+    def weight(self):
+        return self.w
+
+    def reward(self, payoff, *, executed=True):
+        self.paid.append((payoff, executed))
+
+
+def build(centers=CENTERS, specs=THREE, **params):
+    cfg = LCSConfig(population_size=40)
+    return A.build("tinbergen", specs, cfg, np.random.default_rng(0),
+                   params={"centers": centers, **params})  # fmt: skip
+
+
+def fix(arch, **actions):
+    """Replace learners by stand-ins answering the given actions."""
+    out = {}
+    for name, action in actions.items():
+        out[name] = arch.learners[name] = Fixed(action)
+    return out
+
+
+def msgs(light=0, food=0, predator=0, **more):
+    return {"light": light, "food": food, "predator": predator, **more}
+
+
+def test_centers_are_read_with_levels_parents_and_receptive_fields():
+    arch = build()
+    assert [(c.name, c.level) for c in arch.centers] == [("survive", 2), ("forage", 2),
+                                                          ("drive", 3)]  # fmt: skip
+    assert arch.parents["light"] == [("survive", 1), ("forage", 1)]  # two parents
+    assert arch.field["survive"] == ["light", "predator"]  # leaf order
+    assert arch.field["drive"] == ["light", "food", "predator"]
+    # a higher center's learner reads its field's stimulus bits, answers 2 bits per child
+    assert arch.learners["drive"].config.condition_bits == 3
+    assert arch.learners["survive"].config.action_bits == 4
+    names = [d["name"] for d in arch.describe_centers()]
+    assert names == ["light", "food", "predator", "survive", "forage", "drive"]
+
+
+@pytest.mark.parametrize(
+    "centers, message",
+    [
+        ({"name": "x"}, "a list of centers"),
+        ([{"name": "x", "children": ["light"]}], "2 to 8"),
+        ([{"name": "x", "children": ["light", "nope"]}], "not leaves or centers"),
+        ([{"name": "drive", "children": ["survive", "light"]},
+          {"name": "survive", "children": ["predator", "food"]}], "listed before it"),
+        ([{"name": "light", "children": ["food", "predator"]}], "used twice"),
+        ([{"name": "x", "children": ["food", "food"]}], "twice"),
+    ],
+)  # fmt: skip
+def test_bad_centers_are_refused_naming_the_problem(centers, message):
+    with pytest.raises(ValueError, match=message):
+        centers_from_params(centers, ["light", "food", "predator"])
+
+
+def test_a_lone_stimulus_releases_its_leaf_and_its_proposal_is_the_move():
+    arch = build()
+    f = fix(arch, light=E, food=N, predator=S, survive=0, forage=0, drive=0)
+    d = arch.decide(msgs(light=0b0100))
+    assert d.motor == E and d.in_control == "light"
+    assert arch.activation["light"] == pytest.approx(1.0)  # stimulus_gain * 1
+    assert arch.released == {"light": True, "food": False, "predator": False,
+                             "survive": True, "forage": True, "drive": True}  # fmt: skip
+    # no center has two stimulated leaves below it: none steps, no leaf but light proposes
+    assert not f["drive"].calls and not f["survive"].calls and not f["food"].calls
+    assert d.acted == ("light",)
+
+
+def test_parents_signals_excite_and_inhibit_their_children():
+    arch = build(parent_gain=1.0)
+    # survive answers 11 for predator (+1) and 00 for light (-1); drive answers 11 11
+    fix(arch, light=E, food=N, predator=S, survive=0b1100, forage=0b1010, drive=0b1111)
+    d = arch.decide(msgs(light=0b0100, predator=0b1000))
+    # drive's field: light, food, predator stimuli -> 101
+    assert arch.learners["drive"].calls == [[0b101]]
+    assert arch.learners["survive"].calls == [[0b11]]  # light, predator
+    assert arch.excitation_in["survive"] == pytest.approx(1.0)
+    assert arch.excitation_in["predator"] == pytest.approx(1.0)
+    assert arch.excitation_in["light"] == pytest.approx(-1.0)  # forage has one stimulus
+    assert not arch.learners["forage"].calls
+    assert arch.activation["predator"] == pytest.approx(2.0)
+    assert arch.activation["light"] == pytest.approx(0.0)
+    assert not arch.released["light"] and d.motor == S and d.in_control == "predator"
+    assert d.overruled == ("light",)  # it proposed (and learns), it did not act
+    assert set(d.acted) == {"light", "predator", "drive", "survive"}
+    # a center proposes its subtree's move, judged by the first active of its behaviours
+    assert d.proposals["survive"].motor == S and d.proposals["drive"].motor == S
+    assert d.proposals["survive"].behaviour == "light|predator"
+    assert d.proposals["drive"].behaviour == "light|food|predator"
+
+
+def test_inhibition_comes_from_last_cycles_released_neighbours():
+    arch = build(inhibition=0.5, parent_gain=0.0)
+    fix(arch, light=E, food=N, predator=S, survive=0, forage=0, drive=0)
+    m = msgs(light=0b0100, predator=0b1000)
+    arch.decide(m)
+    assert arch.activation["light"] == pytest.approx(1.0)  # nobody was released before
+    assert arch.activation["predator"] == pytest.approx(1.0)
+    d = arch.decide(m)  # both were released: each inhibits the other by 0.5 * 1.0
+    assert arch.inhibition_in["light"] == pytest.approx(0.5)
+    assert arch.activation["predator"] == pytest.approx(0.5)
+    # equal weights, opposite... here E and S: the weighted average of the two proposals
+    assert d.motor != STAY and set(arch.released[n] for n in ("light", "predator")) == {True}
+
+
+def test_release_threshold_with_hysteresis():
+    specs = [ModuleSpec("light", (("light", 4),), "light"),
+             ModuleSpec("food", (("food", 4),), "food")]  # fmt: skip
+
+    def motivated(**params):  # the food center's activation: its motivation alone
+        return build(centers=[{"name": "root", "children": ["light", "food"]}], specs=specs,
+                     motivations={"food": ["hunger", 2]}, stimulus_gain=0.0, inhibition=0.0,
+                     **params)  # fmt: skip
+
+    arch = motivated(release_threshold=0.5, release_hysteresis=0.25)
+    fix(arch, light=E, food=N, root=0b1111)
+    arch.parent_gain = 0.0  # activation = the food center's motivation alone
+    seq = [(3, True), (1, True), (0, False), (1, False), (2, True)]  # hunger level, released
+    for level, released in seq:
+        arch.decide({"light": 0b0100, "food": 0b0001, "hunger": level})
+        assert arch.activation["food"] == pytest.approx(level / 3)
+        assert arch.released["food"] is released, (level, arch.activation["food"])
+    off = motivated(release_threshold=0.0, parent_gain=0.0)
+    fix(off, light=E, food=N, root=0)
+    for level, released in [(1, True), (0, False)]:  # releasing off: released when A > 0
+        off.decide({"light": 0b0100, "food": 0b0001, "hunger": level})
+        assert off.released["food"] is released
+
+
+def test_a_missing_motivation_message_is_a_clear_error():
+    arch = build(motivations={"food": ["hunger", 2]})
+    with pytest.raises(ValueError, match="hunger"):
+        arch.decide(msgs(light=0b0100))
+
+
+def test_black_box_payoff_reaches_overruled_leaves_as_not_executed():
+    arch = build()
+    f = fix(arch, light=E, food=N, predator=S, survive=0b1100, forage=0, drive=0b1111)
+    arch.decide(msgs(light=0b0100, predator=0b1000))
+    arch.reward(1.0)
+    assert f["predator"].paid == [(1.0, True)]
+    assert f["light"].paid == [(1.0, False)]
+    assert f["survive"].paid == [(1.0, True)] and not f["forage"].paid
+
+
+@pytest.mark.parametrize("kind", [LCSConfig(population_size=40), XCSConfig(population_size=40)])
+def test_rule_set_round_trip_continues_identically(kind):
+    params = {"centers": CENTERS, "motivations": {"food": ["hunger", 2]}}
+    arch = A.build("tinbergen", THREE, kind, np.random.default_rng(3), params=params)
+    rng = np.random.default_rng(9)
+    stream = [{"light": int(rng.integers(1, 16)), "food": int(rng.integers(0, 16)),
+               "predator": int(rng.integers(0, 16)) * int(rng.integers(0, 2)),
+               "hunger": int(rng.integers(0, 4))} for _ in range(300)]  # fmt: skip
+    for m in stream[:200]:
+        arch.decide(m)
+        arch.reward(float(rng.choice([1.0, -0.5])))
+    saved = json.loads(json.dumps(arch.to_dict()))
+    assert json.loads(json.dumps(A.from_dict(saved, np.random.default_rng(1)).to_dict())) == saved
+    assert saved["architecture"] == "tinbergen"
+    assert set(saved["modules"]) == {"light", "food", "predator", "survive", "forage", "drive"}
+    copy = A.from_dict(saved, np.random.default_rng(5))
+    arch2 = A.from_dict(saved, np.random.default_rng(5))
+    a = [copy.decide(m).motor for m in stream[200:]]
+    b = [arch2.decide(m).motor for m in stream[200:]]
+    assert a == b
+    assert isinstance(copy, Tinbergen) and copy.params["centers"] == CENTERS
+
+
+def test_a_rule_set_missing_a_center_learner_is_refused():
+    saved = build().to_dict()
+    del saved["modules"]["forage"]
+    with pytest.raises(ValueError, match="forage"):
+        A.from_dict(saved, np.random.default_rng(0))
+    saved = build().to_dict()
+    saved["layout"]["params"]["parent_levels"] = [0, 0, 0, 2]
+    with pytest.raises(ValueError, match="parent_levels"):
+        A.from_dict(saved, np.random.default_rng(0))
+
+
+def test_telemetry_reports_activation_release_and_inhibition():
+    arch = build()
+    arch.decide(msgs(light=0b0100, predator=0b1000))
+    tel = arch.telemetry()
+    for name in ("light", "predator", "survive", "drive"):
+        assert {"activation", "released", "excitation_in", "inhibition_in"} <= set(tel[name])
+    assert tel["light"]["stimulus"] and not tel["food"]["stimulus"]
+
+
+def test_config_keys_and_errors():
+    cfg = resolve_config("three-tinbergen")
+    assert cfg.arch.name == "tinbergen" and cfg.sensors.hunger_bits == 2
+    assert parse_centers("a:x,y;b:a,z") == [{"name": "a", "children": ["x", "y"]},
+                                            {"name": "b", "children": ["a", "z"]}]  # fmt: skip
+    with pytest.raises(ConfigError, match="NAME:CHILD"):
+        resolve_config("three-tinbergen", ["arch.centers=survive:predator"])
+    with pytest.raises(ConfigError, match="hunger_bits"):
+        resolve_config("three-tinbergen", ["sensors.hunger_bits=0", "arch.motivations=food:hunger"])
+    with pytest.raises(ConfigError, match="arch.centers.*nope"):
+        resolve_config("three-tinbergen", ["arch.centers=x:light,nope"])
+    assert (
+        resolve(  # the releasing mechanisms off
+            __import__("animat.presets", fromlist=["get_preset"]).get_preset("three-tinbergen"),
+            ["arch.release_threshold=0"],
+        ).arch.release_threshold
+        == 0
+    )
+
+
+def test_the_robot_publishes_its_hunger_level_when_asked():
+    cfg = resolve_config("three-tinbergen")
+    with SimRobot(cfg, seed=0) as robot:
+        obs = robot.observe()
+        assert obs.widths["hunger"] == 2
+        assert obs.messages["hunger"] == min(3, int(robot.hunger * 4))
+    with SimRobot(resolve_config("three-switch"), seed=0) as robot:
+        assert "hunger" not in robot.observe().messages
+
+
+def test_three_tinbergen_runs_and_reports_centers_and_switches(tmp_path):
+    given = ["arch.centers=default"]
+    res = run_episode("three-tinbergen", cycles=400, seed=1, out_dir=str(tmp_path),
+                      overrides=given)  # fmt: skip
+    m = res.metrics
+    levels = {c["name"]: (c["level"], c["parents"]) for c in m["centers"]}
+    assert levels["light"] == (1, ["survive", "forage"]) and levels["drive"] == (3, [])
+    assert m["switches_per_100"] >= 0 and m["performance"] is not None
+    saved = json.loads((tmp_path / "ruleset.json").read_text())
+    assert saved["architecture"] == "tinbergen"
+    again = run_episode("three-tinbergen", cycles=400, seed=1, overrides=given)
+    assert again.metrics["performance"] == m["performance"]  # deterministic
+    assert again.metrics["switches_per_100"] == m["switches_per_100"]
+
+
+def test_the_recording_shows_every_centers_activation_release_and_inhibition(tmp_path):
+    from test_recording import read_rrd, scalars
+
+    from animat.recording import Recorder
+
+    rec = Recorder(tmp_path / "t.rrd", name="three-tinbergen", chunk=50)
+    seen = []
+
+    class Watch:
+        def on_start(self, info):
+            self.ctrl = info.controller
+
+        def on_cycle(self, record):
+            seen.append({n: (self.ctrl.activation[n], self.ctrl.released[n])
+                         for n in self.ctrl.names})  # fmt: skip
+
+        def close(self):
+            pass
+
+        def metrics(self):
+            return {}
+
+    run_episode("three-tinbergen", cycles=120, seed=2, progress=False, hooks=[rec, Watch()],
+                overrides=["arch.centers=default"])  # fmt: skip
+    rrd = read_rrd(tmp_path / "t.rrd")
+    for name in ("light", "food", "predator", "survive", "forage", "drive"):
+        for key in ("activation", "released", "inhibition_in", "excitation_in"):
+            assert f"/lcs/{name}/{key}" in rrd, (name, key)
+        assert np.allclose(scalars(rrd[f"/lcs/{name}/activation"]), [s[name][0] for s in seen])
+        assert np.array_equal(scalars(rrd[f"/lcs/{name}/released"]),
+                              [float(s[name][1]) for s in seen])  # fmt: skip
+
+
+def test_association_creates_a_common_center_for_centers_released_together():
+    specs = THREE[:2]
+    arch = A.build("tinbergen", specs, LCSConfig(population_size=40), np.random.default_rng(0),
+                   params={"centers": [], "associate": 50, "associate_threshold": 0.2})  # fmt: skip
+    assert arch.centers == ()
+    for _ in range(49):
+        arch.decide(msgs(light=0b0100, food=0b0001))  # both stimulated, both released
+        assert arch.centers == ()  # the window is not full yet
+    arch.decide(msgs(light=0b0100, food=0b0001))
+    (c,) = arch.centers
+    assert (c.name, c.children, c.level) == ("light+food", ("light", "food"), 2)
+    assert arch.created_at["light+food"] == 50
+    assert arch.learners["light+food"].config.condition_bits == 2
+    arch.decide(msgs(light=0b0100, food=0b0001))
+    assert arch.learners["light+food"].to_dict()  # it stepped: a released center, a conflict
+    for _ in range(200):  # the pair has a common ancestor now: nothing more is created
+        arch.decide(msgs(light=0b0100, food=0b0001))
+    assert len(arch.centers) == 1
+    saved = json.loads(json.dumps(arch.to_dict()))
+    loaded = A.from_dict(saved, np.random.default_rng(1))
+    assert [c.name for c in loaded.centers] == ["light+food"] and loaded.growth is None
+
+
+def test_association_needs_the_threshold_of_the_window():
+    specs = THREE[:2]
+    arch = A.build("tinbergen", specs, LCSConfig(population_size=40), np.random.default_rng(0),
+                   params={"centers": [], "associate": 50, "associate_threshold": 0.5})  # fmt: skip
+    for t in range(300):  # together on 2 cycles of 5: 40 % < 50 %
+        arch.decide(msgs(light=0b0100, food=0b0001 if t % 5 < 2 else 0))
+    assert arch.centers == ()
+
+
+def test_extendibility_grows_a_leaf_and_a_center_when_a_new_stimulus_appears():
+    specs = THREE[:2]
+    cand = THREE[2].to_dict()
+    params = {"centers": [{"name": "forage", "children": ["food", "light"]}],
+              "candidates": [cand]}  # fmt: skip
+    arch = A.build("tinbergen", specs, LCSConfig(population_size=40), np.random.default_rng(0),
+                   params=params)  # fmt: skip
+    old = dict(arch.learners)
+    for _ in range(30):
+        arch.decide(msgs(light=0b0100, food=0b0001))
+    assert "predator" not in arch.learners
+    d = arch.decide(msgs(light=0b0100, food=0b0001, predator=0b0010))
+    assert "predator" in d.proposals  # it proposes on the very cycle its stimulus appears
+    assert arch.created_at["predator"] == 31 and arch.created_at["light+food+predator"] == 31
+    new = arch._center["light+food+predator"]
+    assert new.children == ("forage", "predator") and new.level == 3
+    assert all(arch.learners[n] is lr for n, lr in old.items())  # the others are kept
+    assert arch.candidates == [] and arch.params["candidates"] == []
+    names = [c["name"] for c in arch.describe_centers()]
+    assert names == ["light", "food", "predator", "forage", "light+food+predator"]
+
+
+def test_a_late_predator_waits_outside_and_enters_at_its_cycle():
+    cfg = resolve_config("novel-tinbergen", ["predator.appear_at=5"])
+    with SimRobot(cfg, seed=0) as robot:
+        assert robot.get_position("predator") == (100.0, 100.0)
+        for _ in range(4):
+            robot.step(0)
+            assert robot.get_position("predator") == (100.0, 100.0)
+            assert robot.observe().messages["predator"] == 0
+        robot.step(0)
+        assert robot.get_position("predator") == (cfg.predator.x, cfg.predator.y)
+
+
+def test_novel_tinbergen_grows_its_predator_center_and_reports_before_and_after():
+    late = ["predator.appear_at=300", "predator.x=0.4", "predator.y=0.4"]
+    res = run_episode("novel-tinbergen", cycles=900, seed=0, overrides=late)
+    m = res.metrics
+    grown = {c["name"]: c["created_at"] for c in m["centers"]}
+    assert m["novel"]["first_cycle"] == 301
+    assert grown["predator"] == grown["light+food+predator"] == m["novel"]["first_sensed"]
+    assert set(m["novel"]["before"]) == {"predator", "food", "light"}
+    assert m["novel"]["before"]["predator"] is None
+    assert m["novel"]["after"] == m["behaviours"]
+
+
+def test_three_tinbergen_grows_its_centers_by_association():
+    m = run_episode("three-tinbergen", cycles=3000, seed=1002).metrics
+    grown = [c for c in m["centers"] if c["created_at"]]
+    assert grown and all(c["level"] >= 2 for c in grown)
+    assert all(0 < c["created_at"] <= 3000 for c in grown)
+    assert m["config"]["arch"]["centers"] == "none"
