@@ -2,9 +2,10 @@
 
 The Python reference of the onboard semantics (:mod:`sim2real.firmware`): given the same
 rule set, seed and input lines, it prints the same lines as the firmware's host program
-(``make -C firmware host``, then ``firmware/build/animat_fw_host``). A JSON rule set is packed
-and read back first, so that its numbers are the deployed ones (fixed point, as the
-firmware sees them).
+(``make -C firmware host``, then ``firmware/build/animat_fw_host``), frozen or, with
+``--learn``, learning from each line's ``r=`` payoff (given after the line's decision). A
+JSON rule set is packed and read back first, so that its numbers are the deployed ones
+(fixed point, as the firmware sees them).
 """
 
 from __future__ import annotations
@@ -28,7 +29,12 @@ def add_decide_parser(sub: Any) -> None:
     )
     p.add_argument("ruleset", metavar="RULESET", help="a rule-set binary (.bin) or ruleset.json")
     p.add_argument("--seed", type=int, default=0, help="the onboard generator's seed (default 0)")
-    p.add_argument("--learn", action="store_true", help="learn from the r= payoffs (not built yet)")
+    p.add_argument(
+        "--learn",
+        action="store_true",
+        help="learn onboard from the r= payoffs (rule sets whose learners are all of the "
+        "strength kind, as the firmware)",
+    )
     p.set_defaults(func=cmd_decide)
 
 
@@ -37,13 +43,11 @@ def cmd_decide(args: Any) -> int:
     from sim2real.firmware import LineError, UnsupportedOnboard, decide_lines, onboard_controller
     from sim2real.packing import PackError, load_ruleset, pack_ruleset, unpack_ruleset
 
-    if args.learn:
-        raise UserError("onboard learning is not in this build (run the rule set frozen)")
     if not 0 <= args.seed < 2**64:
         raise UserError(f"--seed takes a whole number in 0 .. 2**64 - 1, got {args.seed}")
     try:
         ruleset = unpack_ruleset(pack_ruleset(load_ruleset(args.ruleset)))
-        ctrl = onboard_controller(ruleset, args.seed)
+        ctrl = onboard_controller(ruleset, args.seed, learning=args.learn)
     except (PackError, UnsupportedOnboard) as exc:
         reason = getattr(exc, "reason", "unsupported_architecture")
         msg = str(exc) if str(exc).startswith(reason) else f"{reason}: {exc}"

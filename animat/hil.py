@@ -100,9 +100,6 @@ def run_hil(
         raise ConfigError("--force is for --ruleset (deploy a rule set made for another preset)")
     if firmware and ruleset is None:
         raise ConfigError("--firmware runs a deployed rule set in the C runtime: give --ruleset")
-    if firmware and learning:
-        raise ConfigError("--firmware runs the rule set frozen (onboard learning is not in the "
-                          "firmware yet): leave out --learning")  # fmt: skip
     if firmware:
         from sim2real.firmware import load_library
 
@@ -119,6 +116,13 @@ def run_hil(
     if ruleset is not None:
         rs = load_ruleset(ruleset)  # fails here, clearly, before any bus exists
         check_ruleset_fits(rs, preset, overrides, force=force, name=os.fspath(ruleset))
+        if firmware and learning:  # the C runtime learns the strength kind only (yet)
+            from sim2real.firmware import UnsupportedOnboard, check_onboard_learning
+
+            try:
+                check_onboard_learning(rs)
+            except UnsupportedOnboard as exc:
+                raise ConfigError(f"--firmware --learning: {exc}") from None
         modules = list(rs["modules"])
         onboard = OnboardController(learning=learning, seed=seed, modules=modules)
         kwargs["controller"] = onboard

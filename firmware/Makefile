@@ -1,5 +1,6 @@
 # The onboard rule-set runtime (C99). Targets:
-#   host      build/animat_fw_host and build/libanimat_fw.so
+#   host      build/animat_fw_host and build/libanimat_fw.so (learning and the GA built in:
+#             LEARN=-DAFW_LEARNING=1 -DAFW_GA=1; LEARN= builds them frozen)
 #   sanitize  the same with AddressSanitizer and UBSan, in build/asan/
 #   cortex-m4 src/ for a Cortex-M4 (arm-none-eabi-gcc) into build/m4/libanimat_fw.a
 #   test      the C unit tests (build/test_afw), run
@@ -12,10 +13,14 @@ ARM_SIZE ?= arm-none-eabi-size
 ARM_NM ?= arm-none-eabi-nm
 
 WARN := -std=c99 -Wall -Wextra -Werror -Wconversion -ffp-contract=off
-CFLAGS_HOST := $(WARN) -O2 -fPIC
+# the host builds learn (AFW_LEARNING) with the GA (AFW_GA); `make host LEARN=` builds
+# them frozen, LEARN=-DAFW_LEARNING=1 without the GA
+LEARN ?= -DAFW_LEARNING=1 -DAFW_GA=1
+CFLAGS_HOST := $(WARN) -O2 -fPIC $(LEARN)
 ASAN := -fsanitize=address,undefined -fno-omit-frame-pointer -g
 M4FLAGS := -mcpu=cortex-m4 -mthumb -Os -ffunction-sections -fdata-sections $(WARN)
-# extra -D overrides (AFW_MAX_CLASSIFIERS=..., AFW_MAX_ACTION_BITS=...)
+# extra -D overrides (AFW_MAX_CLASSIFIERS=..., AFW_LEARNING=1, AFW_LEARN_CLASSIFIERS=...,
+# AFW_LEARN_RULE_BYTES=...); the Cortex-M4 targets build frozen unless DEFS has AFW_LEARNING=1
 DEFS ?=
 
 SRC := $(wildcard src/*.c)

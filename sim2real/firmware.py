@@ -7,16 +7,20 @@ controller, and :func:`controllers.architectures.nearest_direction_exact` for su
 Given the same rule-set binary, seed and message stream, :func:`onboard_controller`'s
 decisions and the firmware's are the same, bit for bit.
 
-This slice runs rule sets frozen (learning off); onboard learning is not in the firmware
-yet. A strength module whose internal messages are on (``message_list_size`` > 1 with
-``internal_messages`` and equal condition and action widths) is refused: the firmware has
-no message list.
+Both run rule sets frozen (learning off) or learning onboard. A strength module whose
+internal messages are on (``message_list_size`` > 1 with ``internal_messages`` and equal
+condition and action widths) is refused: the firmware has no message list. Learning
+(:func:`check_onboard_learning`) is built for rule sets whose learners are all of the
+strength kind, the GA included (the host build's ``-DAFW_GA``; a firmware built without it
+refuses a strength learner with ``ga_replace`` > 0); an accuracy-kind learner is refused.
 
 The line format of ``animat decide`` and of ``firmware/build/animat_fw_host``: one line per
 decision, ``MODALITY=BITS`` tokens in any order (``light=1100 light_dist=111000``), then
 optionally ``r=PAYOFF`` or ``r=MODULE:PAYOFF,MODULE:PAYOFF`` (the payoff of the decision
 just made; read and checked, and ignored while frozen); the answer is one line, the
-4-bit motor message (``0101``).
+4-bit motor message (``0101``). Learning, the payoff goes to the controller after the
+line's decision (``Architecture.reward``: a float to every learner that acted, a mapping
+to each named learner that acted).
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import numpy as np
 from contract import MODALITY_WIDTHS
 from controllers import Controller, Decision
 from controllers.architectures import from_dict
+from controllers.base import check_payoff_names
 from controllers.learner import DEFAULT_KIND
 
 
@@ -63,19 +68,48 @@ def check_onboard(ruleset: Mapping[str, Any]) -> None:
             )
 
 
-def onboard_controller(ruleset: Mapping[str, Any], seed: int = 0) -> Controller:
+def check_onboard_learning(ruleset: Mapping[str, Any], ga: bool = True) -> None:
+    """Raise :class:`UnsupportedOnboard` for a rule set the firmware cannot learn with (the
+    firmware's ``afw_learning_refusal``, in its order): an accuracy-kind learner, then,
+    for a firmware built without the GA (``ga`` False: ``-DAFW_GA`` off), a strength
+    learner whose config has ``ga_replace`` > 0."""
+    check_onboard(ruleset)
+    mods = ruleset["modules"]
+    accuracy = [n for n, m in mods.items() if m.get("kind", DEFAULT_KIND) != "strength"]
+    if accuracy:
+        raise UnsupportedOnboard(
+            f"module(s) {', '.join(map(repr, accuracy))} of the accuracy kind (XCS): onboard "
+            "learning of the accuracy kind is not built yet (run it frozen)"
+        )
+    with_ga = [n for n, m in mods.items() if m["config"].get("ga_replace", 10) > 0]
+    if with_ga and not ga:
+        raise UnsupportedOnboard(
+            f"module(s) {', '.join(map(repr, with_ga))} have ga_replace > 0 and this firmware "
+            "has no GA: deploy with --set lcs.ga_replace=0 (and coordinator.ga_replace=0 for "
+            "a coordinator or switch), which disables the GA, or build it with -DAFW_GA=1"
+        )
+
+
+def onboard_controller(
+    ruleset: Mapping[str, Any], seed: int = 0, learning: bool = False
+) -> Controller:
     """The controller of a (deployed, unpacked) rule set under the onboard semantics:
-    frozen, drawing from ``OnboardRandom(seed)``, summing moves with the exact rule.
+    drawing from ``OnboardRandom(seed)``, summing moves with the exact rule; frozen, or
+    learning when ``learning`` (only what the firmware can learn: see
+    :func:`check_onboard_learning`).
 
     Raises:
-        UnsupportedOnboard: for a rule set the firmware cannot run.
+        UnsupportedOnboard: for a rule set the firmware cannot run (or learn with).
         ValueError: for an invalid rule set (naming the field).
     """
     from sim2real.onboard import build_controller  # the node's own (which imports this)
 
-    check_onboard(ruleset)
+    if learning:
+        check_onboard_learning(ruleset)
+    else:
+        check_onboard(ruleset)
     ctrl = build_controller(ruleset, seed)
-    ctrl.learning = False
+    ctrl.learning = bool(learning)
     return ctrl
 
 
@@ -142,8 +176,9 @@ def _payoff(value: str, lineno: int, names: set[str]) -> float | dict[str, float
 
 
 def decide_lines(ctrl: Controller, lines: Iterable[str], out: IO[str]) -> int:
-    """Answer every input line with its 4-bit motor message on ``out`` (flushed per line);
-    returns the number of decisions.
+    """Answer every input line with its 4-bit motor message on ``out`` (flushed per line),
+    then give the line's payoff, if any, to ``ctrl`` (while it learns); returns the number
+    of decisions.
 
     Raises:
         LineError: for a malformed line or one that lacks a modality the rule set reads.
@@ -152,11 +187,14 @@ def decide_lines(ctrl: Controller, lines: Iterable[str], out: IO[str]) -> int:
     learners = list(getattr(ctrl, "learners", {}))
     n = 0
     for n, line in enumerate(lines, 1):
-        messages, _payoff_ignored = parse_line(line, n, learners)
+        messages, payoff = parse_line(line, n, learners)
         missing = sorted(reads - set(messages))
         if missing:
             raise LineError(f"line {n}: the rule set reads {', '.join(missing)}, not given")
-        out.write(f"{ctrl.decide(messages).motor:04b}\n")
+        motor = ctrl.decide(messages).motor
+        if payoff is not None and ctrl.learning:
+            ctrl.reward(payoff)
+        out.write(f"{motor:04b}\n")
         out.flush()
     return n
 
@@ -200,13 +238,36 @@ def load_library(path: str | None = None):
     lib.afw_decide.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32),
                                ctypes.c_uint32, ctypes.POINTER(ctypes.c_uint8)]  # fmt: skip
     lib.afw_reason_name.restype = ctypes.c_char_p
+    if hasattr(lib, "afw_set_learning"):  # the learning API (a node library has it too)
+        vp = ctypes.c_void_p
+        lib.afw_set_learning.argtypes = [vp, ctypes.c_int]
+        lib.afw_learning.argtypes = [vp]
+        lib.afw_learning_refusal.argtypes = [vp]
+        lib.afw_learning_refusal.restype = ctypes.c_char_p
+        lib.afw_reward.argtypes = [vp, ctypes.c_double]
+        lib.afw_reward_module.argtypes = [vp, ctypes.c_uint, ctypes.c_double]
+        lib.afw_reset.argtypes = [vp]
+        lib.afw_reset.restype = None
+        lib.afw_strengths.argtypes = [vp, ctypes.c_uint, ctypes.POINTER(ctypes.c_double),
+                                      ctypes.c_uint32]  # fmt: skip
+        lib.afw_strengths.restype = ctypes.c_long
+        lib.afw_covered.argtypes = [vp, ctypes.c_uint]
+        lib.afw_covered.restype = ctypes.c_long
+        lib.afw_rules.argtypes = [vp, ctypes.c_uint, ctypes.c_char_p, ctypes.c_uint32]
+        lib.afw_rules.restype = ctypes.c_long
+        lib.afw_ga_runs.argtypes = [vp, ctypes.c_uint]
+        lib.afw_ga_runs.restype = ctypes.c_long
+        lib.afw_n_tables.argtypes = [vp]
+        lib.afw_table_name.argtypes = [vp, ctypes.c_uint, ctypes.c_char_p]
+        lib.afw_table_name.restype = ctypes.c_char_p
     _LIBRARIES[path] = lib
     return lib
 
 
 class FirmwareController(Controller):
-    """A deployed rule set decided by the compiled C runtime (frozen): the same decisions as
-    :func:`onboard_controller`'s, bit for bit.
+    """A deployed rule set decided by the compiled C runtime: the same decisions as
+    :func:`onboard_controller`'s, bit for bit, frozen or (``learning = True``, for what
+    :func:`check_onboard_learning` accepts) learning from :meth:`reward`.
 
     Args:
         ruleset: the (unpacked) rule set; it is packed here into the binary the runtime reads.
@@ -236,6 +297,10 @@ class FirmwareController(Controller):
             err = UnsupportedOnboard if reason == "unsupported_architecture" else ValueError
             raise err(f"the firmware refuses the rule set: {reason} (detail {detail.value})")
         lib.afw_seed(self._rt, int(seed))
+        self._ruleset = ruleset
+        buf = ctypes.create_string_buffer(17)
+        self._names = [lib.afw_table_name(self._rt, k, buf).decode()
+                       for k in range(lib.afw_n_tables(self._rt))]  # fmt: skip
         self._values = (ctypes.c_uint32 * len(MODALITY_WIDTHS))()
         self._motor = ctypes.c_uint8(0)
 
@@ -244,13 +309,67 @@ class FirmwareController(Controller):
         return self._specs
 
     @property
+    def learners(self) -> dict[str, int]:
+        """The learners' names (as an architecture's ``learners``), each its table index."""
+        return {name: k for k, name in enumerate(self._names)}
+
+    @property
     def learning(self) -> bool:
-        return False
+        return bool(self._lib.afw_learning(self._rt))
 
     @learning.setter
     def learning(self, value: bool) -> None:
         if value:
-            raise ValueError("onboard learning is not in the firmware yet (run it frozen)")
+            check_onboard_learning(self._ruleset)  # the reasons, naming the modules
+        if self._lib.afw_set_learning(self._rt, int(bool(value))) != 0:  # e.g. no GA built
+            why = self._lib.afw_learning_refusal(self._rt) or b"?"
+            raise UnsupportedOnboard(f"the firmware cannot learn with this rule set: "
+                                     f"{why.decode()}")  # fmt: skip
+
+    def reward(self, payoff: float | Mapping[str, float]) -> None:
+        """The payoff of the decision just made (``Architecture.reward``): a float for every
+        learner that acted, or payoffs by learner name; ignored while frozen."""
+        if isinstance(payoff, Mapping):
+            check_payoff_names(payoff, self._names)
+            for name, p in payoff.items():
+                self._lib.afw_reward_module(self._rt, self._names.index(name), _finite(p))
+            return
+        self._lib.afw_reward(self._rt, _finite(payoff))
+
+    def reset(self) -> None:
+        self._lib.afw_reset(self._rt)
+
+    def strengths(self, name: str) -> np.ndarray:
+        """A strength learner's strengths in population order (float64, as the runtime
+        holds them)."""
+        k = self._names.index(name)
+        n = len(self._ruleset["modules"][name]["classifiers"])
+        out = np.zeros(n)
+        got = self._lib.afw_strengths(
+            self._rt, k, out.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), n
+        )
+        if got != n:
+            raise ValueError(f"module {name!r} is not of the strength kind")
+        return out
+
+    def rules(self, name: str) -> bytes:
+        """A strength learner's rules as they are now, in population order: each record of
+        the image (``sim2real.packing``) without its strength bytes."""
+        k = self._names.index(name)
+        n = len(self._ruleset["modules"][name]["classifiers"])
+        buf = ctypes.create_string_buffer(n * 256)
+        got = self._lib.afw_rules(self._rt, k, buf, len(buf))
+        if got < 0:
+            raise ValueError(f"module {name!r} is not of the strength kind")
+        return buf.raw[:got]
+
+    def covered(self, name: str) -> int:
+        """Covering events of a learner since the start."""
+        return int(self._lib.afw_covered(self._rt, self._names.index(name)))
+
+    def ga_runs(self, name: str) -> int:
+        """GA invocations of a learner since the start."""
+        return int(self._lib.afw_ga_runs(self._rt, self._names.index(name)))
 
     def decide(self, messages: Mapping[str, int]) -> Decision:
         present = 0
@@ -266,3 +385,10 @@ class FirmwareController(Controller):
         if rc != 0:
             raise ValueError(f"a message does not fit its modality's width: {dict(messages)}")
         return Decision(int(self._motor.value))
+
+
+def _finite(payoff: Any) -> float:
+    p = float(payoff)
+    if not math.isfinite(p):
+        raise ValueError(f"payoff must be a finite number, got {payoff!r}")
+    return p

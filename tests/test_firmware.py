@@ -276,7 +276,6 @@ def test_host_program_refuses_mistakes_with_one_line(tmp_path):
     host = str(FW / "build" / "animat_fw_host")
     cases = [
         ([host, str(bad)], "light=1100\n", 3, "truncated"),
-        ([host, "--learn", str(good)], "light=1100\n", 2, "onboard learning"),
         ([host, str(good)], "light=11\n", 2, "line 1"),
         ([host, str(good)], "light=1100\nlight=0001 r=x\n", 2, "line 2"),
         ([host, str(good)], "heat=0001\n", 2, "line 1"),  # light, which it reads, is missing
@@ -489,7 +488,6 @@ def test_hil_firmware_mistakes_are_one_line(tmp_path, capsys, monkeypatch):
     base = ["hil", "light-circle", "--cycles", "5", "--out", str(tmp_path / "o"), "-q"]
     cases = [
         (["--firmware"], "give --ruleset"),
-        (["--ruleset", str(rules), "--firmware", "--learning"], "leave out --learning"),
     ]
     monkeypatch.setenv("ANIMAT_FIRMWARE_LIB", str(tmp_path / "missing.so"))
     cases.append((["--ruleset", str(rules), "--firmware"], "make -C firmware host"))

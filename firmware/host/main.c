@@ -4,11 +4,14 @@
  *
  * Each stdin line is "MODALITY=BITS ..." (names as in contract.MODALITY_WIDTHS, BITS a
  * binary string of the modality's width, any order), optionally followed by a last token
- * "r=PAYOFF" or "r=MODULE:PAYOFF,MODULE:PAYOFF" (parsed and checked, ignored while not
- * learning). For each line one line goes to stdout: the 4-bit motor message ("0101").
- * Exit status: 0; 2 for a usage error, --learn, or a bad input line (one stderr line
- * naming the line number and the problem); 3 for an image the runtime refuses
- * ("animat_fw_host: FILE: <reason> (detail N)") or cannot read. */
+ * "r=PAYOFF" or "r=MODULE:PAYOFF,MODULE:PAYOFF" (parsed and checked): the payoff of the
+ * decision of that line, given after it (afw_reward / afw_reward_module; ignored without
+ * --learn). For each line one line goes to stdout: the 4-bit motor message ("0101").
+ * --learn turns onboard learning on (afw_set_learning).
+ * Exit status: 0; 2 for a usage error or a bad input line (one stderr line naming the line
+ * number and the problem); 3 for an image the runtime refuses ("animat_fw_host: FILE:
+ * <reason> (detail N)") or cannot read, or --learn for a rule set it cannot learn with
+ * ("animat_fw_host: FILE: unsupported_architecture: onboard learning refused: <why>"). */
 #define _POSIX_C_SOURCE 200809L
 #include <errno.h>
 #include <math.h>
@@ -42,49 +45,113 @@ static int parse_u64(const char *s, unsigned long long *out)
     return errno == 0 && *end == '\0';
 }
 
-static int parse_payoff(const char *s, size_t n)
+static int is_digit(char c) { return c >= '0' && c <= '9'; }
+
+/* Digits with single underscores between them (PEP 515), copied without the underscores;
+ * the characters consumed, 0 for none. */
+static size_t digitpart(const char *s, size_t n, char *out, size_t *k)
 {
-    char buf[64];
+    size_t i = 0;
+    if (i >= n || !is_digit(s[i]))
+        return 0;
+    out[(*k)++] = s[i++];
+    while (i < n) {
+        if (s[i] == '_' && i + 1 < n && is_digit(s[i + 1]))
+            i++;
+        else if (!is_digit(s[i]))
+            break;
+        out[(*k)++] = s[i++];
+    }
+    return i;
+}
+
+/* A finite number as Python's float() reads a decimal literal ([+-] digits [. digits]
+ * [e [+-] digits], or .digits, underscores between digits); strtod, which also reads hex
+ * and would differ from the Python reference, sees only that. */
+static int parse_payoff(const char *s, size_t n, double *out)
+{
+    char buf[512];
     char *end;
+    size_t i = 0, k = 0, d;
     double v;
     if (n == 0 || n >= sizeof buf)
         return 0;
-    memcpy(buf, s, n);
-    buf[n] = '\0';
+    if (s[i] == '+' || s[i] == '-')
+        buf[k++] = s[i++];
+    d = digitpart(s + i, n - i, buf, &k);
+    i += d;
+    if (i < n && s[i] == '.') {
+        size_t f;
+        buf[k++] = s[i++];
+        f = digitpart(s + i, n - i, buf, &k);
+        if (d == 0 && f == 0)
+            return 0;
+        i += f;
+    } else if (d == 0) {
+        return 0;
+    }
+    if (i < n && (s[i] == 'e' || s[i] == 'E')) {
+        buf[k++] = s[i++];
+        if (i < n && (s[i] == '+' || s[i] == '-'))
+            buf[k++] = s[i++];
+        d = digitpart(s + i, n - i, buf, &k);
+        if (d == 0)
+            return 0;
+        i += d;
+    }
+    if (i != n)
+        return 0;
+    buf[k] = '\0';
     v = strtod(buf, &end);
+    *out = v;
     return *end == '\0' && isfinite(v);
 }
 
-/* 1 when name[0..n) names a table of the image */
-static int is_module(const uint8_t *image, size_t n, const char *name)
+/* The index of the table name[0..n) names, or -1 */
+static int module_index(const uint8_t *image, size_t n, const char *name)
 {
     unsigned k, count = (unsigned)image[32] | (unsigned)image[33] << 8;
     if (n == 0 || n > 16)
-        return 0;
+        return -1;
     for (k = 0; k < count; k++) {
         const uint8_t *d = image + 40 + 40 * k;
         if (memcmp(d, name, n) == 0 && (n == 16 || d[n] == 0))
-            return 1;
+            return (int)k;
     }
-    return 0;
+    return -1;
 }
 
+/* One line's payoff: none, one for the whole controller, or one per named table (the
+ * last given for a name counts, as the Python reference's dict keeps it). */
+typedef struct {
+    int kind; /* 0 none, 1 a float, 2 per module */
+    double all;
+    double per[AFW_MAX_MODULES];
+    uint8_t given[AFW_MAX_MODULES];
+} payoff_t;
+
 /* "r=..." after "r=": a number, or MODULE:PAYOFF[,MODULE:PAYOFF...]; NULL when fine */
-static const char *check_reward(const uint8_t *image, const char *s)
+static const char *check_reward(const uint8_t *image, const char *s, payoff_t *pay)
 {
-    if (!strchr(s, ':'))
-        return parse_payoff(s, strlen(s)) ? NULL : "the reward is not a finite number";
+    if (!strchr(s, ':')) {
+        pay->kind = 1;
+        return parse_payoff(s, strlen(s), &pay->all) ? NULL : "the reward is not a finite number";
+    }
+    pay->kind = 2;
     while (*s) {
         const char *colon = strchr(s, ':'), *comma;
         size_t n;
+        int t;
         if (!colon)
             return "a per-module reward needs MODULE:PAYOFF";
-        if (!is_module(image, (size_t)(colon - s), s))
+        t = module_index(image, (size_t)(colon - s), s);
+        if (t < 0)
             return "a reward names a module the rule set does not have";
         comma = strchr(colon + 1, ',');
         n = comma ? (size_t)(comma - colon - 1) : strlen(colon + 1);
-        if (!parse_payoff(colon + 1, n))
+        if (t >= AFW_MAX_MODULES || !parse_payoff(colon + 1, n, &pay->per[t]))
             return "a module's reward is not a finite number";
+        pay->given[t] = 1;
         if (!comma)
             break;
         s = comma + 1;
@@ -114,6 +181,7 @@ int main(int argc, char **argv)
     uint32_t detail = 0;
     char line[MAX_LINE];
     unsigned long lineno = 0;
+    int learn = 0;
 
     for (i = 1; i < argc; i++) {
         if (strcmp(argv[i], "--seed") == 0) {
@@ -128,8 +196,7 @@ int main(int argc, char **argv)
                 return 2;
             }
         } else if (strcmp(argv[i], "--learn") == 0) {
-            fprintf(stderr, PROG ": onboard learning is not in this build\n");
-            return 2;
+            learn = 1;
         } else if (strcmp(argv[i], "-h") == 0 || strcmp(argv[i], "--help") == 0) {
             usage();
             return 0;
@@ -171,6 +238,11 @@ int main(int argc, char **argv)
         return 3;
     }
     afw_seed(&rt, (uint64_t)seed);
+    if (learn && afw_set_learning(&rt, 1) != AFW_OK) {
+        fprintf(stderr, PROG ": %s: unsupported_architecture: onboard learning refused: %s\n",
+                path, afw_learning_refusal(&rt));
+        return 3;
+    }
 
     while (fgets(line, sizeof line, stdin)) {
         uint32_t values[AFW_N_MODALITIES] = {0}, present = 0;
@@ -178,6 +250,8 @@ int main(int argc, char **argv)
         size_t n = strlen(line);
         uint8_t motor;
         int saw_reward = 0;
+        payoff_t pay;
+        memset(&pay, 0, sizeof pay);
         lineno++;
         if (n == sizeof line - 1 && line[n - 1] != '\n')
             return bad_line(lineno, "is too long", NULL);
@@ -191,7 +265,7 @@ int main(int argc, char **argv)
                 return bad_line(lineno, "has a token that is not NAME=VALUE:", tok);
             *eq = '\0';
             if (strcmp(tok, "r") == 0) {
-                const char *problem = check_reward(image, eq + 1);
+                const char *problem = check_reward(image, eq + 1, &pay);
                 if (problem)
                     return bad_line(lineno, problem, NULL);
                 saw_reward = 1;
@@ -227,6 +301,15 @@ int main(int argc, char **argv)
         }
         if (r != AFW_DECIDE_OK)
             return bad_line(lineno, "cannot be decided", NULL);
+        /* the payoff of the decision just made (Architecture.reward; ignored frozen) */
+        if (pay.kind == 1) {
+            afw_reward(&rt, pay.all);
+        } else if (pay.kind == 2) {
+            unsigned t;
+            for (t = 0; t < AFW_MAX_MODULES; t++)
+                if (pay.given[t])
+                    afw_reward_module(&rt, t, pay.per[t]);
+        }
         printf("%u%u%u%u\n", (unsigned)(motor >> 3 & 1u), (unsigned)(motor >> 2 & 1u),
                (unsigned)(motor >> 1 & 1u), (unsigned)(motor & 1u));
         fflush(stdout);

@@ -3,11 +3,13 @@
  * beyond <stdint.h>, <stddef.h> and <string.h>).
  *
  * The runtime checks a deployed rule-set binary ("image", format version 3: version 2 of
- * sim2real/packing.py plus the runtime block) and executes it frozen (learning off): it
- * makes bit for bit the decisions of the Python learners running frozen with
- * controllers.onboard_random.OnboardRandom seeded alike (one splitmix64 stream shared by
- * all learners, consumed in call order: the layout's modules in order, then the
- * coordinator or switch) and controllers.architectures.nearest_direction_exact.
+ * sim2real/packing.py plus the runtime block) and executes it, frozen (learning off) or,
+ * built with AFW_LEARNING, learning onboard (the strength kind: afw_set_learning,
+ * afw_reward): it makes bit for bit the decisions (and, learning, the strengths and rule
+ * changes) of the Python learners with controllers.onboard_random.OnboardRandom seeded
+ * alike (one splitmix64 stream shared by all learners, consumed in call order: the
+ * layout's modules in order, then the coordinator or switch) and
+ * controllers.architectures.nearest_direction_exact.
  *
  * Usage:
  *     static afw_runtime rt;                       // static storage, no heap
@@ -22,7 +24,9 @@
  * Storage is static and sized at compile time (override with -D):
  *   AFW_MAX_CLASSIFIERS  records per module table (default 4096); it also sizes the
  *                        accuracy kind's prediction-array scratch (one slot per distinct
- *                        action of a match set: at most one per classifier).
+ *                        action of a match set: at most one per classifier) unless
+ *   AFW_MAX_PA_SLOTS     sets that apart (an accuracy table whose classifiers or actions
+ *                        in use both exceed it is refused, unsupported_architecture).
  *   AFW_JSON_MAX_DEPTH   deepest nesting of objects/arrays the metadata may have (32).
  * An image beyond AFW_MAX_CLASSIFIERS is refused with AFW_UNSUPPORTED_ARCHITECTURE (after
  * every check of the image passed). The runtime keeps no copy of the tables: it reads the
@@ -47,6 +51,11 @@ extern "C" {
 #ifndef AFW_MAX_CLASSIFIERS
 #define AFW_MAX_CLASSIFIERS 4096 /* records per module table */
 #endif
+#ifndef AFW_MAX_PA_SLOTS
+/* the accuracy kind's prediction-array slots (distinct actions of a match set); a
+ * strength-only firmware can set 1 to save 20 bytes per classifier of RAM */
+#define AFW_MAX_PA_SLOTS AFW_MAX_CLASSIFIERS
+#endif
 #ifndef AFW_JSON_MAX_DEPTH
 #define AFW_JSON_MAX_DEPTH 32 /* nesting of the metadata's objects and arrays */
 #endif
@@ -55,6 +64,45 @@ extern "C" {
 #define AFW_N_MODALITIES 10
 #define AFW_FORMAT_VERSION 3
 #define AFW_STRENGTH_FIELDS 30 /* fields of a strength module's parameter record */
+
+/* Onboard learning (the strength kind): compiled in with -DAFW_LEARNING=1 (the host build's
+ * default; the Cortex-M4 targets build frozen unless DEFS asks for it). Its RAM, shared by
+ * every table of a rule set and sized at compile time:
+ *   AFW_LEARN_CLASSIFIERS  classifiers of all tables together (a double strength and a
+ *                          flag byte each; default AFW_MAX_MODULES * AFW_MAX_CLASSIFIERS)
+ *   AFW_LEARN_RULE_BYTES   the rules' bytes of all tables together (each record without
+ *                          its Q16.16 strength; default 24 per classifier)
+ * A rule set beyond them still runs frozen (from the image); learning is then refused.
+ * The GA (ClassifierSystem._ga, crowding included) is a further option, -DAFW_GA=1 (the
+ * host build's default; it needs AFW_LEARNING): without it learning is refused for a
+ * strength module whose config has ga_replace > 0 (ga_replace = 0 disables the GA). */
+#ifndef AFW_LEARNING
+#define AFW_LEARNING 0
+#endif
+#ifndef AFW_GA
+#define AFW_GA 0
+#endif
+#if AFW_GA && !AFW_LEARNING
+#error "AFW_GA needs AFW_LEARNING"
+#endif
+#if AFW_GA
+/* the GA's scratch: parents per invocation (ga_replace rounded up to even) and their
+ * genomes' symbols (parents x genes bytes); a config beyond them is refused for learning */
+#ifndef AFW_GA_MAX_PARENTS
+#define AFW_GA_MAX_PARENTS 1024
+#endif
+#ifndef AFW_GA_SCRATCH
+#define AFW_GA_SCRATCH 65536
+#endif
+#endif
+#if AFW_LEARNING
+#ifndef AFW_LEARN_CLASSIFIERS
+#define AFW_LEARN_CLASSIFIERS (AFW_MAX_MODULES * AFW_MAX_CLASSIFIERS)
+#endif
+#ifndef AFW_LEARN_RULE_BYTES
+#define AFW_LEARN_RULE_BYTES (24 * AFW_LEARN_CLASSIFIERS)
+#endif
+#endif
 #define AFW_ACCURACY_FIELDS 27 /* fields of an accuracy module's parameter record */
 
 /* ---- reason codes (the DBC's deploy reasons) ------------------------------------------ */
@@ -130,6 +178,27 @@ typedef struct afw_module {
     uint32_t block_end;  /* uniforms in the block (0: empty) */
     /* the last step */
     double weight;       /* Learner.weight() after its last step */
+    /* where the rules are read: the image's table (frozen build, or a rule set beyond the
+     * learning RAM) or their copy in RAM; `stride` bytes per classifier */
+    const uint8_t *rules;
+    uint32_t stride;
+#if AFW_LEARNING
+    /* strength learning parameters (LCSConfig) */
+    double bid_tax, life_tax, cover_wildcard, cover_threshold;
+    uint8_t env_chain;
+    uint32_t ga_replace;
+    /* the state in RAM (NULL when the rule set did not fit: frozen from the image) */
+    uint8_t *ram_rules;  /* records without their strength, stride bytes each */
+    double *strength;    /* ClassifierSystem.strength */
+    uint8_t *flags;      /* bit 0: in the last action set (ClassifierSystem._last_as) */
+    uint32_t n_prev;     /* size of the last action set */
+    uint32_t n_covered;  /* covering events since afw_seed (diagnostics) */
+    /* the GA's parameters and clock (LCSConfig; ClassifierSystem._ga_clock, n_ga) */
+    uint32_t ga_period, crowding_factor, crowding_subpop;
+    double p_crossover, p_mutation, p_negation, offspring_strength;
+    uint8_t pass_through;
+    uint32_t ga_clock, n_ga;
+#endif
 } afw_module;
 
 /* One module of the layout: the table it steps and the inputs it reads, MSB first. */
@@ -159,9 +228,27 @@ typedef struct afw_runtime {
     const char *error;    /* after a failed afw_load: the check that failed (static text) */
     /* scratch of the accuracy kind's prediction array: one slot per distinct action of
      * the match set, in order of first appearance */
-    uint32_t pa_act[AFW_MAX_CLASSIFIERS];
-    double pa_val[AFW_MAX_CLASSIFIERS];
-    double pa_fsum[AFW_MAX_CLASSIFIERS];
+    uint32_t pa_act[AFW_MAX_PA_SLOTS];
+    double pa_val[AFW_MAX_PA_SLOTS];
+    double pa_fsum[AFW_MAX_PA_SLOTS];
+    uint16_t acted;       /* bit t: table t stepped in the last decision (Decision.acted) */
+    uint8_t learning;     /* learning on (afw_set_learning) */
+#if AFW_LEARNING
+    uint8_t in_ram;       /* the rule set's state lives in RAM (it fits the pools) */
+    const char *learn_refusal; /* why learning is refused for this rule set, or NULL */
+    uint64_t l_adv[64];   /* covering's advocated actions (action_bits <= 12): a bitmap */
+    double l_strength[AFW_LEARN_CLASSIFIERS];
+    uint8_t l_flags[AFW_LEARN_CLASSIFIERS];
+    uint8_t l_rules[AFW_LEARN_RULE_BYTES];
+#endif
+#if AFW_GA
+    uint32_t ga_par[AFW_GA_MAX_PARENTS];    /* parents, then the victims */
+    double ga_off[AFW_GA_MAX_PARENTS];      /* offspring strengths */
+    uint8_t ga_cross[AFW_GA_MAX_PARENTS];   /* per pair: crossed */
+    uint32_t ga_point[AFW_GA_MAX_PARENTS];  /* per pair: the crossing point */
+    uint8_t ga_neg[8 * AFW_GA_MAX_PARENTS]; /* negation flags, parents x conditions */
+    uint8_t ga_sym[AFW_GA_SCRATCH];         /* symbols 0, 1, 2 (*), parents x genes */
+#endif
 } afw_runtime;
 
 /* ---- API ------------------------------------------------------------------------------ */
@@ -204,7 +291,9 @@ int afw_load(afw_runtime *rt, const uint8_t *image, uint32_t len, uint32_t *deta
 
 /* Seed the shared generator (splitmix64 state = seed) and reset the per-episode state:
  * every accuracy module's block of uniforms is emptied, the last steps forgotten (as a
- * freshly deployed Python controller). */
+ * freshly deployed Python controller). With AFW_LEARNING it is a fresh start of the rule
+ * set: the rules and strengths in RAM are the image's again (what was learned is
+ * forgotten); the learning flag is kept. */
 void afw_seed(afw_runtime *rt, uint64_t seed);
 
 /* One decision. values[c] is modality c's message (c = AFW_MOD_*), present has bit c set
@@ -215,6 +304,51 @@ void afw_seed(afw_runtime *rt, uint64_t seed);
  * (stay). Returns AFW_DECIDE_NOT_LOADED (-1) when no rule set is loaded. */
 int afw_decide(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_t present,
                uint8_t *motor);
+
+/* ---- onboard learning (strength kind) -------------------------------------------------- */
+
+/* Learning on (1) or off (0), as Architecture.learning's setter sets every learner. Turning
+ * it on returns AFW_OK, or AFW_UNSUPPORTED_ARCHITECTURE (learning stays off) when this
+ * build or rule set cannot learn: built without AFW_LEARNING, an accuracy-kind module, a
+ * strength module with ga_replace > 0 (no GA onboard), or a rule set beyond the learning
+ * RAM; afw_learning_refusal says which. Turning it off always succeeds (and keeps what was
+ * learned). Returns AFW_DECIDE_NOT_LOADED (-1) when nothing is loaded. */
+int afw_set_learning(afw_runtime *rt, int on);
+int afw_learning(const afw_runtime *rt);
+
+/* Why learning is refused for the loaded rule set (static text), or NULL when it can learn. */
+const char *afw_learning_refusal(const afw_runtime *rt);
+
+/* The payoff of the decision just made (Architecture.reward with a float): each learner
+ * that acted in it (stepped: Decision.acted) gets ClassifierSystem.reward(payoff). Ignored
+ * while learning is off. Returns AFW_OK, -1 when nothing is loaded. */
+int afw_reward(afw_runtime *rt, double payoff);
+
+/* One learner's payoff (Architecture.reward with a mapping, one entry): table t's learner
+ * gets it when it acted in the last decision. Returns AFW_OK, -1 when nothing is loaded or
+ * t is out of range. */
+int afw_reward_module(afw_runtime *rt, unsigned t, double payoff);
+
+/* End an episode (Architecture.reset): every strength learner forgets its last action set
+ * (the population and strengths are kept). */
+void afw_reset(afw_runtime *rt);
+
+/* Table t's strengths in population order (ClassifierSystem.strengths), as doubles, into
+ * out[0..n): returns how many were written (min(n, population)), or -1 when t is out of
+ * range, nothing is loaded or t is not of the strength kind. Without the state in RAM
+ * they are the image's (frozen). */
+long afw_strengths(const afw_runtime *rt, unsigned t, double *out, uint32_t n);
+
+/* Table t's rules as they are now (covering and the GA change them), in population order:
+ * each strength record of the image without its Q16.16 strength (record - 4 bytes: the
+ * conditions, the action, the flags), into out[0..n). Returns the bytes written (whole
+ * records only), or -1 as afw_strengths. */
+long afw_rules(const afw_runtime *rt, unsigned t, uint8_t *out, uint32_t n);
+
+/* Covering events and GA invocations of table t since afw_seed (0 without learning, or
+ * without the GA, in this build); -1 out of range. */
+long afw_covered(const afw_runtime *rt, unsigned t);
+long afw_ga_runs(const afw_runtime *rt, unsigned t);
 
 /* "ok", "truncated", ... as the DBC's value table names the reason; "unknown" otherwise. */
 const char *afw_reason_name(int reason);

@@ -67,6 +67,62 @@ int afw_node_sensor_frame(const afw_node *n, uint32_t cycle, afw_frame *out)
     return 0;
 }
 
+/* OnboardRuntime.reward: one Reward frame of cycle seq. */
+static void reward(afw_node *n, uint8_t seq, uint8_t module, uint8_t count, double payoff)
+{
+    unsigned k, slot, have = 0, n_tables;
+    afw_reward_parts *p = NULL;
+    for (k = 0; k < n->n_rewarded; k++)
+        if (n->rewarded[k] == seq)
+            return; /* REPEATED */
+    if (!n->has_ruleset || !n->enabled) {
+        n->garbage++; /* RewardRefused: onboard execution is off */
+        return;
+    }
+    n_tables = (unsigned)afw_n_tables(n->rt);
+    if (module != AFW_ALL_MODULES && module >= n_tables) {
+        n->garbage++; /* RewardRefused: Reward.Module out of range */
+        return;
+    }
+    slot = module == AFW_ALL_MODULES ? AFW_MAX_MODULES : module;
+    for (k = 0; k < AFW_NODE_PENDING; k++)
+        if (n->parts[k].used && n->parts[k].seq == seq)
+            p = &n->parts[k];
+    if (!p) { /* a new cycle: a free entry, else the first (oldest) is dropped */
+        for (k = 0; k < AFW_NODE_PENDING && n->parts[k].used; k++)
+            ;
+        if (k == AFW_NODE_PENDING) {
+            memmove(&n->parts[0], &n->parts[1], sizeof n->parts[0] * (AFW_NODE_PENDING - 1u));
+            k = AFW_NODE_PENDING - 1u;
+        }
+        p = &n->parts[k];
+        memset(p, 0, sizeof *p);
+        p->used = 1;
+        p->seq = seq;
+    }
+    p->payoff[slot] = payoff;
+    p->given = (uint16_t)(p->given | 1u << slot);
+    for (k = 0; k <= AFW_MAX_MODULES; k++)
+        have += (unsigned)(p->given >> k & 1u);
+    if (have < count)
+        return; /* PENDING */
+    /* GIVEN: every pending cycle's parts go; the whole controller's payoff, else each
+     * module's (Architecture.reward with a float, or with a mapping) */
+    if (p->given >> AFW_MAX_MODULES & 1u) {
+        afw_reward(n->rt, p->payoff[AFW_MAX_MODULES]);
+    } else {
+        for (k = 0; k < n_tables; k++)
+            if (p->given >> k & 1u)
+                afw_reward_module(n->rt, k, p->payoff[k]);
+    }
+    memset(n->parts, 0, sizeof n->parts);
+    n->rewarded[n->rewarded_at] = seq;
+    n->rewarded_at = (uint8_t)((n->rewarded_at + 1u) % AFW_NODE_REWARDED);
+    if (n->n_rewarded < AFW_NODE_REWARDED)
+        n->n_rewarded++;
+    n->rewards++;
+}
+
 static uint8_t decide(afw_node *n, uint8_t *motor)
 {
     *motor = 0u;
@@ -74,7 +130,7 @@ static uint8_t decide(afw_node *n, uint8_t *motor)
         return AFW_STATUS_NO_RULESET;
     if (!n->enabled)
         return AFW_STATUS_ONBOARD_OFF;
-    if (n->learning) /* onboard learning is not in the firmware yet */
+    if (n->learning && !n->learn_ok) /* a rule set the runtime cannot learn with */
         return AFW_STATUS_ERROR;
     return afw_decide(n->rt, n->values, n->present, motor) == AFW_DECIDE_OK ? AFW_STATUS_OK
                                                                             : AFW_STATUS_ERROR;
@@ -88,11 +144,40 @@ int afw_node_receive(afw_node *n, const afw_frame *in, afw_frame *reply)
             robot_onboard_control_unpack(&c, in->data, in->len) != 0)
             return -1;
         /* execution turned on, or a new seed while on: a fresh start of the rule set */
-        if (c.enable && (!n->enabled || c.seed != n->seed) && n->has_ruleset)
-            afw_seed(n->rt, c.seed);
+        if (c.enable && (!n->enabled || c.seed != n->seed) && n->has_ruleset) {
+            afw_seed(n->rt, c.seed); /* with what was learned forgotten */
+            memset(n->parts, 0, sizeof n->parts);
+            n->n_rewarded = 0;
+            n->rewarded_at = 0;
+        }
         n->enabled = c.enable;
         n->learning = c.learning;
         n->seed = c.seed;
+        n->learn_ok = 0;
+        if (n->has_ruleset) /* Architecture.learning = Learning */
+            n->learn_ok = (uint8_t)(afw_set_learning(n->rt, c.learning) == AFW_OK);
+        if (n->has_ruleset && c.learning && !n->learn_ok)
+            afw_set_learning(n->rt, 0);
+        return 0;
+    }
+    if (in->id == frame_id(n, ROBOT_REWARD_FRAME_ID)) {
+        struct robot_reward_t w;
+        if (in->len != ROBOT_REWARD_LENGTH || robot_reward_unpack(&w, in->data, in->len) != 0)
+            return -1;
+        reward(n, w.seq, w.module, w.count, robot_reward_payoff_decode(w.payoff));
+        return 0;
+    }
+    if (in->id == frame_id(n, ROBOT_RESET_FRAME_ID)) {
+        struct robot_reset_t r;
+        if (in->len != ROBOT_RESET_LENGTH || robot_reset_unpack(&r, in->data, in->len) != 0)
+            return -1;
+        if (n->reset_seen && r.seq == n->last_reset_seq)
+            return 0; /* a retransmission */
+        n->reset_seen = 1;
+        n->last_reset_seq = r.seq;
+        memset(n->parts, 0, sizeof n->parts); /* OnboardRuntime.reset: _forget, then reset */
+        if (n->has_ruleset)
+            afw_reset(n->rt);
         return 0;
     }
     if (in->id == frame_id(n, ROBOT_DECIDE_FRAME_ID)) {

@@ -8,9 +8,16 @@
  * OnboardControl (execution on or off, learning, the seed) and Decide -> Decision (the
  * motor message of the latest sensor messages, with the Decision.Status codes). A robot's
  * firmware calls afw_node_sense with each new reading and hands every received frame to
- * afw_node_receive, sending the reply it returns. Not covered yet: motor commands and the
- * watchdog, heartbeats, the deploy transfer (ISO-TP), rewards (learning), the realtime
- * clock. Frame ids are the DBC's for the node id given (node_id << 5 | command id).
+ * afw_node_receive, sending the reply it returns. With a runtime built with AFW_LEARNING,
+ * OnboardControl's Learning turns onboard learning on (afw_set_learning; a rule set the
+ * runtime cannot learn with answers Decide with status error, as before), Reward frames
+ * are assembled into one cycle's payoff as sim2real.onboard.OnboardRuntime.reward does
+ * (Count frames of one Seq, Module 255 for the whole controller, else the module's index;
+ * a Seq among the last 8 rewarded is a retransmission) and given to the runtime, and Reset
+ * ends the runtime's episode (afw_reset; a repeated Seq is ignored). Not covered yet: motor
+ * commands and the watchdog, heartbeats, the robot's publication after Reset, the deploy
+ * transfer (ISO-TP), the realtime clock. Frame ids are the DBC's for the node id given
+ * (node_id << 5 | command id).
  */
 #ifndef ANIMAT_FW_NODE_H
 #define ANIMAT_FW_NODE_H
@@ -26,12 +33,37 @@
 #define AFW_STATUS_ONBOARD_OFF 2u
 #define AFW_STATUS_ERROR 3u
 
+/* Reward.Module of a payoff for the whole controller (sim2real.protocol.ALL_MODULES). */
+#define AFW_ALL_MODULES 255u
+/* Cycles whose Reward frames are assembled at once; an older incomplete one is dropped. */
+#define AFW_NODE_PENDING 4u
+/* Completed cycles remembered to recognise a retransmitted frame (REWARDED_MEMORY). */
+#define AFW_NODE_REWARDED 8u
+
+/* The Reward frames of one cycle so far: payoff by module index (AFW_MAX_MODULES: the
+ * whole controller's). */
+typedef struct afw_reward_parts {
+    uint8_t used;
+    uint8_t seq;
+    uint16_t given; /* bit k: slot k has a frame */
+    double payoff[AFW_MAX_MODULES + 1];
+} afw_reward_parts;
+
 typedef struct afw_node {
     afw_runtime *rt;      /* the runtime, loaded (or not: has_ruleset 0) */
     uint8_t node_id;      /* 0..62 */
     uint8_t has_ruleset;
     uint8_t enabled;      /* OnboardControl.Enable */
-    uint8_t learning;     /* OnboardControl.Learning (the firmware cannot learn yet) */
+    uint8_t learning;     /* OnboardControl.Learning (afw_set_learning) */
+    uint8_t learn_ok;     /* the runtime accepted learning */
+    uint8_t reset_seen;   /* a Reset came: last_reset_seq holds its Seq */
+    uint8_t last_reset_seq;
+    uint8_t n_rewarded;   /* entries of rewarded[] in use (a ring of the newest) */
+    uint8_t rewarded_at;
+    uint8_t rewarded[AFW_NODE_REWARDED];
+    afw_reward_parts parts[AFW_NODE_PENDING];
+    uint32_t garbage;     /* Reward frames refused (execution off, module out of range) */
+    uint32_t rewards;     /* cycles rewarded */
     uint32_t seed;        /* OnboardControl.Seed */
     uint32_t values[AFW_N_MODALITIES]; /* the latest sensor messages, by modality code */
     uint32_t present;     /* bit c: modality c was read */
@@ -58,7 +90,8 @@ void afw_node_sense(afw_node *n, const uint32_t values[AFW_N_MODALITIES], uint32
 int afw_node_sensor_frame(const afw_node *n, uint32_t cycle, afw_frame *out);
 
 /* A frame from the host: 1 when `reply` is to be sent, 0 when none is due (a frame of no
- * interest, or OnboardControl), -1 for a frame of this node that does not unpack. */
+ * interest, OnboardControl, Reward, Reset), -1 for a frame of this node that does not
+ * unpack. */
 int afw_node_receive(afw_node *n, const afw_frame *in, afw_frame *reply);
 
 #endif /* ANIMAT_FW_NODE_H */

@@ -48,6 +48,8 @@ void afw_seed(afw_runtime *rt, uint64_t seed)
     }
     for (k = 0; k < AFW_MAX_LAYOUT; k++)
         rt->last_motor[k] = AFW_NO_PROPOSAL;
+    rt->acted = 0;
+    afw_learn_fresh(rt);
 }
 
 uint64_t afw_rng_state(const afw_runtime *rt) { return rt->rng_state; }
@@ -69,6 +71,7 @@ int afw_last_proposals(const afw_runtime *rt, uint8_t motors[AFW_MAX_LAYOUT], ui
 static uint32_t step(afw_runtime *rt, unsigned table, uint64_t msg)
 {
     afw_module *m = &rt->modules[table];
+    rt->acted = (uint16_t)(rt->acted | 1u << table); /* Decision.acted */
     return m->kind == 0 ? afw_strength_step(rt, m, msg) : afw_accuracy_step(rt, m, msg);
 }
 
@@ -123,6 +126,7 @@ int afw_decide(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_
     }
     for (k = 0; k < AFW_MAX_LAYOUT; k++)
         rt->last_motor[k] = AFW_NO_PROPOSAL;
+    rt->acted = 0;
     for (k = 0; k < L; k++) {
         if (!active[k])
             continue;

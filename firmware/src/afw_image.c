@@ -21,9 +21,12 @@ static const uint8_t STRENGTH_INT[N_STRENGTH_FIELDS] = {
 static const uint8_t ACCURACY_INT[N_ACCURACY_FIELDS] = {
     1, 1, 1, 0, 0, 0, 0, 0, 0, 1, 0, 2, 0, 1, 0, 1, 0, 0, 1, 4, 4, 0, 0, 0, 2, 0, 1};
 
-enum { S_CB = 0, S_AB = 1, S_POP = 2, S_MLS = 3, S_NCOND = 4, S_BIDC = 8, S_BIDSPEC = 9,
-       S_NOISE = 10, S_PAYMENT = 13, S_EFFECTOR = 14, S_INTERNAL = 16, S_PASS = 17,
-       S_MIN = 28, S_MAX = 29 };
+enum { S_CB = 0, S_AB = 1, S_POP = 2, S_MLS = 3, S_NCOND = 4, S_GA_REPLACE = 6,
+       S_BIDC = 8, S_BIDSPEC = 9, S_NOISE = 10, S_BIDTAX = 11, S_LIFETAX = 12,
+       S_PAYMENT = 13, S_EFFECTOR = 14, S_CHAIN = 15, S_INTERNAL = 16, S_PASS = 17,
+       S_NEGATION = 19, S_COVER_WILD = 21, S_COVER_THRESHOLD = 22, S_CROSSOVER = 23,
+       S_MUTATION = 24, S_OFFSPRING = 25, S_CROWDING = 26, S_SUBPOP = 27, S_MIN = 28,
+       S_MAX = 29, S_GA_PERIOD = 5 };
 enum { A_CB = 0, A_AB = 1, A_POP = 2, A_NACT = 26 };
 
 static double f64_at(const uint8_t *p)
@@ -65,6 +68,8 @@ static int name_is(const uint8_t *p, const char *name)
             return 0;
     return k == 16u || p[k] == 0;
 }
+
+static void learning_ram(afw_runtime *rt);
 
 #define FAIL(code, what)                                                                   \
     do {                                                                                   \
@@ -257,6 +262,24 @@ static int block_params(afw_runtime *rt, const uint8_t *b, uint32_t B, uint32_t 
             m->roulette = (uint8_t)(v[S_EFFECTOR] != 0.0);
             m->min_strength = v[S_MIN];
             m->max_strength = v[S_MAX];
+#if AFW_LEARNING
+            m->bid_tax = v[S_BIDTAX];
+            m->life_tax = v[S_LIFETAX];
+            m->env_chain = (uint8_t)(v[S_CHAIN] != 0.0);
+            m->cover_wildcard = v[S_COVER_WILD];
+            m->cover_threshold = v[S_COVER_THRESHOLD];
+            m->ga_replace = v[S_GA_REPLACE] > 4294967295.0 ? 0xFFFFFFFFu
+                                                           : (uint32_t)v[S_GA_REPLACE];
+            m->ga_period = v[S_GA_PERIOD] > 4294967295.0 ? 0xFFFFFFFFu
+                                                         : (uint32_t)v[S_GA_PERIOD];
+            m->crowding_factor = v[S_CROWDING] > 1000.0 ? 1001u : (uint32_t)v[S_CROWDING];
+            m->crowding_subpop = v[S_SUBPOP] > 1000.0 ? 1001u : (uint32_t)v[S_SUBPOP];
+            m->p_crossover = v[S_CROSSOVER];
+            m->p_mutation = v[S_MUTATION];
+            m->p_negation = v[S_NEGATION];
+            m->offspring_strength = v[S_OFFSPRING];
+            m->pass_through = (uint8_t)(v[S_PASS] != 0.0 && v[S_AB] == v[S_CB]);
+#endif
             ex[t].pass_through = (uint8_t)(v[S_PASS] != 0.0 && v[S_AB] == v[S_CB]);
             ex[t].internal_on =
                 (uint8_t)(v[S_INTERNAL] != 0.0 && v[S_AB] == v[S_CB] && v[S_MLS] > 1.0);
@@ -601,13 +624,94 @@ int afw_load(afw_runtime *rt, const uint8_t *img, uint32_t len, uint32_t *detail
                  "a strength module with internal messages (no message list onboard)");
         if (m->population > AFW_MAX_CLASSIFIERS)
             FAIL(AFW_UNSUPPORTED_ARCHITECTURE, "a table exceeds AFW_MAX_CLASSIFIERS");
+        if (m->kind == AFW_KIND_ACCURACY && m->population > AFW_MAX_PA_SLOTS &&
+            m->n_actions > AFW_MAX_PA_SLOTS)
+            FAIL(AFW_UNSUPPORTED_ARCHITECTURE, "an accuracy table exceeds AFW_MAX_PA_SLOTS");
     }
     rt->image = img;
     rt->image_len = len;
     rt->loaded = 1;
     rt->error = "";
+    rt->learning = 0;
+    rt->acted = 0;
+    for (t = 0; t < n_mod; t++) {
+        rt->modules[t].rules = rt->modules[t].table;
+        rt->modules[t].stride = rt->modules[t].record;
+    }
+    learning_ram(rt);
     afw_seed(rt, 0);
     return AFW_OK;
+}
+
+/* Where each strength table's state lives while learning (AFW_LEARNING): its rules and
+ * strengths in the shared pools, in table order; and why learning is refused, if it is.
+ * The copies are filled by afw_seed (afw_learn.c). */
+static void learning_ram(afw_runtime *rt)
+{
+#if AFW_LEARNING
+    unsigned t;
+    uint32_t n_cls = 0, n_bytes = 0;
+    rt->in_ram = 0;
+    rt->learn_refusal = NULL;
+    for (t = 0; t < rt->n_tables; t++) {
+        afw_module *m = &rt->modules[t];
+        m->ram_rules = NULL;
+        m->strength = NULL;
+        m->flags = NULL;
+        if (m->kind != AFW_KIND_STRENGTH)
+            continue;
+        if (m->population > AFW_LEARN_CLASSIFIERS - n_cls ||
+            (uint64_t)m->population * (m->record - 4u) > AFW_LEARN_RULE_BYTES - n_bytes) {
+            rt->learn_refusal = "the rule set does not fit the learning RAM (build with larger "
+                                "-DAFW_LEARN_CLASSIFIERS / -DAFW_LEARN_RULE_BYTES)";
+            for (t = 0; t < rt->n_tables; t++) { /* frozen from the image, all of it */
+                rt->modules[t].ram_rules = NULL;
+                rt->modules[t].strength = NULL;
+                rt->modules[t].flags = NULL;
+            }
+            return;
+        }
+        m->ram_rules = rt->l_rules + n_bytes;
+        m->strength = rt->l_strength + n_cls;
+        m->flags = rt->l_flags + n_cls;
+        n_cls += m->population;
+        n_bytes += m->population * (m->record - 4u);
+    }
+    rt->in_ram = 1;
+    for (t = 0; t < rt->n_tables; t++) {
+        const afw_module *m = &rt->modules[t];
+        if (m->kind != AFW_KIND_STRENGTH) {
+            rt->learn_refusal = "an accuracy-kind (XCS) module: onboard learning of the "
+                                "accuracy kind is not built yet (run it frozen)";
+            return;
+        }
+    }
+    for (t = 0; t < rt->n_tables; t++) {
+        const afw_module *m = &rt->modules[t];
+        if (m->ga_replace == 0u)
+            continue;
+#if AFW_GA
+        {
+            uint64_t n_par = (uint64_t)m->ga_replace + (m->ga_replace & 1u);
+            uint64_t genes = (uint64_t)m->n_cond * m->cb + m->ab;
+            if (n_par > AFW_GA_MAX_PARENTS || (n_par + 1u) * genes > AFW_GA_SCRATCH ||
+                m->crowding_factor > 1000u || m->crowding_subpop > 1000u) {
+                rt->learn_refusal = "a strength module's GA (ga_replace) exceeds the GA's "
+                                    "scratch (build with larger -DAFW_GA_MAX_PARENTS / "
+                                    "-DAFW_GA_SCRATCH)";
+                return;
+            }
+        }
+#else
+        rt->learn_refusal = "a strength module's config has ga_replace > 0 and this build has "
+                            "no GA (deploy with --set lcs.ga_replace=0, which disables the "
+                            "GA, or build with -DAFW_GA=1)";
+        return;
+#endif
+    }
+#else
+    (void)rt;
+#endif
 }
 
 int afw_architecture(const afw_runtime *rt) { return rt->loaded ? (int)rt->arch : -1; }

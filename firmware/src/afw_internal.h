@@ -41,11 +41,22 @@ void afw_masks(const uint8_t *p, unsigned nbytes, unsigned bits, uint64_t *care,
                uint64_t *value, int *extra);
 unsigned afw_popcount(uint64_t x);
 
-/* ---- afw_strength.c / afw_accuracy.c: one frozen step -------------------------------- */
+/* ---- afw_strength.c / afw_accuracy.c: one step ----------------------------------------- */
 
-/* The action of one frozen step on message msg; sets m->weight. */
+/* The action of one step on message msg (frozen, or the strength kind's whole cycle when
+ * its state is in RAM); sets m->weight. */
 uint32_t afw_strength_step(afw_runtime *rt, afw_module *m, uint64_t msg);
 uint32_t afw_accuracy_step(afw_runtime *rt, afw_module *m, uint64_t msg);
+/* A strength record's strength, Q16.16 clamped into [min_strength, max_strength]. */
+double afw_record_strength(const afw_module *m, const uint8_t *record);
+#if AFW_LEARNING
+/* afw_strength.c: the whole cycle with the state in RAM (learning on or off), and
+ * ClassifierSystem.reward. */
+uint32_t afw_strength_cycle(afw_runtime *rt, afw_module *m, uint64_t msg);
+void afw_strength_reward(afw_module *m, double payoff);
+#endif
+/* afw_learn.c: a fresh start of the learning state (the image's rules and strengths). */
+void afw_learn_fresh(afw_runtime *rt);
 
 /* ---- afw_json.c ------------------------------------------------------------------------ */
 

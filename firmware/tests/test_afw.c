@@ -82,6 +82,17 @@ int main(void)
         uint32_t v[AFW_N_MODALITIES] = {0};
         CHECK(afw_decide(&rt, v, 0, &motor) == AFW_DECIDE_NOT_LOADED && motor == 0);
     }
+    { /* the learning API on a runtime that holds no rule set */
+        double out[4];
+        uint8_t rules[16];
+        CHECK(afw_set_learning(&rt, 1) == AFW_DECIDE_NOT_LOADED && afw_learning(&rt) == 0);
+        CHECK(afw_learning_refusal(&rt) != NULL);
+        CHECK(afw_reward(&rt, 1.0) == AFW_DECIDE_NOT_LOADED);
+        CHECK(afw_reward_module(&rt, 0, 1.0) == AFW_DECIDE_NOT_LOADED);
+        CHECK(afw_strengths(&rt, 0, out, 4) == -1 && afw_rules(&rt, 0, rules, 16) == -1);
+        CHECK(afw_covered(&rt, 0) == -1 && afw_ga_runs(&rt, 0) == -1);
+        afw_reset(&rt); /* nothing to forget, no crash */
+    }
     if (failures)
         printf("%d failure(s)\n", failures);
     else
