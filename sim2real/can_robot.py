@@ -337,6 +337,9 @@ class CanRobot(RobotInterface):
             if present >> i & 1:
                 messages[name] = int(sensor[signal])
                 widths[name] = bits
+        if status["HungerBits"]:  # the robot's motivation message (sensors.hunger_bits)
+            messages["hunger"] = int(status["HungerLevel"])
+            widths["hunger"] = int(status["HungerBits"])
         internal: dict[str, float] = {}
         if status["HasInternal"]:
             internal = {"hunger": float(status["Hunger"]), "hungry": float(status["Hungry"])}

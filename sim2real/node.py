@@ -135,6 +135,9 @@ def _positive(name: str, value: float) -> float:
     return float(value)
 
 
+#: The widest hunger message (``sensors.hunger_bits``) CycleStatus carries.
+HUNGER_BITS_MAX = 3
+
 class _Speed:
     """Applies ``MotorCmd.Speed`` (mm/s, 0 = the robot's own) through ``robot.set_speed``."""
 
@@ -321,6 +324,13 @@ class RobotNode:
             raise RuntimeError("this RobotNode was already started; make a new one")
         obs = self.robot.observe()
         for name, width in obs.widths.items():
+            if name == "hunger":  # a motivation message: CycleStatus carries it
+                if not 1 <= width <= HUNGER_BITS_MAX:
+                    raise ValueError(
+                        f"the hunger message has {width} bits; CycleStatus carries 1 to "
+                        f"{HUNGER_BITS_MAX} (use --set sensors.hunger_bits=2)"
+                    )
+                continue
             if name not in MODALITY_WIDTHS:
                 raise ValueError(
                     f"the robot reports modality {name!r}, which robot.dbc's SensorMsgs does not "
@@ -809,6 +819,8 @@ class RobotNode:
                 Onboard=int(self._runtime.enabled),
                 HasInternal=int("hunger" in internal),
                 Hungry=int(bool(internal.get("hungry", 0))),
+                HungerBits=obs.widths.get("hunger", 0),
+                HungerLevel=obs.messages.get("hunger", 0),
                 Hunger=min(max(float(internal.get("hunger", 0.0)), 0.0), 1.0),
             )
         )

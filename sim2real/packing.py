@@ -194,8 +194,9 @@ READ_VERSIONS = (1, 2, 3)
 ARCH_CODES = {"monolithic": 0, "vectorial": 1, "hierarchical": 2, "switch": 3}
 #: Modality codes of the runtime block: ``contract.MODALITY_WIDTHS``'s order.
 MODALITY_CODES = {name: code for code, name in enumerate(MODALITY_WIDTHS)}
-#: The runtime block's architecture code of a rule set of learners that form none of the
-#: architectures (it packs and unpacks, but runs nowhere).
+#: The runtime block's architecture code of a rule set the C runtime does not run: a
+#: ``tinbergen`` one (the Python node runs it), or learners that form no architecture (it
+#: packs and unpacks, but runs nowhere).
 NO_ARCH = 0xFF
 #: Bytes of the runtime block before its layout records.
 BLOCK_HEAD = 48
@@ -928,10 +929,14 @@ def runtime_block(ruleset: Mapping[str, Any]) -> bytes:
     try:
         ctrl = from_dict(ruleset, np.random.default_rng(0))
         used = [s.name for s in ctrl.specs] + [c for c in [ctrl.coordinator_name] if c]
-        runs = sorted(used) == sorted(names) and all(
-            len(spec.inputs) <= BLOCK_MAX_INPUTS
-            and all(m in MODALITY_CODES for m, _ in spec.inputs)
-            for spec in ctrl.specs
+        runs = (
+            ctrl.architecture in ARCH_CODES
+            and sorted(used) == sorted(names)
+            and all(
+                len(spec.inputs) <= BLOCK_MAX_INPUTS
+                and all(m in MODALITY_CODES for m, _ in spec.inputs)
+                for spec in ctrl.specs
+            )
         )
     except ValueError:
         runs = False

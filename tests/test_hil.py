@@ -197,9 +197,10 @@ def test_bench_reports_run_and_hil_rates(capsys):
     assert "cycles/s" in out and "frames/s" in out and "ISO-TP" in out
 
 
-@pytest.mark.parametrize("preset", ["three-switch", "two-lights-hierarchical"])
+@pytest.mark.parametrize("preset", ["three-switch", "two-lights-hierarchical", "three-tinbergen"])
 def test_hil_carries_every_modality(tmp_path, preset):
-    """Rob2 (food, predator, hunger) and the two-lights 6-bit distance codes over CAN."""
+    """Rob2 (food, predator, hunger), the two-lights 6-bit distance codes and the complete
+    model's hunger message (CycleStatus) over CAN."""
     run_episode(preset, cycles=80, seed=1, out_dir=str(tmp_path / "run"), progress=False)
     run_hil(preset, cycles=80, seed=1, out_dir=str(tmp_path / "hil"), progress=False)
     assert read(tmp_path / "run" / "episode.csv") == read(tmp_path / "hil" / "episode.csv")
@@ -272,3 +273,11 @@ def test_onboard_accuracy_rule_sets_learning_on_receive_the_rewards(tmp_path, pr
     node = res.metrics["timing"]["bus"]["node"]
     assert res.metrics["hil"]["learning"] is True
     assert node["decisions"] == 50 and node["rewards"] == 50
+
+
+def test_a_hunger_message_too_wide_for_can_is_refused_in_one_line(tmp_path, capsys):
+    argv = ["hil", "three-tinbergen", "--cycles", "5", "--out", str(tmp_path / "o"), "-q",
+            "--set", "sensors.hunger_bits=4"]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "hunger" in err[0] and "1 to 3" in err[0], err

@@ -388,3 +388,22 @@ def test_three_tinbergen_grows_its_centers_by_association():
     assert grown and all(c["level"] >= 2 for c in grown)
     assert all(0 < c["created_at"] <= 3000 for c in grown)
     assert m["config"]["arch"]["centers"] == "none"
+
+
+@pytest.mark.parametrize("centers", [[], CENTERS])
+def test_a_tinbergen_rule_set_packs_to_the_binary_and_back(centers):
+    """The binary carries a complete-model rule set with no architecture code (the C runtime
+    refuses it; the Python node runs it), with or without centers above the leaves."""
+    from sim2real.packing import NO_ARCH, pack_ruleset, runtime_block, unpack_ruleset
+
+    arch = build(centers=centers, motivations={"food": ["hunger", 2]})
+    for _ in range(30):
+        arch.decide(msgs(light=0b0100, food=0b0001, predator=0b1000, hunger=3))
+        arch.reward(1.0)
+    rs = json.loads(json.dumps(arch.to_dict()))
+    assert runtime_block(rs)[4] == NO_ARCH
+    back = unpack_ruleset(pack_ruleset(rs))
+    again = A.from_dict(back, np.random.default_rng(0))
+    assert isinstance(again, Tinbergen) and [c.name for c in again.centers] == [
+        c["name"] for c in centers
+    ]
