@@ -138,6 +138,7 @@ def _positive(name: str, value: float) -> float:
 #: The widest hunger message (``sensors.hunger_bits``) CycleStatus carries.
 HUNGER_BITS_MAX = 3
 
+
 class _Speed:
     """Applies ``MotorCmd.Speed`` (mm/s, 0 = the robot's own) through ``robot.set_speed``."""
 
