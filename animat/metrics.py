@@ -19,9 +19,10 @@ the ceiling, distances and danger, collected by a hook.
 - **centers** (tinbergen): every center, its ``name``, ``level``, ``parents`` and the
   cycle it was ``created_at`` (0: given by the preset).
 - **novel** (a predator that appears late, ``predator.appear_at``): the ``first_cycle`` it
-  is in the arena, the cycle its stimulus first reached the sensors (``first_sensed``),
-  and each behaviour's performance ``before`` it (over as many cycles as the
-  evaluation window, ending at its appearance) and ``after`` (the evaluation window).
+  is in the arena (None: not within the run), the cycle its stimulus first reached the
+  sensors (``first_sensed``), and each behaviour's performance ``before`` it (over as many
+  cycles as the evaluation window, ending at its appearance) and ``after`` (the evaluation
+  window, or its part after the appearance when it starts before).
 """
 
 from __future__ import annotations
@@ -195,6 +196,7 @@ class EpisodeMetrics(Hook):
         appear = cfg.predator.appear_at if cfg.predator.enabled else 0
         if appear and n > appear:  # a novel stimulus: the behaviours before and after it
             w = n - start
+            after = max(start, appear)  # the evaluation window, from its appearance on
             m["novel"] = {
                 "stimulus": "predator",
                 "first_cycle": info.offset + appear + 1,
@@ -202,8 +204,11 @@ class EpisodeMetrics(Hook):
                 "before": {b: window_performance(correct[:appear], governed[:appear],
                                                  max(0, appear - w), b)
                            for b in info.task.names},
-                "after": dict(m["behaviours"]),
+                "after": {b: window_performance(correct, governed, after, b)
+                          for b in info.task.names},
             }  # fmt: skip
+        elif appear:
+            m["novel"] = {"stimulus": "predator", "first_cycle": None}  # not within the run
         if self.modules and cfg.training.rewards == "modules":
             m["modules"] = {
                 name: (

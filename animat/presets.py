@@ -96,6 +96,12 @@ class ArchConfig:
                     "parent_gain"):  # fmt: skip
             check_range("arch", key, getattr(self, key), 0, 100)
         check_range("arch", "motivation_gain", self.motivation_gain, -100, 100)
+        if self.release_threshold > 0 and self.release_hysteresis > self.release_threshold:
+            raise ConfigError(
+                f"arch.release_hysteresis ({self.release_hysteresis:g}) may not exceed "
+                f"arch.release_threshold ({self.release_threshold:g}): a released center's "
+                "activation must stay positive"
+            )
         if len(self.parent_levels) != 4:
             raise ConfigError("arch.parent_levels takes 4 numbers in [-1, 1]")
         for v in self.parent_levels:
@@ -196,12 +202,18 @@ def arch_params(cfg: RunConfig) -> dict[str, Any]:
         raise ConfigError(f"arch.unknown: no module {missing} in this world (modules: "
                           f"{', '.join(s.name for s in every)})")  # fmt: skip
     modules = [m.name for m in every if m.name not in unknown]
+    if not modules:
+        raise ConfigError(f"arch.unknown names every module of this world ({a.unknown}): "
+                          "the hierarchy needs at least one to start from")  # fmt: skip
     centers = parse_centers(a.centers)
     wanted = parse_motivations(a.motivations)
     if wanted is None:
         wanted = {"food": "hunger"} if "food" in modules and cfg.sensors.hunger_bits else {}
     motivations = {}
     for module, modality in wanted.items():
+        if module in unknown:
+            raise ConfigError(f"arch.motivations: module {module!r} is in arch.unknown, so the "
+                              "hierarchy starts without it; leave its motivation out")  # fmt: skip
         if module not in modules:
             raise ConfigError(f"arch.motivations: no module {module!r} in this world "
                               f"(modules: {', '.join(modules)})")  # fmt: skip

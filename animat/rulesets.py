@@ -62,6 +62,7 @@ def check_ruleset_fits(
     ctrl = from_dict(rs, np.random.default_rng(0))
     sends = _robot_widths(cfg)
     reads = [(m, b) for spec in ctrl.modules for m, b in spec.inputs]
+    reads += [tuple(mb) for mb in getattr(ctrl, "motivations", {}).values()]  # tinbergen
     absent = [(m, b) for m, b in reads if sends.get(m) != b]
     if absent:
         raise ConfigError(

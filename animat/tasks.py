@@ -466,12 +466,17 @@ class Task:
 
         ``behaviour`` may name several, ``"predator|light"`` (the complete model's center
         over those modules, proposing its subtree's move): the first of them, in the task's
-        priority order, that is active judges it (none active: correct, payoff 0).
+        priority order, that is active judges it (none active: correct, payoff 0); names
+        that only judge modules (the two lights' ``light|light_b``) leave it to the
+        governing behaviour (``lights``).
         """
         if "|" in behaviour:  # a center's subtree: the first active of its behaviours
             names = behaviour.split("|")
-            b = next((x for x in self.behaviours if x.name in names
-                      and x.active(scene, self.cfg)), None)  # fmt: skip
+            mine = [x for x in self.behaviours if x.name in names]
+            if not mine:  # behaviours that only judge modules (the two lights'): the task's
+                b = self.governing(scene)
+            else:
+                b = next((x for x in mine if x.active(scene, self.cfg)), None)
             if b is None:
                 return True, 0.0
         else:

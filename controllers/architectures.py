@@ -461,6 +461,12 @@ def build(
     if architecture == "monolithic" and len(specs) != 1:
         raise ValueError("a monolithic architecture has exactly one module")
     if cls is Tinbergen:
+        unknown = [k for k in (params or {}) if k not in cls.param_keys]
+        if unknown:
+            raise ValueError(
+                f"layout.params: unknown key(s) {unknown}; the parameters are "
+                f"{', '.join(cls.param_keys)}"
+            )
         learners, growth = build_tinbergen_learners(
             specs, params or {}, base, coordinator or base, rng, backend
         )

@@ -58,6 +58,10 @@ may have several parents (characteristic 11). Each cycle, from the top level dow
 
 Each center's ``created_at`` is the controller's cycle it was created in (0: given).
 
+A rule set carries the learners and the hierarchy, not the centers' activations and
+releases of the last cycle: a loaded one starts as a fresh episode (no inhibition, nothing
+released, on its first cycle).
+
 The centers above the leaves travel in the rule set's ``layout.params.centers`` (``[{"name",
 "children"}]``, children before parents), the motivations in ``layout.params.motivations``
 (``{leaf: [modality, bits]}``).
@@ -191,10 +195,21 @@ class Tinbergen(Architecture):
         self.motivation_gain = _number(p, "motivation_gain", -100.0, 100.0)
         self.parent_gain = _number(p, "parent_gain", 0.0, 100.0)
         self.stay_below = _number(p, "stay_below", 0.0, 2.0)
-        self.associate = int(_number(p, "associate", 0, 10**6))
+        self.associate = _number(p, "associate", 0, 10**6)
+        if not self.associate.is_integer():
+            raise ValueError(f"layout.params.associate: takes whole cycles, got {p['associate']!r}")
+        self.associate = int(self.associate)
+        if self.threshold > 0 and self.hysteresis > self.threshold:
+            raise ValueError(
+                f"layout.params.release_hysteresis: at most release_threshold "
+                f"({self.threshold:g}), got {self.hysteresis:g} (a released center's "
+                "activation must stay positive)"
+            )
         self.associate_threshold = _number(p, "associate_threshold", 0.0, 1.0)
         levels = p.get("parent_levels", DEFAULTS["parent_levels"])
         try:
+            if isinstance(levels, str):
+                raise TypeError
             self.parent_levels = tuple(float(v) for v in levels)
         except (TypeError, ValueError):
             self.parent_levels = ()
@@ -212,10 +227,20 @@ class Tinbergen(Architecture):
         cands = p.get("candidates") or []
         if not isinstance(cands, list | tuple):
             raise ValueError("layout.params.candidates: takes a list of modules")
-        self.candidates = [ModuleSpec.from_dict(c) for c in cands]
-        clash = [c.name for c in self.candidates if c.name in leaves]
-        if clash:
-            raise ValueError(f"layout.params.candidates: {clash} are leaves already")
+        try:
+            self.candidates = [ModuleSpec.from_dict(c) for c in cands]
+        except ValueError as exc:
+            raise ValueError(
+                str(exc).replace("layout.modules", "layout.params.candidates")
+            ) from None
+        taken = {*leaves, *(c.name for c in self.centers)}
+        names = [c.name for c in self.candidates]
+        clash = [n for n in names if n in taken]
+        if clash or len(set(names)) != len(names):
+            raise ValueError(
+                f"layout.params.candidates: {clash or names} name a center already or twice "
+                "(a candidate needs a name of its own)"
+            )
         p["candidates"] = [c.to_dict() for c in self.candidates]
         self.growth = growth
         #: When each center was created (controller cycles; 0: given).

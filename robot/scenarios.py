@@ -245,6 +245,7 @@ class PredatorMover:
         self.x, self.y = cfg.x, cfg.y
         self.heading = 0.0
         self.catches = 0
+        self.t = 0
 
     def reset(self, rng: np.random.Generator) -> tuple[float, float]:
         self.rng = rng
@@ -257,6 +258,8 @@ class PredatorMover:
         return self.x, self.y
 
     def position(self) -> tuple[float, float]:
+        if self.t < self.cfg.appear_at:
+            return AWAY, AWAY
         return self.x, self.y
 
     def step(self, dt: float, robot: tuple[float, float]) -> tuple[float, float]:

@@ -310,7 +310,8 @@ class SensorConfig:
         hunger_bits: Rob2 (a world with food): publish the robot's hunger as the message
             ``hunger`` of this many bits, the level ``min(2**bits - 1, floor(hunger *
             2**bits))`` (a motivation for the ``tinbergen`` architecture); 0 (default): not
-            published.
+            published. It goes through the sensor corruption (``flip_prob``) like the other
+            messages.
 
     Sensor realism (:class:`robot.sensors.Corruptor`; every key 0 = off, the default, and
     an off feature draws no random number). The suggested values are a datasheet's figure

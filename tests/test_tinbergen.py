@@ -184,7 +184,7 @@ def test_black_box_payoff_reaches_overruled_leaves_as_not_executed():
 
 
 @pytest.mark.parametrize("kind", [LCSConfig(population_size=40), XCSConfig(population_size=40)])
-def test_rule_set_round_trip_continues_identically(kind):
+def test_rule_set_round_trip_loads_what_was_saved_and_loads_the_same_twice(kind):
     params = {"centers": CENTERS, "motivations": {"food": ["hunger", 2]}}
     arch = A.build("tinbergen", THREE, kind, np.random.default_rng(3), params=params)
     rng = np.random.default_rng(9)
@@ -407,3 +407,47 @@ def test_a_tinbergen_rule_set_packs_to_the_binary_and_back(centers):
     assert isinstance(again, Tinbergen) and [c.name for c in again.centers] == [
         c["name"] for c in centers
     ]
+
+
+def test_review_cases_are_refused_with_the_reason():
+    with pytest.raises(ValueError, match="candidates.*name a center"):
+        build(centers=[{"name": "predator", "children": ["light", "food"]}], specs=THREE[:2],
+              candidates=[THREE[2].to_dict()])  # fmt: skip
+    with pytest.raises(ValueError, match="release_hysteresis"):
+        build(release_threshold=0.5, release_hysteresis=5)
+    build(release_threshold=0.0, release_hysteresis=5)  # releasing off: no hysteresis
+    with pytest.raises(ValueError, match="parent_levels"):
+        build(parent_levels="0000")
+    with pytest.raises(ValueError, match="unknown key"):
+        build(excitation_levels=[0, 0.3, 0.6, 1])
+    with pytest.raises(ConfigError, match="release_hysteresis"):
+        resolve_config("three-tinbergen", ["arch.release_hysteresis=2"])
+    with pytest.raises(ConfigError, match="every module"):
+        resolve_config("three-tinbergen", ["arch.unknown=light,food,predator"])
+    with pytest.raises(ConfigError, match="arch.unknown"):
+        resolve_config("novel-tinbergen", ["arch.unknown=food", "arch.motivations=food:hunger"])
+
+
+def test_centers_over_the_two_lights_are_judged_by_the_lights_behaviour():
+    m = run_episode("two-lights-vectorial", cycles=600, seed=0,
+                    overrides=["arch.name=tinbergen"]).metrics  # fmt: skip
+    assert 0 < m["modules"]["drive"] < 1  # judged: right on some cycles, wrong on others
+
+
+def test_a_rule_set_that_reads_hunger_does_not_fit_a_robot_without_it(tmp_path):
+    from animat.rulesets import check_ruleset_fits
+
+    res = run_episode("three-tinbergen", cycles=50, seed=0)
+    check_ruleset_fits(res.ruleset, "three-tinbergen")
+    for sets in (["sensors.hunger_bits=0", "arch.motivations=none"], ["sensors.hunger_bits=3"]):
+        with pytest.raises(ConfigError, match="hunger"):
+            check_ruleset_fits(res.ruleset, "three-tinbergen", sets)
+
+
+def test_novel_after_counts_only_the_window_after_the_predator_came():
+    late = ["predator.appear_at=700", "predator.x=0.4", "predator.y=0.4"]
+    m = run_episode("novel-tinbergen", cycles=800, seed=0, overrides=late).metrics
+    assert m["eval_window"] == [641, 800]  # it starts before the predator comes
+    assert m["novel"]["after"] != m["behaviours"] or m["behaviours"]["predator"] is None
+    short = run_episode("novel-tinbergen", cycles=300, seed=0, overrides=late).metrics
+    assert short["novel"] == {"stimulus": "predator", "first_cycle": None}
