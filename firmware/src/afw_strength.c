@@ -114,6 +114,35 @@ static void offer(afw_runtime *rt, const afw_module *m, const srec *r, uint32_t 
     }
 }
 
+/* The roulette's pick (_kernels.py auction_loops): its uniform, drawn even when nothing
+ * matched, times the bids' total; the first matched external classifier at which the
+ * running sum of bids exceeds it, else the last one (-1: none). ``flagged``: the learning
+ * cycle has marked the matched in m->flags (bit 1), so only those are decoded. */
+static long roulette(afw_runtime *rt, const afw_module *m, uint32_t n, uint64_t msg,
+                     double total, int flagged)
+{
+    double target = afw_uniform(&rt->rng_state) * total, run = 0.0;
+    long last = -1;
+    uint32_t i;
+    srec r;
+    for (i = 0; i < n; i++) {
+#if AFW_LEARNING
+        if (flagged && !(m->flags[i] & 2u))
+            continue;
+#else
+        (void)flagged; /* only the learning cycle marks the matched */
+#endif
+        decode(m, i, msg, &r);
+        if (!r.match || r.internal)
+            continue;
+        run += bid(m, &r);
+        last = (long)i;
+        if (run > target)
+            return (long)i;
+    }
+    return last;
+}
+
 uint32_t afw_strength_step(afw_runtime *rt, afw_module *m, uint64_t msg)
 {
     uint32_t i;
@@ -133,24 +162,8 @@ uint32_t afw_strength_step(afw_runtime *rt, afw_module *m, uint64_t msg)
             continue;
         offer(rt, m, &r, i, noisy, &total, &best, &best_eb);
     }
-    if (m->roulette) {
-        double u = afw_uniform(&rt->rng_state); /* drawn even when nothing matched */
-        double target = u * total, run = 0.0;
-        long last = -1;
-        for (i = 0; i < m->population; i++) {
-            decode(m, i, msg, &r);
-            if (!r.match || r.internal)
-                continue;
-            run += bid(m, &r);
-            last = (long)i;
-            if (run > target) {
-                best = (long)i;
-                break;
-            }
-        }
-        if (best < 0)
-            best = last;
-    }
+    if (m->roulette)
+        best = roulette(rt, m, m->population, msg, total, 0);
     if (best < 0) { /* nothing matched: a uniform action, no action set */
         m->weight = 0.0;
         return afw_below(&rt->rng_state, (uint32_t)1u << m->ab);
@@ -552,26 +565,8 @@ uint32_t afw_strength_cycle(afw_runtime *rt, afw_module *m, uint64_t msg)
             continue;
         offer(rt, m, &r, i, noisy, &total, &best, &best_eb);
     }
-    if (m->roulette) {
-        double u = afw_uniform(&rt->rng_state); /* drawn even when nothing matched */
-        double target = u * total, run = 0.0;
-        long last = -1;
-        for (i = 0; i < N; i++) {
-            if (!(m->flags[i] & 2u))
-                continue;
-            decode(m, i, msg, &r);
-            if (r.internal)
-                continue;
-            run += bid(m, &r);
-            last = (long)i;
-            if (run > target) {
-                best = (long)i;
-                break;
-            }
-        }
-        if (best < 0)
-            best = last;
-    }
+    if (m->roulette)
+        best = roulette(rt, m, N, msg, total, 1);
     if (best < 0) {
         action = afw_below(&rt->rng_state, (uint32_t)1u << m->ab); /* no action set */
     } else {
