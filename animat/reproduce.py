@@ -622,8 +622,7 @@ def _switch_vs_monolithic(runs: Runs) -> Outcome:
 
 
 def _means(runs: Runs, key: str, field_: str = "performance") -> float:
-    v = _clean(runs.values(key, field_))
-    return float(v.mean()) if v.size else math.nan
+    return ci95(runs.values(key, field_))[0]
 
 
 def _complete_vs_two_phase(runs: Runs) -> Outcome:
@@ -664,8 +663,7 @@ def _novel(runs: Runs) -> Outcome:
         drops = [before[b] - after[b] for b in ("light", "food")
                  if before.get(b) is not None and after.get(b) is not None]  # fmt: skip
         lost.append(max(drops) if drops else None)
-    new_mean, lost_mean = (float(np.mean(v)) if (v := _clean(x)).size else math.nan
-                           for x in (new, lost))  # fmt: skip
+    new_mean, lost_mean = ci95(new)[0], ci95(lost)[0]
     ok = (all(d is not None and 0 <= d <= 100 for d in delay)  # every seed
           and new_mean >= 0.8 and lost_mean <= 0.05)  # the means over seeds  # fmt: skip
     return Outcome(

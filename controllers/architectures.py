@@ -169,6 +169,12 @@ class Architecture(Controller):
                 )
             self.learners[coord] = learners[coord]
         self.params = dict(params or {})
+        unknown = [k for k in self.params if k not in self.param_keys]
+        if unknown:  # built or loaded alike: a rule set that was built always loads
+            raise ValueError(
+                f"layout.params: unknown key(s) {unknown}; the parameters are "
+                f"{', '.join(self.param_keys)}"
+            )
         _check_params(self.params)
         if self.architecture in STAY_BELOW:  # the effective value travels with the rule set
             self.params["stay_below"] = float(
@@ -461,12 +467,6 @@ def build(
     if architecture == "monolithic" and len(specs) != 1:
         raise ValueError("a monolithic architecture has exactly one module")
     if cls is Tinbergen:
-        unknown = [k for k in (params or {}) if k not in cls.param_keys]
-        if unknown:
-            raise ValueError(
-                f"layout.params: unknown key(s) {unknown}; the parameters are "
-                f"{', '.join(cls.param_keys)}"
-            )
         learners, growth = build_tinbergen_learners(
             specs, params or {}, base, coordinator or base, rng, backend
         )
@@ -546,13 +546,7 @@ def from_ruleset(rs: RuleSet) -> Architecture:
         missing += [c.name for c in centers if c.name not in rs.modules]
     if missing:
         raise ValueError(f"modules: missing {missing} named in the layout")
-    unknown = [k for k in params if k not in cls.param_keys]
-    if unknown:
-        raise ValueError(
-            f"layout.params: unknown key(s) {unknown}; the parameters are "
-            f"{', '.join(cls.param_keys)}"
-        )
-    return cls(specs, rs.modules, params)
+    return cls(specs, rs.modules, params)  # it checks the parameters' keys
 
 
 def _check_params(params: Mapping[str, Any]) -> None:

@@ -282,6 +282,7 @@ class Tinbergen(Architecture):
                       for c in self.centers}  # fmt: skip
         self.by_level = {lv: [n for n in self.names if self.level[n] == lv]
                          for lv in range(1, self.top + 1)}  # fmt: skip
+        self._field_sets = [set(f) for f in self.field.values()]  # for _covered, every cycle
         self._leaf_index = {n: k for k, n in enumerate(leaves)}
         self._center = {c.name: c for c in self.centers}
         behaviour = {s.name: s.behaviour for s in self.specs}
@@ -493,9 +494,9 @@ class Tinbergen(Architecture):
 
     def _associate(self, released: Sequence[str]) -> None:
         """Association: count, over the last ``associate`` cycles, the cycles in which each
-        pair of same-level centers without a common ancestor were released together; a
-        pair released together on at least ``associate_threshold`` of them gets a common
-        center above it."""
+        pair of same-level centers that no center covers yet (:meth:`_covered`) were
+        released together; a pair released together on at least ``associate_threshold`` of
+        them gets a common center above it."""
         window = self.associate
         pairs = tuple(
             (a, b)
@@ -521,7 +522,7 @@ class Tinbergen(Architecture):
         """Whether a center already covers the leaves below ``a`` and ``b`` (a common
         ancestor, or one of the two itself): then it is their coordinator already."""
         below = {*self.field.get(a, [a]), *self.field.get(b, [b])}
-        return any(below <= set(f) for f in self.field.values())
+        return any(below <= f for f in self._field_sets)
 
     def _add_center(self, children: list[str]) -> None:
         """A new center over ``children``, named after the leaves below it (``light+food``;
@@ -562,13 +563,19 @@ class Growth:
     rng: np.random.Generator
     backend: str | None = None
 
-    def leaf(self, spec: ModuleSpec) -> Learner:
-        return make_learner(sized(self.base, spec.bits, 4), self.rng.spawn(1)[0],
-                            backend=self.backend)  # fmt: skip
+    def leaf(self, spec: ModuleSpec, seed: np.random.Generator | None = None) -> Learner:
+        """A leaf's learner, sized to its inputs (seeded from ``seed``, else the next child
+        of :attr:`rng`)."""
+        seed = self.rng.spawn(1)[0] if seed is None else seed
+        return make_learner(sized(self.base, spec.bits, 4), seed, backend=self.backend)
 
-    def center(self, bits: int, action_bits: int) -> Learner:
+    def center(
+        self, bits: int, action_bits: int, seed: np.random.Generator | None = None
+    ) -> Learner:
+        """A higher center's learner: its receptive field's bits in, 2 bits per child out."""
+        seed = self.rng.spawn(1)[0] if seed is None else seed
         cfg = sized(self.coordinator, bits, action_bits, internal_messages=False)
-        return make_learner(cfg, self.rng.spawn(1)[0], backend=self.backend)
+        return make_learner(cfg, seed, backend=self.backend)
 
 
 def build_learners(
@@ -586,12 +593,9 @@ def build_learners(
     leaves = [s.name for s in specs]
     centers = centers_from_params(params.get("centers", []), leaves)
     seeds = rng.spawn(len(specs) + len(centers))
-    out: dict[str, Learner] = {
-        s.name: make_learner(sized(base, s.bits, 4), seeds[k], backend=backend)
-        for k, s in enumerate(specs)
-    }
+    growth = Growth(base, coordinator, rng.spawn(1)[0], backend)
+    out: dict[str, Learner] = {s.name: growth.leaf(s, seeds[k]) for k, s in enumerate(specs)}
     for k, c in enumerate(centers):
         bits = len(Tinbergen.receptive_field(c.name, leaves, centers))
-        cfg = sized(coordinator, bits, 2 * len(c.children), internal_messages=False)
-        out[c.name] = make_learner(cfg, seeds[len(specs) + k], backend=backend)
-    return out, Growth(base, coordinator, rng.spawn(1)[0], backend)
+        out[c.name] = growth.center(bits, 2 * len(c.children), seeds[len(specs) + k])
+    return out, growth

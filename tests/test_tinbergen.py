@@ -446,8 +446,13 @@ def test_a_rule_set_that_reads_hunger_does_not_fit_a_robot_without_it(tmp_path):
 
 def test_novel_after_counts_only_the_window_after_the_predator_came():
     late = ["predator.appear_at=700", "predator.x=0.4", "predator.y=0.4"]
-    m = run_episode("novel-tinbergen", cycles=800, seed=0, overrides=late).metrics
+    res = run_episode("novel-tinbergen", cycles=800, seed=0, overrides=late)
+    m = res.metrics
     assert m["eval_window"] == [641, 800]  # it starts before the predator comes
-    assert m["novel"]["after"] != m["behaviours"] or m["behaviours"]["predator"] is None
+    for b, perf in m["novel"]["after"].items():  # cycles 701-800 only
+        sel = [t for t in range(700, 800) if res.behaviour[t] == b]
+        want = round(float(np.mean(res.correct[sel])), 6) if sel else None
+        assert perf == want, (b, perf, want)
+    assert m["novel"]["after"]["predator"] is not None  # the predator came near the robot
     short = run_episode("novel-tinbergen", cycles=300, seed=0, overrides=late).metrics
     assert short["novel"] == {"stimulus": "predator", "first_cycle": None}
