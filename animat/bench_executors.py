@@ -6,8 +6,9 @@ already running (as a cluster is); interleaved, repeated; medians.
     python -m animat.bench_executors [--scale 0.1] [--seeds 2] [--repeats 3] [--json FILE]
 
 It prints each repeat, then the medians, the speed-up of two local workers over one, and
-the Ray executor's overheads against the local pool (``ray / local - 1`` at equal workers),
-and checks that every executor gave the same results.
+the Ray executor's overheads against the local pool (``ray / local - 1`` at equal workers).
+The speed-up and the overheads are medians of the ratios of runs timed back to back in one
+repeat. It checks that every executor gave the same results.
 """
 
 from __future__ import annotations
@@ -79,12 +80,19 @@ def bench(scale: float = 0.1, seeds: int = 2, repeats: int = 3, log=sys.stderr) 
         finally:
             ray.shutdown()
     med = {name: statistics.median(t) for name, t in times.items()}
+
+    def paired(a: str, b: str) -> float:
+        """The median over the repeats of ``a / b``, each pair timed back to back (this
+        shared machine's speed drifts by 10-20 % over minutes: a ratio of medians mixes
+        those drifts in, a median of paired ratios mostly cancels them)."""
+        return statistics.median(x / y for x, y in zip(times[a], times[b], strict=True))
+
     out = {"scale": scale, "seeds": seeds, "repeats": repeats, "times_s": times,
            "median_s": med, "identical_results": same,
-           "speedup_2_over_1": med["local, 1 worker"] / med["local, 2 workers"]}  # fmt: skip
+           "speedup_2_over_1": paired("local, 1 worker", "local, 2 workers")}  # fmt: skip
     if has_ray:
-        out["ray_overhead_cold"] = med[cold[2][0]] / med["local, 2 workers"] - 1
-        out["ray_overhead_running"] = med[warm[1][0]] / med[warm[0][0]] - 1
+        out["ray_overhead_cold"] = paired(cold[2][0], "local, 2 workers") - 1
+        out["ray_overhead_running"] = paired(warm[1][0], warm[0][0]) - 1
     return out
 
 
@@ -102,9 +110,10 @@ def main(argv=None) -> int:
           f"{args.repeats}:")  # fmt: skip
     for name, t in res["median_s"].items():
         print(f"  {name:<36} {t:7.1f} s")
-    print(f"  speed-up, 2 local workers over 1: {res['speedup_2_over_1']:.2f}x")
+    print(f"  speed-up, 2 local workers over 1 (median of paired ratios): "
+          f"{res['speedup_2_over_1']:.2f}x")  # fmt: skip
     if "ray_overhead_cold" in res:
-        print("  Ray's overhead against the local pool (2 workers): "
+        print("  Ray's overhead against the local pool (2 workers, median of paired ratios): "
               f"{res['ray_overhead_cold']:+.1%} starting and stopping a local Ray, "
               f"{res['ray_overhead_running']:+.1%} on a running one")  # fmt: skip
     else:

@@ -44,11 +44,12 @@ NUMBA_CACHE_ENV = "ANIMAT_NUMBA_CACHE"
 #: Seconds between two progress reports of a running task.
 REPORT_EVERY_S = 2.0
 
-#: A local Ray's workers run at this niceness (``RAY_worker_niceness``; Ray's own default
-#: is 15): they are the job, and at 15 they yield the CPU to Ray's own daemons (dashboard,
-#: agents, monitors), which start up alongside the workers' warm-up. A value already in the
-#: environment wins; a cluster keeps its own setting.
-LOCAL_RAY_NICENESS = "0"
+#: Ray settings (environment variables its processes read at start) for a Ray started
+#: here, set only around ``ray.init``; a value already in the environment wins, and a
+#: cluster keeps its own. ``RAY_worker_niceness`` 0 (Ray's default is 15): the workers are
+#: the job, and at 15 they yield the CPU to Ray's own daemons (dashboard, agents,
+#: monitors), which start up alongside the workers' warm-up.
+LOCAL_RAY_ENV = {"RAY_worker_niceness": "0"}
 
 #: Progress: ``{task index: (label, cycles done, cycles in all)}`` for the running tasks.
 Running = dict[int, tuple[str, int, int]]
@@ -362,17 +363,18 @@ class RayExecutor(Executor):
             else:  # a new local Ray, never one that happens to run here already
                 kw["address"] = "local"
                 kw["num_cpus"] = self.jobs or os.cpu_count() or 1
-            nice = not self.address and "RAY_worker_niceness" not in os.environ
-            if nice:  # read by the raylet that ray.init starts, then ours again
-                os.environ["RAY_worker_niceness"] = LOCAL_RAY_NICENESS
+            # read by the processes ray.init starts; then the environment is ours again
+            ours = {} if self.address else {
+                k: v for k, v in LOCAL_RAY_ENV.items() if k not in os.environ}  # fmt: skip
+            os.environ.update(ours)
             try:
                 ray.init(**kw)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 where = self.address or "a local Ray"
                 raise ValueError(f"cannot start or join {where}: {exc}") from None
             finally:
-                if nice:
-                    os.environ.pop("RAY_worker_niceness", None)
+                for k in ours:
+                    os.environ.pop(k, None)
             self._started = True
         self._ray = ray
         return ray
@@ -398,13 +400,13 @@ class RayExecutor(Executor):
                 "the Ray cluster has no free CPU for a worker (another job holds them all)"
             )
         n = min(self.workers, len(tasks), free_cpus)
-        progress = ray.remote(num_cpus=0)(_Progress).remote()
-        actor_cls = ray.remote(num_cpus=1)(_RayWorker)
+        # two threads per actor: one runs the tasks, one answers ``progress`` meanwhile
+        actor_cls = ray.remote(num_cpus=1, max_concurrency=2)(_RayWorker)
         self._actors = []
         todo = list(enumerate(tasks))[::-1]
         busy: dict[Any, Any] = {}
         try:
-            self._actors = [actor_cls.remote(progress) for _ in range(n)]
+            self._actors = [actor_cls.remote() for _ in range(n)]
             warming = {a.ready.remote(): a for a in self._actors}
             free: list[Any] = []
             while warming:  # each warms up once, before its first task
@@ -425,15 +427,14 @@ class RayExecutor(Executor):
                 due = time.perf_counter() >= self._next_beat
                 if due and self.heartbeat_s and self.on_heartbeat is not None:
                     self.running = {}
-                    for index, item in ray.get(progress.snapshot.remote()).items():
-                        self._note(index, *item)
+                    for snapshot in ray.get([a.progress.remote() for a in busy.values()]):
+                        for index, item in snapshot.items():
+                            self._note(index, *item)
                 self._beat()
         finally:
             for actor in self._actors:  # the runs still going stop with their actors
                 with contextlib.suppress(Exception):
                     ray.kill(actor)
-            with contextlib.suppress(Exception):
-                ray.kill(progress)
             self._actors = []
 
     @staticmethod
@@ -478,31 +479,16 @@ def wait_for_ray_shutdown(timeout: float | None = None) -> None:
             _shutdown = None
 
 
-class _Progress:
-    """A Ray actor that keeps the latest report of every running task."""
+class _RayWorker:
+    """A Ray actor that warms up once and then runs task after task; a second thread
+    answers ``progress`` (the latest report of the task it runs) while a task runs."""
 
     def __init__(self):
-        self.latest: dict[int, tuple[str, int, int]] = {}
-
-    def report(self, index: int, label: str, done: int, total: int) -> None:
-        self.latest[index] = (label, done, total)
-
-    def finished(self, index: int) -> None:
-        self.latest.pop(index, None)
-
-    def snapshot(self) -> dict[int, tuple[str, int, int]]:
-        return dict(self.latest)
-
-
-class _RayWorker:
-    """A Ray actor that warms up once and then runs task after task."""
-
-    def __init__(self, progress):
         global _sink
-        self.progress = progress
+        self.latest: Running = {}
 
         def sink(index, label, done, total):
-            progress.report.remote(index, label, done, total)
+            self.latest = {index: (label, done, total)}
 
         _sink = sink
         self.warm_s = warm_up()
@@ -510,12 +496,15 @@ class _RayWorker:
     def ready(self) -> float:
         return self.warm_s
 
+    def progress(self) -> Running:
+        return dict(self.latest)
+
     def run(self, index: int, task: Task) -> tuple[int, Any]:
-        self.progress.report.remote(index, task.label, 0, 0)
+        self.latest = {index: (task.label, 0, 0)}
         try:
             return _call(index, task)
         finally:
-            self.progress.finished.remote(index)
+            self.latest = {}
 
 
 def make_executor(

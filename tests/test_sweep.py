@@ -94,6 +94,27 @@ def test_a_failing_task_stops_the_others_at_once(name, tmp_path):
     assert _gone(pid), "the sleeping worker still runs"
 
 
+@pytest.mark.skipif(not HAS_RAY, reason="Ray is not installed (pip install -e '.[ray]')")
+def test_ray_heartbeat_reports_what_a_running_task_has_done():
+    """On Ray the heartbeat reads each busy actor's latest report (its second thread answers
+    while the task runs): the cycles done grow, and a finished task is no longer running."""
+    import exec_tasks
+    import ray.cloudpickle
+
+    ray.cloudpickle.register_pickle_by_value(exec_tasks)
+    beats: list[dict] = []
+    tasks = [executors.Task(exec_tasks.report_task, (3.0,), "reporter")]
+    with executors.make_executor("ray", jobs=1, heartbeat_s=1e-9,
+                                 on_heartbeat=lambda r, f, e: beats.append(r)) as ex:  # fmt: skip
+        results = list(ex.map(tasks))
+    assert results[0][0] == 0 and results[0][1] > 10
+    reports = [r[0] for r in beats if 0 in r]  # (label, done, total); (label, 0, 0) at start
+    assert reports and all(label == "reporter" for label, _, _ in reports)
+    seen = [done for _, done, total in reports if total == 1000]
+    assert len(seen) >= 2 and seen == sorted(seen) and seen[-1] > seen[0] > 0, beats
+    assert ex.running == {}  # once finished, nothing runs
+
+
 def test_grid_points_are_the_product_and_are_checked():
     pts = grid_points("light-circle", "lcs.population_size=200,300;task.punishment=1,2")
     assert pts == [
