@@ -98,6 +98,9 @@ DEFAULTS: dict[str, Any] = {
 PARAM_KEYS = (*DEFAULTS, "centers", "motivations", "candidates")
 #: The most children a higher center may have (its answer is 2 bits per child).
 MAX_CHILDREN = 8
+#: The longest name a grown center gets: a module name in the rule-set binary holds 16 ASCII
+#: characters (``sim2real.packing``), so a grown hierarchy exports like a given one.
+NAME_MAX = 16
 
 
 @dataclass(frozen=True)
@@ -525,22 +528,36 @@ class Tinbergen(Architecture):
         return any(below <= f for f in self._field_sets)
 
     def _add_center(self, children: list[str]) -> None:
-        """A new center over ``children``, named after the leaves below it (``light+food``;
-        a ``'`` added while the name is taken)."""
+        """A new center over ``children``, named after the leaves below it (:meth:`_name`)."""
         if len(children) < 2:
             return
         children = children[:MAX_CHILDREN]
         leaves = [s.name for s in self.specs]
         below = {leaf for ch in children for leaf in (self.field.get(ch) or [ch])}
-        name = "+".join(leaf for leaf in leaves if leaf in below)
-        while name in self.level:
-            name += "'"
+        name = self._name([leaf for leaf in leaves if leaf in below])
         c = Center(name, tuple(children), 1 + max(self.level[ch] for ch in children))
         self.centers = (*self.centers, c)
         bits = len(self.receptive_field(name, leaves, self.centers))
         self.learners[name] = self.growth.center(bits, 2 * len(children))
         self.created_at[name] = self.cycle
         self._grown()
+
+    def _name(self, below: list[str]) -> str:
+        """A grown center's name: the leaves below it joined by ``+`` (``light+food``), a
+        ``'`` added while the name is taken; longer than :data:`NAME_MAX` characters, each
+        leaf's name cut to its first k characters, the largest k that fits
+        (``light+food+preda``); ``centerN`` if none does."""
+        longest = max(len(leaf) for leaf in below)
+        for k in range(longest, 0, -1):
+            name = "+".join(leaf[:k] for leaf in below)
+            while name in self.level and len(name) < NAME_MAX:
+                name += "'"
+            if len(name) <= NAME_MAX and name not in self.level:
+                return name
+        n = 1
+        while f"center{n}" in self.level:
+            n += 1
+        return f"center{n}"
 
     def _grown(self) -> None:
         """After a new center: the structures again, and a resting state for it."""

@@ -15,7 +15,9 @@ strength kind, the GA included (the host build's ``-DAFW_GA``; a firmware built 
 refuses a strength learner with ``ga_replace`` > 0); an accuracy-kind learner is refused.
 
 The line format of ``animat decide`` and of ``firmware/build/animat_fw_host``: one line per
-decision, ``MODALITY=BITS`` tokens in any order (``light=1100 light_dist=111000``), then
+decision, ``MODALITY=BITS`` tokens in any order (``light=1100 light_dist=111000``; and
+``hunger=BITS``, 1 to 8 digits, the robot's hunger level that a tinbergen rule set's
+motivation reads: :data:`INTERNAL_CODES`), then
 optionally ``r=PAYOFF`` or ``r=MODULE:PAYOFF,MODULE:PAYOFF`` (the payoff of the decision
 just made; read and checked, and ignored while frozen); the answer is one line, the
 4-bit motor message (``0101``). Learning, the payoff goes to the controller after the
@@ -135,12 +137,21 @@ def parse_line(line: str, lineno: int, learners: Iterable[str] = ()) -> tuple[di
         if key == "r":
             payoff = _payoff(value, lineno, names)
             continue
-        if key not in MODALITY_WIDTHS:
+        if key not in MODALITY_WIDTHS and key not in INTERNAL_CODES:
             raise LineError(
-                f"line {lineno}: unknown modality {key!r} (use {', '.join(MODALITY_WIDTHS)})"
+                f"line {lineno}: unknown modality {key!r} (use "
+                f"{', '.join([*MODALITY_WIDTHS, *INTERNAL_CODES])})"
             )
         if key in messages:
             raise LineError(f"line {lineno}: {key} given twice")
+        if key in INTERNAL_CODES:  # a motivation message: 1 to 8 bits, the rule set's width
+            if not 1 <= len(value) <= INTERNAL_MAX_BITS or set(value) - {"0", "1"}:
+                raise LineError(
+                    f"line {lineno}: {key} takes 1 to {INTERNAL_MAX_BITS} binary digits, "
+                    f"got {value!r}"
+                )
+            messages[key] = int(value, 2)
+            continue
         width = MODALITY_WIDTHS[key]
         if len(value) != width or set(value) - {"0", "1"}:
             raise LineError(f"line {lineno}: {key} takes {width} binary digits, got {value!r}")
@@ -184,6 +195,7 @@ def decide_lines(ctrl: Controller, lines: Iterable[str], out: IO[str]) -> int:
         LineError: for a malformed line or one that lacks a modality the rule set reads.
     """
     reads = {m for spec in ctrl.modules for m, _ in spec.inputs}
+    reads |= {m for m, _ in getattr(ctrl, "motivations", {}).values()}  # tinbergen's hunger
     learners = list(getattr(ctrl, "learners", {}))
     n = 0
     for n, line in enumerate(lines, 1):
@@ -205,6 +217,10 @@ def decide_lines(ctrl: Controller, lines: Iterable[str], out: IO[str]) -> int:
 #: ``firmware/build/libanimat_fw.so``, built by ``make -C firmware host``).
 LIBRARY_ENV = "ANIMAT_FIRMWARE_LIB"
 _MODALITY_CODES = {name: code for code, name in enumerate(MODALITY_WIDTHS)}
+#: The internal-state messages ``afw_decide_ext`` takes (``sim2real.packing.INTERNAL_CODES``).
+INTERNAL_CODES = {"hunger": 0}
+#: The widest internal-state message (a tinbergen motivation's bits).
+INTERNAL_MAX_BITS = 8
 _LIBRARIES: dict[str, Any] = {}
 
 
@@ -238,6 +254,16 @@ def load_library(path: str | None = None):
     lib.afw_decide.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32),
                                ctypes.c_uint32, ctypes.POINTER(ctypes.c_uint8)]  # fmt: skip
     lib.afw_reason_name.restype = ctypes.c_char_p
+    if hasattr(lib, "afw_decide_ext"):  # the internal-state messages (tinbergen's hunger)
+        lib.afw_decide_ext.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint32),
+                                       ctypes.c_uint32, ctypes.POINTER(ctypes.c_uint32),
+                                       ctypes.c_uint32, ctypes.POINTER(ctypes.c_uint8)]  # fmt: skip
+        lib.afw_last_table_proposals.argtypes = [ctypes.c_void_p, ctypes.c_char_p]
+        lib.afw_last_acted.argtypes = [ctypes.c_void_p]
+        lib.afw_last_acted.restype = ctypes.c_uint32
+        lib.afw_in_control.argtypes = [ctypes.c_void_p]
+        lib.afw_rng_state.argtypes = [ctypes.c_void_p]
+        lib.afw_rng_state.restype = ctypes.c_uint64
     if hasattr(lib, "afw_set_learning"):  # the learning API (a node library has it too)
         vp = ctypes.c_void_p
         lib.afw_set_learning.argtypes = [vp, ctypes.c_int]
@@ -302,7 +328,9 @@ class FirmwareController(Controller):
         self._names = [lib.afw_table_name(self._rt, k, buf).decode()
                        for k in range(lib.afw_n_tables(self._rt))]  # fmt: skip
         self._values = (ctypes.c_uint32 * len(MODALITY_WIDTHS))()
+        self._internal = (ctypes.c_uint32 * len(INTERNAL_CODES))()
         self._motor = ctypes.c_uint8(0)
+        self._props = ctypes.create_string_buffer(16)
 
     @property
     def modules(self):
@@ -372,19 +400,46 @@ class FirmwareController(Controller):
         return int(self._lib.afw_ga_runs(self._rt, self._names.index(name)))
 
     def decide(self, messages: Mapping[str, int]) -> Decision:
-        present = 0
+        present = internal = 0
         for name, v in messages.items():
             code = _MODALITY_CODES.get(name)
             if code is None:
-                continue  # a modality no rule set reads
+                code = INTERNAL_CODES.get(name)
+                if code is None:
+                    continue  # a message no rule set reads
+                if not 0 <= int(v) < 1 << INTERNAL_MAX_BITS:
+                    raise ValueError(f"the {name} message does not fit 8 bits: {v!r}")
+                self._internal[code] = int(v)
+                internal |= 1 << code
+                continue
             self._values[code] = int(v)
             present |= 1 << code
-        rc = self._lib.afw_decide(self._rt, self._values, present, ctypes.byref(self._motor))
+        rc = self._lib.afw_decide_ext(
+            self._rt, self._values, present, self._internal, internal, ctypes.byref(self._motor)
+        )
         if rc == 1:
             raise ValueError(f"the rule set reads a modality not among {sorted(messages)}")
         if rc != 0:
             raise ValueError(f"a message does not fit its modality's width: {dict(messages)}")
         return Decision(int(self._motor.value))
+
+    def last(self) -> tuple[dict[str, int], set[str], str | None]:
+        """The last decision's proposals (motor messages by learner name: the layout modules
+        that proposed and, tinbergen, the centers that acted), the learners that acted
+        (``Decision.acted``) and the one in control (tinbergen's ``Decision.in_control``;
+        None for the other architectures)."""
+        lib, rt = self._lib, self._rt
+        lib.afw_last_table_proposals(rt, self._props)
+        props = {n: self._props.raw[k] for k, n in enumerate(self._names)
+                 if self._props.raw[k] != 0xFF}  # fmt: skip
+        acted = lib.afw_last_acted(rt)
+        ctl = lib.afw_in_control(rt)
+        return (props, {n for k, n in enumerate(self._names) if acted >> k & 1},
+                self._names[ctl] if ctl >= 0 else None)  # fmt: skip
+
+    def rng_state(self) -> int:
+        """The shared generator's state (how far the decisions drew)."""
+        return int(self._lib.afw_rng_state(self._rt))
 
 
 def _finite(payoff: Any) -> float:

@@ -120,13 +120,14 @@ offset    bytes  field
 ========  =====  ==============================================================
 0         4      block size B (these 4 bytes included; a multiple of 8)
 4         1      architecture: 0 monolithic, 1 vectorial, 2 hierarchical, 3 switch,
-                 0xFF none that runs onboard (:data:`NO_ARCH`: learners of no
-                 architecture, inputs no robot sends, a table the layout leaves out)
+                 4 tinbergen, 0xFF none that runs onboard (:data:`NO_ARCH`: learners
+                 of no architecture, inputs no robot sends, a table the layout leaves
+                 out, a tinbergen motivation other than ``hunger``)
 5         1      the coordinator's table index (descriptor order), 0xFF for none
 6         1      L, the layout's modules (0 with 0xFF)
 7         1      0
 8         8      ``stay_below`` (f64; 0.0 where the architecture has none)
-16        32     the excitation levels, 4 x f64
+16        32     the excitation levels, 4 x f64 (0.0 x 4 for tinbergen)
 48        16 L   per layout module: table index (1), inputs n (1, at most 7), n pairs
                  (modality code, bits) (codes: ``contract.MODALITY_WIDTHS``'s order),
                  zero padding to 16 bytes
@@ -134,8 +135,37 @@ offset    bytes  field
                  F x f64: every field of the module's config in dataclass order
                  (``LCSConfig``: 30, ``XCSConfig``: 27; ints and bools exactly, strings
                  as the index of the value in its tuple of choices)
+...              tinbergen only: its section (below)
 ...              zero padding to B
 ========  =====  ==============================================================
+
+The **tinbergen section** (architecture 4; :func:`tinbergen_section`) follows the parameter
+records; the L layout records are the leaves. Nodes are numbered leaves first (layout
+order, 0 .. L-1), then the centers above them in layout order (L ..); every table is a
+leaf or a center, once. With C centers and M motivations its size is ``96 + 16 C + 8 M``:
+
+========  =====  ==============================================================
+offset    bytes  field
+========  =====  ==============================================================
+0         4      section size S (these 4 bytes included; a multiple of 8)
+4         1      C, the centers above the leaves
+5         1      M, the motivations
+6         1      the top level (1 without centers)
+7         1      0
+8         88     11 x f64: release_threshold, release_hysteresis, inhibition,
+                 stimulus_gain, motivation_gain, parent_gain, parent_levels (4, codes
+                 00 01 10 11), stay_below (as in the head)
+96        16 C   per center, children before parents: table index (1), level (1),
+                 children k (1, 2 .. 8), 0 (1), its receptive field (4: bit j = leaf
+                 j lies below it), k child node numbers (1 each), zero padding to 16
+...       8 M    per motivation, in leaf order: the leaf (1), the internal message
+                 (1: :data:`INTERNAL_CODES`, 0 = ``hunger``), its bits (1, 1 .. 8),
+                 5 zero bytes
+========  =====  ==============================================================
+
+A loaded tinbergen rule set does not grow (``from_dict`` builds it without ``Growth``):
+the section is the whole hierarchy the firmware runs; ``candidates`` and the growth
+parameters (``associate``...) are not in it.
 
 :func:`runtime_block` builds it from the rule set; reading a version-3 binary, the block
 must be exactly the one its rule set gives (``bad_layout`` otherwise), so the block and the
@@ -191,13 +221,23 @@ FORMAT_VERSION = 3
 #: The binary format versions this code reads.
 READ_VERSIONS = (1, 2, 3)
 #: Architecture codes of the runtime block (version 3).
-ARCH_CODES = {"monolithic": 0, "vectorial": 1, "hierarchical": 2, "switch": 3}
+ARCH_CODES = {"monolithic": 0, "vectorial": 1, "hierarchical": 2, "switch": 3, "tinbergen": 4}
 #: Modality codes of the runtime block: ``contract.MODALITY_WIDTHS``'s order.
 MODALITY_CODES = {name: code for code, name in enumerate(MODALITY_WIDTHS)}
-#: The runtime block's architecture code of a rule set the C runtime does not run: a
-#: ``tinbergen`` one (the Python node runs it), or learners that form no architecture (it
-#: packs and unpacks, but runs nowhere).
+#: The runtime block's architecture code of a rule set the C runtime does not run:
+#: learners that form no architecture, inputs no robot sends, a table the layout leaves out
+#: (it packs and unpacks, but runs nowhere).
 NO_ARCH = 0xFF
+#: Codes of the internal-state (motivation) messages a tinbergen section names: the robot's
+#: ``hunger`` (``sensors.hunger_bits`` wide, 1 to 8 bits; CycleStatus's HungerLevel).
+INTERNAL_CODES = {"hunger": 0}
+#: The tinbergen section: its head (size, counts, 11 parameters as f64), a center's record
+#: and a motivation's record (module docstring).
+TINBERGEN_HEAD = 8 + 8 * 11
+TINBERGEN_CENTER = 16
+TINBERGEN_MOTIVATION = 8
+#: The most children of a center (``controllers.tinbergen.MAX_CHILDREN``).
+TINBERGEN_MAX_CHILDREN = 8
 #: Bytes of the runtime block before its layout records.
 BLOCK_HEAD = 48
 #: Bytes of one layout record of the runtime block.
@@ -929,6 +969,9 @@ def runtime_block(ruleset: Mapping[str, Any]) -> bytes:
     try:
         ctrl = from_dict(ruleset, np.random.default_rng(0))
         used = [s.name for s in ctrl.specs] + [c for c in [ctrl.coordinator_name] if c]
+        tinbergen = ctrl.architecture == "tinbergen"
+        if tinbergen:
+            used += [c.name for c in ctrl.centers]
         runs = (
             ctrl.architecture in ARCH_CODES
             and sorted(used) == sorted(names)
@@ -936,6 +979,13 @@ def runtime_block(ruleset: Mapping[str, Any]) -> bytes:
                 len(spec.inputs) <= BLOCK_MAX_INPUTS
                 and all(m in MODALITY_CODES for m, _ in spec.inputs)
                 for spec in ctrl.specs
+            )
+            and (
+                not tinbergen
+                or (
+                    len(ctrl.specs) <= 32  # a center's field: a 32-bit mask of leaves
+                    and all(m in INTERNAL_CODES for m, _ in ctrl.motivations.values())
+                )
             )
         )
     except ValueError:
@@ -947,6 +997,8 @@ def runtime_block(ruleset: Mapping[str, Any]) -> bytes:
     coord = ctrl.coordinator_name
     params = ctrl.params
     levels = params.get("excitation_levels", EXCITATION_LEVELS)
+    if tinbergen:  # no excitation levels: its parents' levels are in its own section
+        levels = (0.0, 0.0, 0.0, 0.0)
     out = bytearray(
         struct.pack(
             "<IBBBBd4d",
@@ -964,15 +1016,56 @@ def runtime_block(ruleset: Mapping[str, Any]) -> bytes:
         for modality, bits in spec.inputs:
             rec += bytes([MODALITY_CODES[modality], bits])
         out += rec.ljust(BLOCK_LAYOUT_RECORD, b"\0")
-    return _block(out, ruleset, names, ctrl.learners)  # every table is one of them
+    tail = tinbergen_section(ctrl, names) if tinbergen else b""
+    return _block(out, ruleset, names, ctrl.learners, tail)  # every table is one of them
 
 
-def _block(out: bytearray, ruleset: Mapping[str, Any], names: list[str], learners) -> bytes:
-    """The block from its head and layout records: the parameter records, padding, size."""
+def tinbergen_section(ctrl: Any, names: list[str]) -> bytes:
+    """The runtime block's tinbergen section of a loaded :class:`controllers.tinbergen.
+    Tinbergen` (module docstring): its parameters, centers and motivations, as the C
+    runtime reads them. ``names`` are the tables in descriptor order."""
+    leaves = [s.name for s in ctrl.specs]
+    centers = list(ctrl.centers)
+    index = {n: k for k, n in enumerate([*leaves, *(c.name for c in centers)])}
+    mots = sorted(ctrl.motivations.items(), key=lambda kv: leaves.index(kv[0]))
+    nums = (
+        ctrl.threshold,
+        ctrl.hysteresis,
+        ctrl.inhibition,
+        ctrl.stimulus_gain,
+        ctrl.motivation_gain,
+        ctrl.parent_gain,
+        *ctrl.parent_levels,
+        ctrl.stay_below,
+    )
+    if len(centers) > 0xFF or len(mots) > 0xFF or len(leaves) + len(centers) > 0xFF:
+        raise ValueError("tinbergen: more centers than the runtime block counts (255)")
+    out = bytearray(struct.pack("<IBBBB11d", 0, len(centers), len(mots), ctrl.top, 0, *nums))
+    for c in centers:
+        field = 0
+        for leaf in ctrl.field[c.name]:
+            field |= 1 << leaves.index(leaf)
+        rec = bytes([names.index(c.name), c.level, len(c.children), 0])
+        rec += struct.pack("<I", field)
+        rec += bytes(index[ch] for ch in c.children).ljust(TINBERGEN_MAX_CHILDREN, b"\0")
+        out += rec
+    for leaf, (modality, bits) in mots:
+        rec = bytes([leaves.index(leaf), INTERNAL_CODES[modality], bits])
+        out += rec.ljust(TINBERGEN_MOTIVATION, b"\0")
+    struct.pack_into("<I", out, 0, len(out))
+    return bytes(out)
+
+
+def _block(
+    out: bytearray, ruleset: Mapping[str, Any], names: list[str], learners, tail: bytes = b""
+) -> bytes:
+    """The block from its head and layout records: the parameter records, the
+    architecture's own section (``tail``: tinbergen's), padding, size."""
     for name in names:
         kind = ruleset["modules"][name].get("kind", DEFAULT_KIND)
         nums = config_numbers(kind, learners[name].config)
         out += struct.pack(f"<BB6x{len(nums)}d", KIND_CODES[kind], len(nums), *nums)
+    out += tail
     out += b"\0" * (-len(out) % 8)
     struct.pack_into("<I", out, 0, len(out))
     return bytes(out)

@@ -349,13 +349,13 @@ def test_extendibility_grows_a_leaf_and_a_center_when_a_new_stimulus_appears():
     assert "predator" not in arch.learners
     d = arch.decide(msgs(light=0b0100, food=0b0001, predator=0b0010))
     assert "predator" in d.proposals  # it proposes on the very cycle its stimulus appears
-    assert arch.created_at["predator"] == 31 and arch.created_at["light+food+predator"] == 31
-    new = arch._center["light+food+predator"]
+    assert arch.created_at["predator"] == 31 and arch.created_at["light+food+preda"] == 31
+    new = arch._center["light+food+preda"]
     assert new.children == ("forage", "predator") and new.level == 3
     assert all(arch.learners[n] is lr for n, lr in old.items())  # the others are kept
     assert arch.candidates == [] and arch.params["candidates"] == []
     names = [c["name"] for c in arch.describe_centers()]
-    assert names == ["light", "food", "predator", "forage", "light+food+predator"]
+    assert names == ["light", "food", "predator", "forage", "light+food+preda"]
 
 
 def test_a_late_predator_waits_outside_and_enters_at_its_cycle():
@@ -376,7 +376,7 @@ def test_novel_tinbergen_grows_its_predator_center_and_reports_before_and_after(
     m = res.metrics
     grown = {c["name"]: c["created_at"] for c in m["centers"]}
     assert m["novel"]["first_cycle"] == 301
-    assert grown["predator"] == grown["light+food+predator"] == m["novel"]["first_sensed"]
+    assert grown["predator"] == grown["light+food+preda"] == m["novel"]["first_sensed"]
     assert set(m["novel"]["before"]) == {"predator", "food", "light"}
     assert m["novel"]["before"]["predator"] is None
     assert m["novel"]["after"] == m["behaviours"]
@@ -392,16 +392,17 @@ def test_three_tinbergen_grows_its_centers_by_association():
 
 @pytest.mark.parametrize("centers", [[], CENTERS])
 def test_a_tinbergen_rule_set_packs_to_the_binary_and_back(centers):
-    """The binary carries a complete-model rule set with no architecture code (the C runtime
-    refuses it; the Python node runs it), with or without centers above the leaves."""
-    from sim2real.packing import NO_ARCH, pack_ruleset, runtime_block, unpack_ruleset
+    """The binary carries a complete-model rule set with its architecture code, 4 (the C
+    runtime runs it too: tests/test_firmware_tinbergen.py), with or without centers above
+    the leaves."""
+    from sim2real.packing import ARCH_CODES, pack_ruleset, runtime_block, unpack_ruleset
 
     arch = build(centers=centers, motivations={"food": ["hunger", 2]})
     for _ in range(30):
         arch.decide(msgs(light=0b0100, food=0b0001, predator=0b1000, hunger=3))
         arch.reward(1.0)
     rs = json.loads(json.dumps(arch.to_dict()))
-    assert runtime_block(rs)[4] == NO_ARCH
+    assert runtime_block(rs)[4] == ARCH_CODES["tinbergen"] == 4
     back = unpack_ruleset(pack_ruleset(rs))
     again = A.from_dict(back, np.random.default_rng(0))
     assert isinstance(again, Tinbergen) and [c.name for c in again.centers] == [
@@ -456,3 +457,22 @@ def test_novel_after_counts_only_the_window_after_the_predator_came():
     assert m["novel"]["after"]["predator"] is not None  # the predator came near the robot
     short = run_episode("novel-tinbergen", cycles=300, seed=0, overrides=late).metrics
     assert short["novel"] == {"stimulus": "predator", "first_cycle": None}
+
+
+def test_a_grown_centers_name_fits_a_binary_module_name():
+    """Leaves joined by ``+`` while that fits 16 characters (the rule-set binary's module
+    names), else each leaf's name cut to the longest prefix that fits; taken names get a
+    ``'`` while it fits, and ``centerN`` when nothing fits."""
+    from controllers.tinbergen import NAME_MAX
+
+    arch = Tinbergen.__new__(Tinbergen)
+    arch.level = {"light": 1, "food": 1, "predator": 1, "light+food": 2}
+    assert arch._name(["light", "predator"]) == "light+predator"
+    assert arch._name(["light", "food"]) == "light+food'"
+    assert arch._name(["light", "food", "predator"]) == "light+food+preda"
+    arch.level["light+food+preda"] = 3
+    assert arch._name(["light", "food", "predator"]) == "ligh+food+pred"
+    many = [f"m{i}" for i in range(9)]
+    arch.level.update(dict.fromkeys(many, 1))
+    name = arch._name(many)
+    assert name == "center1" and len(name) <= NAME_MAX

@@ -3,7 +3,9 @@
  *   animat_fw_host [--seed S] [--learn] RULESET.bin  < lines
  *
  * Each stdin line is "MODALITY=BITS ..." (names as in contract.MODALITY_WIDTHS, BITS a
- * binary string of the modality's width, any order), optionally followed by a last token
+ * binary string of the modality's width, any order; "hunger=BITS", 1 to 8 digits, the
+ * internal-state message a tinbergen rule set's motivation reads), optionally followed by
+ * a last token
  * "r=PAYOFF" or "r=MODULE:PAYOFF,MODULE:PAYOFF" (parsed and checked): the payoff of the
  * decision of that line, given after it (afw_reward / afw_reward_module; ignored without
  * --learn). For each line one line goes to stdout: the 4-bit motor message ("0101").
@@ -246,6 +248,7 @@ int main(int argc, char **argv)
 
     while (fgets(line, sizeof line, stdin)) {
         uint32_t values[AFW_N_MODALITIES] = {0}, present = 0;
+        uint32_t internal[AFW_N_INTERNAL] = {0}, internal_present = 0;
         char *tok, *save = NULL;
         size_t n = strlen(line);
         uint8_t motor;
@@ -271,6 +274,22 @@ int main(int argc, char **argv)
                 saw_reward = 1;
                 continue;
             }
+            if (strcmp(tok, "hunger") == 0) { /* AFW_INT_HUNGER: 1 to 8 binary digits */
+                size_t len = strlen(eq + 1);
+                if (internal_present & 1u)
+                    return bad_line(lineno, "gives a modality twice:", tok);
+                if (len < 1u || len > 8u)
+                    return bad_line(lineno, "has a message of the wrong width for", tok);
+                for (k = 0; k < len; k++) {
+                    char ch = eq[1 + k];
+                    if (ch != '0' && ch != '1')
+                        return bad_line(lineno, "has a message that is not binary for", tok);
+                    v = v << 1 | (uint32_t)(ch - '0');
+                }
+                internal[AFW_INT_HUNGER] = v;
+                internal_present |= 1u << AFW_INT_HUNGER;
+                continue;
+            }
             for (c = 0; c < AFW_N_MODALITIES; c++)
                 if (strcmp(tok, afw_modality_name(c)) == 0)
                     break;
@@ -290,14 +309,16 @@ int main(int argc, char **argv)
             values[c] = v;
             present |= 1u << c;
         }
-        r = afw_decide(&rt, values, present, &motor);
+        r = afw_decide_ext(&rt, values, present, internal, internal_present, &motor);
         if (r == AFW_DECIDE_MISSING) {
             unsigned c;
             for (c = 0; c < AFW_N_MODALITIES; c++)
                 if ((rt.reads >> c & 1u) && !(present >> c & 1u))
                     break;
             return bad_line(lineno, "lacks a modality the rule set reads:",
-                            c < AFW_N_MODALITIES ? afw_modality_name(c) : "?");
+                            c < AFW_N_MODALITIES ? afw_modality_name(c)
+                            : (rt.reads_internal & 1u) && !(internal_present & 1u) ? "hunger"
+                                                                                    : "?");
         }
         if (r != AFW_DECIDE_OK)
             return bad_line(lineno, "cannot be decided", NULL);

@@ -8,8 +8,11 @@
  * afw_reward): it makes bit for bit the decisions (and, learning, the strengths and rule
  * changes) of the Python learners with controllers.onboard_random.OnboardRandom seeded
  * alike (one splitmix64 stream shared by all learners, consumed in call order: the
- * layout's modules in order, then the coordinator or switch) and
- * controllers.architectures.nearest_direction_exact.
+ * layout's modules in order, then the coordinator or switch; tinbergen: the released
+ * higher centers from the top level down, then the stimulated leaves) and
+ * controllers.architectures.nearest_direction_exact. Architectures: monolithic,
+ * vectorial, hierarchical, switch and tinbergen (a loaded rule set: it does not grow; its
+ * motivation, the robot's hunger level, comes in through afw_decide_ext).
  *
  * Usage:
  *     static afw_runtime rt;                       // static storage, no heap
@@ -29,8 +32,11 @@
  *                        in use both exceed it is refused, unsupported_architecture).
  *   AFW_JSON_MAX_DEPTH   deepest nesting of objects/arrays the metadata may have (32).
  * An image beyond AFW_MAX_CLASSIFIERS is refused with AFW_UNSUPPORTED_ARCHITECTURE (after
- * every check of the image passed). The runtime keeps no copy of the tables: it reads the
- * records in place on every decision.
+ * every check of the image passed); one of more than AFW_MAX_MODULES tables or
+ * AFW_MAX_LAYOUT layout modules with AFW_BAD_LAYOUT (tinbergen: leaves + centers <= 9,
+ * leaves <= 8, a center's children <= AFW_TB_MAX_CHILDREN, as Python's MAX_CHILDREN).
+ * The runtime keeps no copy of the tables: it reads the records in place on every
+ * decision.
  *
  * Compile with -ffp-contract=off (no fused multiply-add): the arithmetic follows the
  * Python code's order of operations exactly, in IEEE-754 binary64.
@@ -47,7 +53,7 @@ extern "C" {
 
 /* ---- limits ------------------------------------------------------------------------- */
 
-#define AFW_MAX_MODULES 9 /* tables: up to 8 modules + a coordinator */
+#define AFW_MAX_MODULES 9 /* tables: 8 modules + a coordinator; tinbergen: leaves + centers */
 #ifndef AFW_MAX_CLASSIFIERS
 #define AFW_MAX_CLASSIFIERS 4096 /* records per module table */
 #endif
@@ -135,6 +141,14 @@ extern "C" {
 #define AFW_ARCH_VECTORIAL 1
 #define AFW_ARCH_HIERARCHICAL 2
 #define AFW_ARCH_SWITCH 3
+#define AFW_ARCH_TINBERGEN 4 /* instinct centers (controllers/tinbergen.py), afw_tinbergen.c */
+
+/* Internal-state (motivation) messages, afw_decide_ext's internal[] (sim2real.packing
+ * INTERNAL_CODES): the robot's hunger level, 1..8 bits wide (sensors.hunger_bits; the
+ * width is the rule set's, from its tinbergen section; CycleStatus's HungerLevel). */
+#define AFW_N_INTERNAL 1
+#define AFW_INT_HUNGER 0
+#define AFW_TB_MAX_CHILDREN 8 /* children of a tinbergen center (2 action bits each) */
 
 /* learner kinds (descriptor kind byte) */
 #define AFW_KIND_STRENGTH 0
@@ -150,6 +164,34 @@ extern "C" {
 #define AFW_NO_PROPOSAL 0xFFu
 
 /* ---- the runtime (all state; put it in static storage) --------------------------------- */
+
+/* A tinbergen center above the leaves (the block's tinbergen section). Nodes are numbered
+ * leaves first (layout order, 0..L-1), then the centers in layout order (L..). */
+typedef struct afw_tb_center {
+    uint8_t table;      /* its learner's table index */
+    uint8_t level;      /* 2.. (the leaves lie on 1) */
+    uint8_t n_children; /* 2..AFW_TB_MAX_CHILDREN */
+    uint8_t child[AFW_TB_MAX_CHILDREN]; /* node numbers, earlier than it */
+    uint32_t field;     /* bit k: leaf k lies below it (its receptive field, leaf order) */
+} afw_tb_center;
+
+/* The tinbergen architecture's parameters and state (AFW_ARCH_TINBERGEN only). At most
+ * AFW_MAX_MODULES nodes (leaves + centers: every table is one). */
+typedef struct afw_tinbergen {
+    uint8_t n_centers, n_motivations, top;
+    double threshold, hysteresis, inhibition, stimulus_gain, motivation_gain, parent_gain;
+    double parent_levels[4];
+    afw_tb_center centers[AFW_MAX_MODULES];
+    uint8_t level[AFW_MAX_MODULES]; /* by node */
+    uint8_t mot_leaf[AFW_MAX_LAYOUT], mot_code[AFW_MAX_LAYOUT], mot_bits[AFW_MAX_LAYOUT];
+    /* the previous cycle's activations and releases, by node (a fresh episode: 0) */
+    double act[AFW_MAX_MODULES];
+    uint8_t rel[AFW_MAX_MODULES];
+    /* the last decision: the leaf in control (table index, -1: none), each acted center's
+     * proposal (its subtree's move; AFW_NO_PROPOSAL when it did not act), by center */
+    int in_control;
+    uint8_t center_motor[AFW_MAX_MODULES];
+} afw_tinbergen;
 
 /* One learner (a table of the image), as the runtime reads it. */
 typedef struct afw_module {
@@ -233,6 +275,8 @@ typedef struct afw_runtime {
     double pa_fsum[AFW_MAX_PA_SLOTS];
     uint16_t acted;       /* bit t: table t stepped in the last decision (Decision.acted) */
     uint8_t learning;     /* learning on (afw_set_learning) */
+    uint32_t reads_internal; /* bit c set when the rule set reads internal message c */
+    afw_tinbergen tb;     /* AFW_ARCH_TINBERGEN's parameters and state */
 #if AFW_LEARNING
     uint8_t in_ram;       /* the rule set's state lives in RAM (it fits the pools) */
     const char *learn_refusal; /* why learning is refused for this rule set, or NULL */
@@ -277,7 +321,10 @@ size_t afw_runtime_size(void);
  *      "name":"NAME", or "coordinator":"NAME" for the coordinator) (AFW_INVALID_RULESET);
  *   7. the rest of the runtime block (Python recomputes it and compares): architecture
  *      code and name, coordinator, layout records, widths, every table used once,
- *      stay_below in [0, 2], levels in [0, 1] (AFW_BAD_LAYOUT);
+ *      stay_below in [0, 2], levels in [0, 1]; tinbergen's section (its size and counts,
+ *      the parameters in Tinbergen's ranges, each center after its children with the
+ *      level and receptive field that follow from them and a learner of those widths,
+ *      the motivations in leaf order, hunger, 1..8 bits) (AFW_BAD_LAYOUT);
  *   8. what this build cannot run (AFW_UNSUPPORTED_ARCHITECTURE): learners of no
  *      architecture (block code 0xFF), a strength module with internal messages, a table
  *      above AFW_MAX_CLASSIFIERS.
@@ -305,6 +352,16 @@ void afw_seed(afw_runtime *rt, uint64_t seed);
 int afw_decide(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_t present,
                uint8_t *motor);
 
+/* afw_decide with the robot's internal-state messages too (a tinbergen rule set's
+ * motivations): internal[c] is internal message c's value (c = AFW_INT_*; the hunger
+ * level), internal_present has bit c set when it was given (internal may be NULL when
+ * internal_present is 0). A motivation is checked after every layout input, in the
+ * block's order: absent gives AFW_DECIDE_MISSING, a value of more bits than the rule set's
+ * motivation has gives AFW_DECIDE_RANGE (Python's _message). afw_decide(...) is
+ * afw_decide_ext(..., NULL, 0, motor). */
+int afw_decide_ext(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_t present,
+                   const uint32_t *internal, uint32_t internal_present, uint8_t *motor);
+
 /* ---- onboard learning (strength kind) -------------------------------------------------- */
 
 /* Learning on (1) or off (0), as Architecture.learning's setter sets every learner. Turning
@@ -330,7 +387,8 @@ int afw_reward(afw_runtime *rt, double payoff);
 int afw_reward_module(afw_runtime *rt, unsigned t, double payoff);
 
 /* End an episode (Architecture.reset): every strength learner forgets its last action set
- * (the population and strengths are kept). */
+ * (the population and strengths are kept); a tinbergen rule set forgets its centers'
+ * activations and releases (Tinbergen.reset_state), in every build. */
 void afw_reset(afw_runtime *rt);
 
 /* Table t's strengths in population order (ClassifierSystem.strengths), as doubles, into
@@ -356,6 +414,19 @@ const char *afw_reason_name(int reason);
 /* The last decision's proposals: motors[k] for layout module k (AFW_NO_PROPOSAL when it
  * did not propose), *n = the layout modules. Returns how many proposed. */
 int afw_last_proposals(const afw_runtime *rt, uint8_t motors[AFW_MAX_LAYOUT], uint8_t *n);
+
+/* The last decision's proposals by table index: every layout module's that proposed, and
+ * (tinbergen) every center's that acted (its subtree's move); AFW_NO_PROPOSAL elsewhere.
+ * Returns how many proposed, -1 when nothing is loaded. */
+int afw_last_table_proposals(const afw_runtime *rt, uint8_t motors[AFW_MAX_MODULES]);
+
+/* The tables that stepped in the last decision (Decision.acted): bit t for table t. */
+uint32_t afw_last_acted(const afw_runtime *rt);
+
+/* The table index of the module in control in the last decision (tinbergen: the released
+ * leaf of the largest activation, Decision.in_control), -1 when none or for the other
+ * architectures (not tracked). */
+int afw_in_control(const afw_runtime *rt);
 
 /* The shared generator's state (for tests: how many numbers a decision drew). */
 uint64_t afw_rng_state(const afw_runtime *rt);

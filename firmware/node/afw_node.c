@@ -31,6 +31,13 @@ void afw_node_sense(afw_node *n, const uint32_t values[AFW_N_MODALITIES], uint32
     n->present = present;
 }
 
+void afw_node_sense_internal(afw_node *n, const uint32_t internal[AFW_N_INTERNAL],
+                             uint32_t present)
+{
+    memcpy(n->internal, internal, sizeof n->internal);
+    n->internal_present = present;
+}
+
 int afw_node_sensor_frame(const afw_node *n, uint32_t cycle, afw_frame *out)
 {
     struct robot_sensor_msgs_t m;
@@ -132,7 +139,8 @@ static uint8_t decide(afw_node *n, uint8_t *motor)
         return AFW_STATUS_ONBOARD_OFF;
     if (n->learning && !n->learn_ok) /* a rule set the runtime cannot learn with */
         return AFW_STATUS_ERROR;
-    return afw_decide(n->rt, n->values, n->present, motor) == AFW_DECIDE_OK ? AFW_STATUS_OK
+    return afw_decide_ext(n->rt, n->values, n->present, n->internal, n->internal_present,
+                          motor) == AFW_DECIDE_OK ? AFW_STATUS_OK
                                                                             : AFW_STATUS_ERROR;
 }
 

@@ -67,6 +67,8 @@ typedef struct afw_node {
     uint32_t seed;        /* OnboardControl.Seed */
     uint32_t values[AFW_N_MODALITIES]; /* the latest sensor messages, by modality code */
     uint32_t present;     /* bit c: modality c was read */
+    uint32_t internal[AFW_N_INTERNAL]; /* the robot's internal state (AFW_INT_HUNGER) */
+    uint32_t internal_present;         /* bit c: internal message c was read */
 } afw_node;
 
 /* One CAN frame: a standard 11-bit id and up to 8 data bytes. */
@@ -84,6 +86,11 @@ void afw_node_init(afw_node *n, afw_runtime *rt, uint8_t node_id, int has_rulese
 
 /* The robot's newest sensor messages (values by modality code, present bits). */
 void afw_node_sense(afw_node *n, const uint32_t values[AFW_N_MODALITIES], uint32_t present);
+
+/* The robot's newest internal-state messages (a tinbergen rule set's motivation: the
+ * hunger level, as CycleStatus' HungerLevel carries it), by AFW_INT_* code. */
+void afw_node_sense_internal(afw_node *n, const uint32_t internal[AFW_N_INTERNAL],
+                             uint32_t present);
 
 /* The SensorMsgs frame of the newest messages (cycle: its low 8 bits go in Cycle8);
  * returns 0, or -1 when a value does not fit its signal. */

@@ -1,6 +1,6 @@
-/* The architectures (controllers/architectures.py, frozen): monolithic, vectorial,
- * hierarchical and switch, with the onboard nearest-direction rule
- * (nearest_direction_exact) and contract.motor_vector. */
+/* The architectures (controllers/architectures.py): monolithic, vectorial, hierarchical
+ * and switch (tinbergen's cycle is in afw_tinbergen.c), with the onboard nearest-direction
+ * rule (nearest_direction_exact) and contract.motor_vector. */
 #include "afw_internal.h"
 
 #define STAY 0u
@@ -49,6 +49,7 @@ void afw_seed(afw_runtime *rt, uint64_t seed)
     for (k = 0; k < AFW_MAX_LAYOUT; k++)
         rt->last_motor[k] = AFW_NO_PROPOSAL;
     rt->acted = 0;
+    afw_tinbergen_reset(rt);
     afw_learn_fresh(rt);
 }
 
@@ -68,7 +69,33 @@ int afw_last_proposals(const afw_runtime *rt, uint8_t motors[AFW_MAX_LAYOUT], ui
     return count;
 }
 
-static uint32_t step(afw_runtime *rt, unsigned table, uint64_t msg)
+int afw_last_table_proposals(const afw_runtime *rt, uint8_t motors[AFW_MAX_MODULES])
+{
+    unsigned k;
+    int count = 0;
+    if (!rt->loaded)
+        return -1;
+    for (k = 0; k < AFW_MAX_MODULES; k++)
+        motors[k] = AFW_NO_PROPOSAL;
+    for (k = 0; k < rt->n_layout; k++)
+        motors[rt->layout[k].table] = rt->last_motor[k];
+    if (rt->arch == AFW_ARCH_TINBERGEN)
+        for (k = 0; k < rt->tb.n_centers; k++)
+            motors[rt->tb.centers[k].table] = rt->tb.center_motor[k];
+    for (k = 0; k < AFW_MAX_MODULES; k++)
+        if (motors[k] != AFW_NO_PROPOSAL)
+            count++;
+    return count;
+}
+
+uint32_t afw_last_acted(const afw_runtime *rt) { return rt->loaded ? rt->acted : 0u; }
+
+int afw_in_control(const afw_runtime *rt)
+{
+    return rt->loaded && rt->arch == AFW_ARCH_TINBERGEN ? rt->tb.in_control : -1;
+}
+
+uint32_t afw_step(afw_runtime *rt, unsigned table, uint64_t msg)
 {
     afw_module *m = &rt->modules[table];
     rt->acted = (uint16_t)(rt->acted | 1u << table); /* Decision.acted */
@@ -76,7 +103,7 @@ static uint32_t step(afw_runtime *rt, unsigned table, uint64_t msg)
 }
 
 /* nearest_direction_exact */
-static uint8_t nearest(double vx, double vy, double stay_below)
+uint8_t afw_nearest(double vx, double vy, double stay_below)
 {
     double a, b;
     unsigned d;
@@ -95,11 +122,17 @@ static uint8_t nearest(double vx, double vy, double stay_below)
     return (uint8_t)(d << 1 | 1u);
 }
 
-static double vec_x(unsigned motor) { return (motor & 1u) ? DIR_X[(motor >> 1) & 7u] : 0.0; }
-static double vec_y(unsigned motor) { return (motor & 1u) ? DIR_Y[(motor >> 1) & 7u] : 0.0; }
+double afw_vec_x(unsigned motor) { return (motor & 1u) ? DIR_X[(motor >> 1) & 7u] : 0.0; }
+double afw_vec_y(unsigned motor) { return (motor & 1u) ? DIR_Y[(motor >> 1) & 7u] : 0.0; }
 
 int afw_decide(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_t present,
                uint8_t *motor)
+{
+    return afw_decide_ext(rt, values, present, NULL, 0u, motor);
+}
+
+int afw_decide_ext(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_t present,
+                   const uint32_t *internal, uint32_t internal_present, uint8_t *motor)
 {
     uint64_t msgs[AFW_MAX_LAYOUT];
     uint8_t active[AFW_MAX_LAYOUT];
@@ -124,13 +157,17 @@ int afw_decide(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_
         /* active: its first input (the stimulus) is not zero; monolithic always acts */
         active[k] = (uint8_t)(rt->arch == AFW_ARCH_MONOLITHIC || values[lm->modality[0]] != 0);
     }
+    if (rt->arch == AFW_ARCH_TINBERGEN)
+        return afw_tinbergen_decide(rt, msgs, active, internal, internal_present, motor);
+    (void)internal;
+    (void)internal_present;
     for (k = 0; k < AFW_MAX_LAYOUT; k++)
         rt->last_motor[k] = AFW_NO_PROPOSAL;
     rt->acted = 0;
     for (k = 0; k < L; k++) {
         if (!active[k])
             continue;
-        rt->last_motor[k] = (uint8_t)step(rt, rt->layout[k].table, msgs[k]);
+        rt->last_motor[k] = (uint8_t)afw_step(rt, rt->layout[k].table, msgs[k]);
         n_prop++;
     }
     switch (rt->arch) {
@@ -142,10 +179,10 @@ int afw_decide(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_
         for (k = 0; k < L; k++) {
             if (rt->last_motor[k] == AFW_NO_PROPOSAL)
                 continue;
-            vx += vec_x(rt->last_motor[k]);
-            vy += vec_y(rt->last_motor[k]);
+            vx += afw_vec_x(rt->last_motor[k]);
+            vy += afw_vec_y(rt->last_motor[k]);
         }
-        *motor = nearest(vx, vy, rt->stay_below);
+        *motor = afw_nearest(vx, vy, rt->stay_below);
         break;
     }
     case AFW_ARCH_HIERARCHICAL: {
@@ -163,18 +200,18 @@ int afw_decide(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_
             uint8_t mm = rt->last_motor[k];
             cmsg = cmsg << 4 | (mm == AFW_NO_PROPOSAL ? 0u : mm);
         }
-        code = step(rt, rt->coordinator, cmsg);
+        code = afw_step(rt, rt->coordinator, cmsg);
         for (k = 0; k < L; k++) {
             uint8_t mm = rt->last_motor[k];
             double level = rt->levels[(code >> (2u * (L - 1u - k))) & 3u], w;
             if (mm == AFW_NO_PROPOSAL)
                 continue;
             w = rt->modules[rt->layout[k].table].weight * level;
-            vx += w * vec_x(mm);
-            vy += w * vec_y(mm);
+            vx += w * afw_vec_x(mm);
+            vy += w * afw_vec_y(mm);
             wsum += w;
         }
-        *motor = wsum <= 0.0 ? (uint8_t)STAY : nearest(vx / wsum, vy / wsum, rt->stay_below);
+        *motor = wsum <= 0.0 ? (uint8_t)STAY : afw_nearest(vx / wsum, vy / wsum, rt->stay_below);
         break;
     }
     case AFW_ARCH_SWITCH: {
@@ -194,7 +231,7 @@ int afw_decide(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_
         for (k = 0; k < L; k++)
             if (rt->last_motor[k] != AFW_NO_PROPOSAL)
                 activity |= 1u << (L - 1u - k);
-        choice = step(rt, rt->coordinator, activity) & activity;
+        choice = afw_step(rt, rt->coordinator, activity) & activity;
         if (choice == 0)
             choice = activity; /* none chosen: every proposing module */
         /* the largest weight; a tie goes to the earlier module */

@@ -12,7 +12,12 @@
 #define N_ACCURACY_FIELDS 27u
 #define TWO53 9007199254740992.0
 
-static const char *const ARCH_NAMES[4] = {"monolithic", "vectorial", "hierarchical", "switch"};
+#define TB_HEAD 96u   /* the tinbergen section's head: size, counts, 11 x f64 */
+#define TB_CENTER 16u /* a center's record */
+#define TB_MOTIVATION 8u
+
+static const char *const ARCH_NAMES[5] = {"monolithic", "vectorial", "hierarchical", "switch",
+                                          "tinbergen"};
 static const uint8_t WIDTHS[AFW_N_MODALITIES] = {4, 4, 4, 4, 6, 4, 6, 4, 4, 4};
 
 /* strength (kind 0) config fields: 1 integer, 2/3 a choice of 2 (0/1), 4 a bool */
@@ -292,9 +297,129 @@ static int block_params(afw_runtime *rt, const uint8_t *b, uint32_t B, uint32_t 
             m->n_actions = (uint32_t)v[A_NACT];
         }
     }
+    if (arch == AFW_ARCH_TINBERGEN) { /* its section follows the parameter records */
+        uint32_t S;
+        if (B - pos < 8u)
+            FAIL(AFW_BAD_LAYOUT, "runtime block: no tinbergen section");
+        S = afw_u32(b + pos);
+        if (S < TB_HEAD || S % 8u != 0 || S > B - pos)
+            FAIL(AFW_BAD_LAYOUT, "runtime block: the tinbergen section does not fit");
+        pos += S;
+    }
     for (; pos < B; pos++)
         if (b[pos] != 0)
             FAIL(AFW_BAD_LAYOUT, "runtime block: padding is not zero");
+    return AFW_OK;
+}
+
+/* Where the parameter records end (block_params checked that they fit). */
+static uint32_t params_end(const afw_runtime *rt, uint32_t L, uint32_t n_mod)
+{
+    uint32_t pos = BLOCK_FIXED + 16u * L, t;
+    for (t = 0; t < n_mod; t++)
+        pos += 8u + 8u * (rt->modules[t].kind == 0 ? N_STRENGTH_FIELDS : N_ACCURACY_FIELDS);
+    return pos;
+}
+
+static int in_range(double v, double lo, double hi) { return finite(v) && v >= lo && v <= hi; }
+
+/* The tinbergen section (packing.tinbergen_section): parameters as Tinbergen checks them,
+ * centers (each after its children, levels and fields as they follow from them, every
+ * table once) and motivations (leaf order, hunger, 1..8 bits). */
+static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, uint8_t *used)
+{
+    afw_tinbergen *tb = &rt->tb;
+    uint32_t L = rt->n_layout, C = s[4], M = s[5], k, j, top = 1;
+    double v[11];
+    if (afw_u32(s) != TB_HEAD + TB_CENTER * C + TB_MOTIVATION * M)
+        FAIL(AFW_BAD_LAYOUT, "tinbergen section: its size does not fit its counts");
+    if (s[7] != 0)
+        FAIL(AFW_BAD_LAYOUT, "tinbergen section: reserved byte 7 is not 0");
+    if (L + C != n_mod)
+        FAIL(AFW_BAD_LAYOUT, "tinbergen section: the leaves and centers are not the tables");
+    if (M > L)
+        FAIL(AFW_BAD_LAYOUT, "tinbergen section: more motivations than leaves");
+    for (k = 0; k < 11u; k++)
+        v[k] = f64_at(s + 8 + 8 * k);
+    if (!in_range(v[0], 0.0, 100.0) || !in_range(v[1], 0.0, 100.0) ||
+        !in_range(v[2], 0.0, 100.0) || !in_range(v[3], 0.0, 100.0) ||
+        !in_range(v[4], -100.0, 100.0) || !in_range(v[5], 0.0, 100.0) ||
+        !in_range(v[10], 0.0, 2.0) || (v[0] > 0.0 && v[1] > v[0]))
+        FAIL(AFW_BAD_LAYOUT, "tinbergen section: a parameter out of its range");
+    for (k = 6; k < 10u; k++)
+        if (!in_range(v[k], -1.0, 1.0))
+            FAIL(AFW_BAD_LAYOUT, "tinbergen section: a parent level is not in [-1, 1]");
+    if (v[10] != rt->stay_below)
+        FAIL(AFW_BAD_LAYOUT, "tinbergen section: stay_below differs from the block's");
+    for (k = 0; k < 4u; k++)
+        if (rt->levels[k] != 0.0)
+            FAIL(AFW_BAD_LAYOUT, "runtime block: tinbergen has no excitation levels (0)");
+    tb->threshold = v[0];
+    tb->hysteresis = v[1];
+    tb->inhibition = v[2];
+    tb->stimulus_gain = v[3];
+    tb->motivation_gain = v[4];
+    tb->parent_gain = v[5];
+    for (k = 0; k < 4u; k++)
+        tb->parent_levels[k] = v[6 + k];
+    tb->n_centers = (uint8_t)C;
+    tb->n_motivations = (uint8_t)M;
+    for (k = 0; k < L; k++)
+        tb->level[k] = 1;
+    for (k = 0; k < C; k++) {
+        const uint8_t *r = s + TB_HEAD + TB_CENTER * k;
+        afw_tb_center *c = &tb->centers[k];
+        uint32_t n = r[2], field = 0, lv = 0, seen = 0;
+        if (r[0] >= n_mod || used[r[0]])
+            FAIL(AFW_BAD_LAYOUT, "tinbergen center: a table that is not one, or used twice");
+        used[r[0]] = 1;
+        if (n < 2u || n > AFW_TB_MAX_CHILDREN || r[3] != 0)
+            FAIL(AFW_BAD_LAYOUT, "tinbergen center: children outside 2..8");
+        for (j = 0; j < n; j++) {
+            uint32_t ch = r[8 + j];
+            if (ch >= L + k || (seen >> ch & 1u))
+                FAIL(AFW_BAD_LAYOUT, "tinbergen center: a child that is not an earlier one");
+            seen |= 1u << ch;
+            c->child[j] = (uint8_t)ch;
+            field |= ch < L ? 1u << ch : tb->centers[ch - L].field;
+            if (tb->level[ch] > lv)
+                lv = tb->level[ch];
+        }
+        for (j = 8 + n; j < TB_CENTER; j++)
+            if (r[j] != 0)
+                FAIL(AFW_BAD_LAYOUT, "tinbergen center: padding is not zero");
+        lv += 1u;
+        if (r[1] != lv || afw_u32(r + 4) != field)
+            FAIL(AFW_BAD_LAYOUT, "tinbergen center: level or field does not follow");
+        c->table = r[0];
+        c->level = (uint8_t)lv;
+        c->n_children = (uint8_t)n;
+        c->field = field;
+        tb->level[L + k] = (uint8_t)lv;
+        if (lv > top)
+            top = lv;
+        if (rt->modules[c->table].cb != afw_popcount(field) || rt->modules[c->table].ab != 2u * n)
+            FAIL(AFW_BAD_LAYOUT, "tinbergen center: its learner's condition/action bits do not "
+                                 "fit its field and children");
+    }
+    if (s[6] != top)
+        FAIL(AFW_BAD_LAYOUT, "tinbergen section: the top level is not the highest center's");
+    tb->top = (uint8_t)top;
+    rt->reads_internal = 0;
+    for (k = 0; k < M; k++) {
+        const uint8_t *r = s + TB_HEAD + TB_CENTER * C + TB_MOTIVATION * k;
+        if (r[0] >= L || (k > 0 && r[0] <= tb->mot_leaf[k - 1]))
+            FAIL(AFW_BAD_LAYOUT, "tinbergen motivation: not a leaf, or out of leaf order");
+        if (r[1] >= AFW_N_INTERNAL || r[2] < 1u || r[2] > 8u)
+            FAIL(AFW_BAD_LAYOUT, "tinbergen motivation: unknown message or bits outside 1..8");
+        for (j = 3; j < TB_MOTIVATION; j++)
+            if (r[j] != 0)
+                FAIL(AFW_BAD_LAYOUT, "tinbergen motivation: padding is not zero");
+        tb->mot_leaf[k] = r[0];
+        tb->mot_code[k] = r[1];
+        tb->mot_bits[k] = r[2];
+        rt->reads_internal |= 1u << r[1];
+    }
     return AFW_OK;
 }
 
@@ -320,12 +445,13 @@ static int block_layout(afw_runtime *rt, const uint8_t *img, const uint8_t *b, u
         rt->arch = arch;
         return AFW_OK;
     }
-    if (arch > 3u)
+    if (arch > AFW_ARCH_TINBERGEN)
         FAIL(AFW_BAD_LAYOUT, "runtime block: unknown architecture code");
     if (!name_is(img + 16, ARCH_NAMES[arch]))
         FAIL(AFW_BAD_LAYOUT, "runtime block: architecture differs from the header's name");
     memset(used, 0, sizeof used);
-    if (arch == AFW_ARCH_MONOLITHIC || arch == AFW_ARCH_VECTORIAL) {
+    if (arch == AFW_ARCH_MONOLITHIC || arch == AFW_ARCH_VECTORIAL ||
+        arch == AFW_ARCH_TINBERGEN) {
         if (coord != 0xFFu)
             FAIL(AFW_BAD_LAYOUT, "runtime block: this architecture has no coordinator");
     } else {
@@ -339,6 +465,9 @@ static int block_layout(afw_runtime *rt, const uint8_t *img, const uint8_t *b, u
     rt->coordinator = coord;
     rt->n_layout = (uint8_t)L;
     rt->reads = 0;
+    rt->reads_internal = 0;
+    rt->tb.n_centers = 0;
+    rt->tb.n_motivations = 0;
     for (k = 0; k < L; k++) {
         const uint8_t *r = b + BLOCK_FIXED + 16u * k;
         afw_layout_module *lm = &rt->layout[k];
@@ -365,6 +494,11 @@ static int block_layout(afw_runtime *rt, const uint8_t *img, const uint8_t *b, u
         lm->bits = (uint8_t)bits;
         if (rt->modules[r[0]].cb != bits || rt->modules[r[0]].ab != 4u)
             FAIL(AFW_BAD_LAYOUT, "layout: a module's condition/action bits do not fit");
+    }
+    if (arch == AFW_ARCH_TINBERGEN) {
+        int r = block_tinbergen(rt, b + params_end(rt, L, n_mod), n_mod, used);
+        if (r != AFW_OK)
+            return r;
     }
     for (t = 0; t < n_mod; t++)
         if (!used[t])
@@ -416,6 +550,8 @@ static int names_known(afw_runtime *rt, const uint8_t *img, const uint8_t *b, ui
         int named = 0;
         if (t == coord) {
             named = meta_has(meta, meta_size, "coordinator", name);
+        } else if (arch == AFW_ARCH_TINBERGEN) { /* a leaf's or a center's "name" */
+            named = meta_has(meta, meta_size, "name", name);
         } else {
             for (k = 0; k < L && k < AFW_MAX_LAYOUT; k++)
                 if (b[BLOCK_FIXED + 16u * k] == t)

@@ -58,6 +58,21 @@ void afw_strength_reward(afw_module *m, double payoff);
 /* afw_learn.c: a fresh start of the learning state (the image's rules and strengths). */
 void afw_learn_fresh(afw_runtime *rt);
 
+/* ---- afw_arch.c / afw_tinbergen.c: the architectures ------------------------------------ */
+
+/* One learner's step (table t; marks it in rt->acted): its action. */
+uint32_t afw_step(afw_runtime *rt, unsigned table, uint64_t msg);
+/* nearest_direction_exact, and contract.motor_vector's components. */
+uint8_t afw_nearest(double vx, double vy, double stay_below);
+double afw_vec_x(unsigned motor);
+double afw_vec_y(unsigned motor);
+/* The tinbergen cycle on the checked messages (msgs, active: by layout module), after the
+ * motivations are checked here; returns afw_decide's code. */
+int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *active,
+                         const uint32_t *internal, uint32_t internal_present, uint8_t *motor);
+/* A fresh episode of the tinbergen state (no activation, nothing released). */
+void afw_tinbergen_reset(afw_runtime *rt);
+
 /* ---- afw_json.c ------------------------------------------------------------------------ */
 
 /* 1 when p[0..len) is valid UTF-8 holding one JSON value (Python json.loads' grammar,

@@ -89,8 +89,12 @@ void afw_reset(afw_runtime *rt)
 #if AFW_LEARNING
     unsigned t;
     uint32_t i;
+#endif
     if (!rt->loaded)
         return;
+    if (rt->arch == AFW_ARCH_TINBERGEN) /* Tinbergen.reset_state: a fresh episode */
+        afw_tinbergen_reset(rt);
+#if AFW_LEARNING
     for (t = 0; t < rt->n_tables; t++) { /* ClassifierSystem.reset: no last action set */
         afw_module *m = &rt->modules[t];
         if (!m->strength)
@@ -99,8 +103,6 @@ void afw_reset(afw_runtime *rt)
             m->flags[i] = 0;
         m->n_prev = 0;
     }
-#else
-    (void)rt; /* frozen: nothing of an episode is kept that a decision reads */
 #endif
 }
 

@@ -1,0 +1,152 @@
+/* The tinbergen architecture (controllers/tinbergen.py, Tinbergen._decide) for a loaded
+ * rule set: the instinct centers' stimulus, excitation (stimulus, motivation, the parents'
+ * signals), inhibition by the same level's released centers, release with hysteresis,
+ * the higher centers' 2-bit codes to their children and the activation-weighted average
+ * of the released leaves' moves (nearest_direction_exact). A loaded rule set does not grow
+ * (no Growth: Tinbergen built by from_dict), so neither does this. The order of the
+ * learners' steps is Python's (the higher centers from the top level down, each level in
+ * layout order, then the stimulated leaves in layout order), so that their draws from the
+ * shared stream line up; the arithmetic is Python's, in its order, in binary64. */
+#include "afw_internal.h"
+
+#define STAY 0u
+
+void afw_tinbergen_reset(afw_runtime *rt)
+{
+    unsigned k;
+    afw_tinbergen *tb = &rt->tb;
+    for (k = 0; k < AFW_MAX_MODULES; k++) {
+        tb->act[k] = 0.0;
+        tb->rel[k] = 0;
+        tb->center_motor[k] = AFW_NO_PROPOSAL;
+    }
+    tb->in_control = -1;
+}
+
+/* Tinbergen._average: the released ones of the leaves in `field` (a mask, leaf order). */
+static uint8_t average(const afw_runtime *rt, uint32_t field, const double *act,
+                       const uint8_t *rel)
+{
+    double vx = 0.0, vy = 0.0, wsum = 0.0;
+    unsigned k;
+    for (k = 0; k < rt->n_layout; k++) {
+        uint8_t mm = rt->last_motor[k];
+        double w;
+        if (!(field >> k & 1u) || mm == AFW_NO_PROPOSAL || !rel[k])
+            continue;
+        w = act[k];
+        vx += w * afw_vec_x(mm);
+        vy += w * afw_vec_y(mm);
+        wsum += w;
+    }
+    return wsum <= 0.0 ? (uint8_t)STAY : afw_nearest(vx / wsum, vy / wsum, rt->stay_below);
+}
+
+int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *active,
+                         const uint32_t *internal, uint32_t internal_present, uint8_t *motor)
+{
+    afw_tinbergen *tb = &rt->tb;
+    unsigned L = rt->n_layout, C = tb->n_centers, N = L + C, k, j, n, o, lv;
+    uint8_t stim[AFW_MAX_MODULES], rel[AFW_MAX_MODULES], acted[AFW_MAX_MODULES];
+    double motiv[AFW_MAX_MODULES], act[AFW_MAX_MODULES], signal[AFW_MAX_MODULES];
+    uint32_t stim_mask = 0;
+    unsigned n_acted = 0;
+    double best_w = -1.0;
+    int best = -1;
+    /* the motivations (Python reads them after every leaf's message) */
+    for (k = 0; k < AFW_MAX_MODULES; k++)
+        motiv[k] = 0.0;
+    for (k = 0; k < tb->n_motivations; k++) {
+        unsigned c = tb->mot_code[k], bits = tb->mot_bits[k];
+        uint32_t v;
+        if (!(internal_present >> c & 1u) || internal == NULL)
+            return AFW_DECIDE_MISSING;
+        v = internal[c];
+        if (v >= (1u << bits))
+            return AFW_DECIDE_RANGE;
+        motiv[tb->mot_leaf[k]] = (double)v / (double)((1u << bits) - 1u);
+    }
+    for (k = 0; k < AFW_MAX_LAYOUT; k++)
+        rt->last_motor[k] = AFW_NO_PROPOSAL;
+    for (k = 0; k < AFW_MAX_MODULES; k++)
+        tb->center_motor[k] = AFW_NO_PROPOSAL;
+    rt->acted = 0;
+    /* stimulus: a leaf's first input is not zero; a center's, any leaf below it */
+    for (k = 0; k < L; k++) {
+        stim[k] = active[k];
+        if (active[k])
+            stim_mask |= 1u << k;
+    }
+    for (k = 0; k < C; k++)
+        stim[L + k] = (uint8_t)((tb->centers[k].field & stim_mask) != 0u);
+    for (k = 0; k < AFW_MAX_MODULES; k++) {
+        act[k] = tb->act[k];
+        rel[k] = tb->rel[k];
+        signal[k] = 0.0;
+    }
+    for (lv = tb->top; lv >= 1u; lv--) {
+        for (n = 0; n < N; n++) {
+            double e, s = 0.0, i, a;
+            if (tb->level[n] != lv)
+                continue;
+            e = tb->stimulus_gain * (double)stim[n] + tb->motivation_gain * motiv[n] + signal[n];
+            for (o = 0; o < N; o++) {
+                double p;
+                if (o == n || tb->level[o] != lv || !tb->rel[o] || !stim[o])
+                    continue;
+                p = tb->act[o];
+                s += p < 0.0 ? 0.0 : p; /* max(A', 0.0): Python's max keeps -0.0 */
+            }
+            i = tb->inhibition * s;
+            a = e - i;
+            act[n] = a;
+            if (!stim[n])
+                rel[n] = 0;
+            else if (tb->threshold == 0.0)
+                rel[n] = (uint8_t)(a > 0.0);
+            else {
+                double low = tb->rel[n] ? tb->threshold - tb->hysteresis : tb->threshold;
+                rel[n] = (uint8_t)(a >= low);
+            }
+        }
+        for (n = L; n < N; n++) {
+            const afw_tb_center *c = &tb->centers[n - L];
+            uint64_t msg = 0;
+            uint32_t code;
+            unsigned kc = c->n_children;
+            if (tb->level[n] != lv || !rel[n] || afw_popcount(c->field & stim_mask) < 2u)
+                continue; /* released, and a conflict below it: two stimulated leaves */
+            for (k = 0; k < L; k++)
+                if (c->field >> k & 1u)
+                    msg = msg << 1 | stim[k];
+            code = afw_step(rt, c->table, msg);
+            for (j = 0; j < kc; j++) {
+                double x = tb->parent_gain * tb->parent_levels[(code >> (2u * (kc - 1u - j))) & 3u];
+                signal[c->child[j]] += x;
+            }
+            acted[n_acted++] = (uint8_t)(n - L);
+        }
+        if (lv == 1u)
+            break;
+    }
+    for (k = 0; k < L; k++) {
+        if (!stim[k])
+            continue;
+        rt->last_motor[k] = (uint8_t)afw_step(rt, rt->layout[k].table, msgs[k]);
+        if (rel[k] && act[k] > best_w) {
+            best = (int)k;
+            best_w = act[k];
+        }
+    }
+    *motor = average(rt, (1u << L) - 1u, act, rel); /* every leaf (L <= 8) */
+    for (k = 0; k < n_acted; k++) {
+        const afw_tb_center *c = &tb->centers[acted[k]];
+        tb->center_motor[acted[k]] = average(rt, c->field, act, rel);
+    }
+    for (k = 0; k < N; k++) {
+        tb->act[k] = act[k];
+        tb->rel[k] = rel[k];
+    }
+    tb->in_control = best < 0 ? -1 : (int)rt->layout[best].table;
+    return AFW_DECIDE_OK;
+}
