@@ -644,7 +644,9 @@ PRESETS: dict[str, Preset] = {
         Preset("four-tinbergen", "four",
                "Rob2: the complete model with heat too: survive over predator, heat and "
                "light, forage over food and light, drive over both",
-               42000, dict(arch=ArchConfig(name="tinbergen", associate=500),
+               # parent_gain 4: the centers' codes outweigh a leaf's stimulus and
+               # inhibition (tuning seeds 0-4: 0.955 against 0.934 with 2; README)
+               42000, dict(arch=ArchConfig(name="tinbergen", associate=500, parent_gain=4.0),
                            training=TrainingConfig(rewards="modules"), lcs=_MODULES,
                            coordinator=_CENTERS, sensors=dict(hunger_bits=2))),
         Preset("novel-tinbergen", "three",
