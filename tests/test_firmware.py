@@ -553,6 +553,17 @@ def node_library() -> ctypes.CDLL:
     return lib
 
 
+def node_with(lib: ctypes.CDLL, blob: bytes, node_id: int = 3):
+    """The node skeleton over a runtime that loaded ``blob``: ``(node, keep)``, ``keep``
+    holding the buffers the node points into (alive as long as the node is used)."""
+    rt = ctypes.create_string_buffer(lib.afw_runtime_size())
+    image = ctypes.create_string_buffer(blob, len(blob))
+    assert lib.afw_load(rt, image, len(blob), ctypes.byref(ctypes.c_uint32())) == 0
+    node = ctypes.create_string_buffer(lib.afw_node_size())
+    lib.afw_node_init(node, rt, node_id, 1)
+    return node, (rt, image)
+
+
 def _frame(msg) -> _Frame:
     f = _Frame(msg.arbitration_id, len(msg.data))
     for k, b in enumerate(msg.data):
@@ -572,11 +583,7 @@ def test_node_skeleton_speaks_the_dbc_and_decides_as_python():
     lib = node_library()
     proto = Protocol(3)
     blob = trained("switch-mixed")
-    rt = ctypes.create_string_buffer(lib.afw_runtime_size())
-    image = ctypes.create_string_buffer(blob, len(blob))
-    assert lib.afw_load(rt, image, len(blob), ctypes.byref(ctypes.c_uint32())) == 0
-    node = ctypes.create_string_buffer(lib.afw_node_size())
-    lib.afw_node_init(node, rt, 3, 1)
+    node, _keep = node_with(lib, blob)
     reply = _Frame()
 
     def ask(seq):

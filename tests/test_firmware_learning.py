@@ -587,7 +587,7 @@ def test_node_skeleton_learns_from_reward_frames_as_the_python_node():
     import ctypes
 
     import can
-    from test_firmware import MODALITIES_ORDER, _Frame, _frame, node_library
+    from test_firmware import MODALITIES_ORDER, _Frame, _frame, node_library, node_with
 
     from sim2real.onboard import OnboardRuntime
     from sim2real.protocol import ALL_MODULES, Protocol
@@ -597,11 +597,7 @@ def test_node_skeleton_learns_from_reward_frames_as_the_python_node():
     blob = learnable("hierarchical-strength")
     rs = unpack_ruleset(blob)
     names = list(rs["modules"])
-    rt = ctypes.create_string_buffer(lib.afw_runtime_size())
-    image = ctypes.create_string_buffer(blob, len(blob))
-    assert lib.afw_load(rt, image, len(blob), ctypes.byref(ctypes.c_uint32())) == 0
-    node = ctypes.create_string_buffer(lib.afw_node_size())
-    lib.afw_node_init(node, rt, 3, 1)
+    node, (rt, _image) = node_with(lib, blob)
     py = OnboardRuntime()
     py.install(rs, py.build(rs), crc=0)
     reply = _Frame()

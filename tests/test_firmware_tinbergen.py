@@ -494,7 +494,7 @@ def test_node_skeleton_decides_tinbergen_with_the_hunger_it_senses():
     import ctypes
 
     import can
-    from test_firmware import _frame, node_library
+    from test_firmware import _frame, node_library, node_with
 
     from sim2real.protocol import Protocol
 
@@ -503,11 +503,7 @@ def test_node_skeleton_decides_tinbergen_with_the_hunger_it_senses():
                                             ctypes.c_uint32]  # fmt: skip
     proto = Protocol(3)
     blob = tinbergen("four")
-    rt = ctypes.create_string_buffer(lib.afw_runtime_size())
-    image = ctypes.create_string_buffer(blob, len(blob))
-    assert lib.afw_load(rt, image, len(blob), ctypes.byref(ctypes.c_uint32())) == 0
-    node = ctypes.create_string_buffer(lib.afw_node_size())
-    lib.afw_node_init(node, rt, 3, 1)
+    node, _keep = node_with(lib, blob)
     reply = _Frame()
     control = proto.encode("OnboardControl", Enable=1, Learning=0, Seed=21)
     assert lib.afw_node_receive(node, _frame(control), reply) == 0
