@@ -16,6 +16,8 @@ With ``ruleset`` the rule set is deployed over ISO-TP first and runs *on the nod
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
 import statistics
@@ -56,6 +58,7 @@ def run_hil(
     progress: bool | None = None,
     force: bool = False,
     firmware: bool = False,
+    pull: str | os.PathLike | None = None,
 ) -> Any:
     """Run one episode of ``preset`` over a virtual CAN bus; returns the runner's result.
 
@@ -79,11 +82,15 @@ def run_hil(
         firmware: With ``ruleset``: the node runs it in the compiled C runtime
             (``make -C firmware host``) instead of the Python learners, frozen; the same
             decisions, so the same ``episode.csv``.
+        pull: With ``ruleset``: at the end of the episode read the node's rule set back
+            over ISO-TP (``PullBegin``; learned strengths included) and write it to this
+            JSON file, atomically (``result.files["pulled"]``; its sha256 in the ``hil``
+            section of ``metrics.json``). A transfer that fails a check writes nothing.
 
     Raises:
         ConfigError/ValueError: For bad arguments, or a rule set that does not fit the
             preset (:func:`check_ruleset_fits`); ``sim2real.DeployError`` when the node
-            rejects the rule set.
+            rejects the rule set; ``sim2real.PullError`` when reading it back fails.
     """
     from animat.episode import Hook
     from animat.runner import run_episode
@@ -100,6 +107,13 @@ def run_hil(
         raise ConfigError("--force is for --ruleset (deploy a rule set made for another preset)")
     if firmware and ruleset is None:
         raise ConfigError("--firmware runs a deployed rule set in the C runtime: give --ruleset")
+    if pull is not None and ruleset is None:
+        raise ConfigError("--pull reads a deployed rule set back from the node: give --ruleset")
+    if pull is not None:
+        pull = os.fspath(pull)
+        folder = os.path.dirname(os.path.abspath(pull))
+        if not os.path.isdir(folder):
+            raise ConfigError(f"--pull {pull}: no folder {folder}")
     if firmware:
         from sim2real.firmware import load_library
 
@@ -129,6 +143,7 @@ def run_hil(
     elif controller is not None:
         kwargs["controller"] = controller
     rigs: list[Any] = []
+    pulled: list[Any] = []  # the rule set read back at the end of the episode
 
     def interface(sim):
         rig = virtual_rig(
@@ -154,6 +169,11 @@ def run_hil(
 
         def close(self) -> None:
             self.loop_s = time.perf_counter() - self.t0
+            if pull is not None:  # the episode's last reward is in: read the rule set back
+                pulled.append(rigs[0].robot.pull())
+
+        def abort(self) -> None:  # stopped before its first cycle: nothing to read back
+            self.loop_s = time.perf_counter() - self.t0
 
         def metrics(self) -> dict[str, Any]:
             rig = rigs[0]
@@ -174,6 +194,15 @@ def run_hil(
                         f"0x{rig.deployed_crc:08x}" if rig.deployed_crc is not None else None
                     ),
                     "log": os.fspath(log) if log is not None else None,
+                    **(
+                        {
+                            "pulled": pull,
+                            "pulled_crc": f"0x{pulled[0].crc:08x}",
+                            "pulled_sha256": hashlib.sha256(_pulled_json(pulled[0])).hexdigest(),
+                        }
+                        if pulled
+                        else {}
+                    ),
                 },
                 "timing": {"bus": bus},
             }
@@ -191,7 +220,19 @@ def run_hil(
     )
     if out_dir is not None and log is not None:
         result.files["bus_log"] = os.fspath(log)
+    if pull is not None:
+        if not pulled:  # the episode stopped before its end
+            raise ConfigError("--pull: the episode did not end, nothing was read back")
+        from animat.files import write_atomic
+
+        write_atomic(pull, _pulled_json(pulled[0]))
+        result.files["pulled"] = pull
     return result
+
+
+def _pulled_json(p: Any) -> bytes:
+    """The pulled rule set as the JSON file ``--pull`` writes (what its sha256 is of)."""
+    return (json.dumps(p.ruleset, indent=1) + "\n").encode("utf-8")
 
 
 def protocol_rates(n: int = 20000) -> dict[str, float]:
@@ -344,6 +385,13 @@ def add_hil_parser(sub: Any, add_common: Any) -> None:
         "host), frozen; the same decisions as the Python node",
     )
     p.add_argument(
+        "--pull",
+        default=None,
+        metavar="OUT.json",
+        help="with --ruleset: at the end of the episode read the node's rule set back over "
+        "ISO-TP (learned strengths included) and write it to OUT.json",
+    )
+    p.add_argument(
         "--force",
         action="store_true",
         help="with --ruleset: deploy a rule set made for another world, inputs or modules "
@@ -392,12 +440,12 @@ def cmd_hil(args: Any) -> int:
             )
         )
         return 0
-    from sim2real import DeployError
+    from sim2real import DeployError, PullError
 
     out = args.out or os.path.join("runs", f"{args.preset}-seed{args.seed}-hil")
     try:
         result = _run_cli(args, out)
-    except DeployError as exc:
+    except (DeployError, PullError) as exc:
         raise ValueError(str(exc)) from None  # the node's reason, as one line (exit 2)
     return _summary(result)
 
@@ -419,6 +467,7 @@ def _run_cli(args: Any, out: str) -> Any:
         progress=None if not args.quiet else False,
         force=args.force,
         firmware=args.firmware,
+        pull=args.pull,
     )
 
 
@@ -442,5 +491,7 @@ def _summary(result: Any) -> int:
         f"({bus['host_dropped'] + bus['node_dropped']} dropped, {bus['retries']} retransmitted)"
     )
     print("; ".join(parts))
+    if "pulled" in result.files:
+        print(f"pulled rule set {hil['pulled_crc']} from the node into {result.files['pulled']}")
     print(f"wrote {', '.join(sorted(result.files.values()))}")
     return 0

@@ -17,7 +17,7 @@ Imports ``contract``, ``robot`` and ``controllers``, never ``animat`` (the layer
 from sim2real.bus import ImpairedBus
 from sim2real.can_robot import CanRobot, CanTimeoutError, NodeError, OnboardController
 from sim2real.cheader import ruleset_to_c
-from sim2real.deploy import DeployError, deploy
+from sim2real.deploy import DeployError, Pulled, PullError, deploy, pull
 from sim2real.node import MODES, RobotNode
 from sim2real.packing import (
     FORMAT_VERSION,
@@ -44,6 +44,8 @@ __all__ = [
     "OnboardController",
     "PackError",
     "Protocol",
+    "PullError",
+    "Pulled",
     "Rig",
     "RobotNode",
     "deploy",
@@ -51,6 +53,7 @@ __all__ = [
     "load_ruleset",
     "pack_ruleset",
     "protocol_table",
+    "pull",
     "ruleset_to_c",
     "unpack_ruleset",
     "virtual_rig",

@@ -228,6 +228,13 @@ class CanRobot(RobotInterface):
 
         return deploy(ruleset, self.bus, self.node_id, timeout_s=timeout_s)
 
+    def pull(self, timeout_s: float | None = None) -> Any:
+        """:func:`sim2real.deploy.pull` on this robot's bus and node: the node's current rule
+        set read back (a :class:`~sim2real.deploy.Pulled`)."""
+        from sim2real.deploy import pull
+
+        return pull(self.bus, self.node_id, timeout_s=timeout_s)
+
     # -- internals ---------------------------------------------------------------------------
 
     def _send(self, msg: can.Message) -> None:

@@ -67,8 +67,10 @@ import queue
 import struct
 import threading
 import time
+import zlib
 from collections import deque
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import can
@@ -88,9 +90,11 @@ from sim2real.protocol import (
     FAULT_ROBOT,
     INIT,
     MODALITIES,
+    PULL_REASONS,
     RAW_FRAMES,
     RAW_MAX,
     READY,
+    REASONS,
     RUNNING,
     SIDES,
     STATE_NAMES,
@@ -98,6 +102,7 @@ from sim2real.protocol import (
     Protocol,
 )
 from sim2real.receiver import DeployReceiver, Verdict
+from sim2real.transport import IsoTpLink, transfer_allowance
 
 log = logging.getLogger(__name__)
 
@@ -119,12 +124,26 @@ STATS = (
     "heartbeats",
     "deploys_ok",
     "deploys_rejected",
+    "pulls_ok",
+    "pulls_refused",
     "decisions",
     "rewards",
     "internal_errors",
 )
 #: How long the loop waits for frames at most while the worker or a transfer is busy.
 BUSY_POLL_S = 0.005
+#: ISO-TP flow-control frames (PCI high nibble 3): what the host sends back during a pull.
+_FLOW_CONTROL = 0x3
+
+
+@dataclass
+class _Pull:
+    """A pull in progress: the node's current rule set going to the host over ISO-TP."""
+
+    link: IsoTpLink
+    size: int
+    crc: int
+    deadline: float
 
 
 def _positive(name: str, value: float) -> float:
@@ -280,6 +299,8 @@ class RobotNode:
             submit=self._worker.submit,
             on_error=self._internal_error,
         )
+        self._pull: _Pull | None = None
+        self._pull_timeout_s = _positive("deploy_timeout_s", deploy_timeout_s)
         self._begin_id = self.proto.frame_id("DeployBegin")
         self._isotp_id = self.proto.frame_id("IsoTpToRobot")
         self._speed = _Speed(robot)
@@ -522,7 +543,7 @@ class RobotNode:
         while not self._stop.is_set():
             now = mono()
             deadline = min(next_hb, next_tick) if realtime else next_hb
-            if self._receiver.busy or self._worker.pending:
+            if self._receiver.busy or self._worker.pending or self._pull is not None:
                 deadline = min(deadline, now + BUSY_POLL_S)
             msg = self._recv(min(max(deadline - now, 0.0), 0.05))
             due = min(next_hb, next_tick) if realtime else next_hb
@@ -554,6 +575,8 @@ class RobotNode:
             self.stats["watchdog_trips"] += 1
         self._worker.collect()
         self._receiver.poll(now)
+        if self._pull is not None:
+            self._poll_pull(now)
 
     def _tick(self) -> None:
         """A realtime control period: the latest command (or "stay") for one step."""
@@ -734,7 +757,87 @@ class RobotNode:
         self._send(self.proto.encode("Decision", Seq=seq, Motor=d.motor, Status=d.status))
 
     def _on_DeployBegin(self, sig, msg, now) -> None:  # noqa: N802
+        if self._pull is not None:  # one transfer at a time: the ISO-TP ids are shared
+            self.stats["deploys_rejected"] += 1
+            self._send(
+                self.proto.encode(
+                    "DeployResult",
+                    Accepted=0,
+                    Reason=REASONS["busy"],
+                    Detail=min(self._pull.size, 0xFFFF),
+                    Crc=int(sig["Crc"]),
+                )
+            )
+            return
         self._receiver.begin(int(sig["Size"]), int(sig["Crc"]), now)
+
+    # -- read-back (pull) --------------------------------------------------------------------
+
+    def _on_PullBegin(self, sig, msg, now) -> None:  # noqa: N802
+        """``PullBegin``: send the current rule set (``PullReady``, then the binary over
+        ISO-TP on ``IsoTpToHost``), or refuse at once with ``PullResult``."""
+        if self._pull is not None or self._receiver.busy:
+            size = self._pull.size if self._pull is not None else 0
+            self._pull_result("busy", size, 0)
+            return
+        try:
+            blob = self._runtime.current_binary()
+        except ValueError as exc:
+            log.warning("node %d: pull: the rule set does not pack: %s", self.node_id, exc)
+            self._pull_result("too_large" if "accepts at most" in str(exc) else "internal_error")
+            return
+        except Exception as exc:
+            self._internal_error("pull", exc)
+            self._pull_result("internal_error")
+            return
+        if blob is None:
+            self._pull_result("no_ruleset")
+            return
+        crc = zlib.crc32(blob)
+        link = IsoTpLink(self.proto, "robot", self._send)
+        deadline = now + self._pull_timeout_s + transfer_allowance(len(blob))
+        self._pull = _Pull(link, len(blob), crc, deadline)
+        self._send(self.proto.encode("PullReady", Size=len(blob), Crc=crc))
+        link.send(blob)
+        self._poll_pull(now)
+
+    def _poll_pull(self, now: float) -> None:
+        """Advance the pull in progress; answer ``PullResult`` once it is sent or failed."""
+        x = self._pull
+        assert x is not None
+        try:
+            x.link.process()
+        except Exception as exc:  # a bug of the ISO-TP stack: end the pull, answer it
+            self._pull = None
+            self._internal_error("pull", exc)
+            self._pull_result("internal_error", x.size, x.crc)
+            return
+        if x.link.errors:
+            self._pull = None
+            err = x.link.errors[-1]
+            reason = "transfer_timeout" if "timed out" in str(err).lower() else "transport_error"
+            self._pull_result(reason, x.size, x.crc)
+        elif not x.link.transmitting:
+            self._pull = None
+            self._pull_result("ok", x.size, x.crc)
+        elif now > x.deadline:
+            self._pull = None
+            self._pull_result("transfer_timeout", x.size, x.crc)
+
+    def _pull_result(self, reason: str, size: int = 0, crc: int = 0) -> None:
+        ok = reason == "ok"
+        self.stats["pulls_ok" if ok else "pulls_refused"] += 1
+        if not ok:
+            log.warning("node %d: pull refused: %s", self.node_id, reason)
+        self._send(
+            self.proto.encode(
+                "PullResult",
+                Accepted=int(ok),
+                Reason=PULL_REASONS[reason],
+                Detail=min(size, 0xFFFF),
+                Crc=crc,
+            )
+        )
 
     def _announcement(self, msg: can.Message, now: float) -> bool:
         """A ``DeployBegin`` whose ``Size`` is outside the DBC's range is still answered (a
@@ -751,6 +854,10 @@ class RobotNode:
         return True
 
     def _on_IsoTpToRobot(self, sig, msg, now) -> None:  # noqa: N802
+        data = bytes(msg.data)
+        if self._pull is not None and data and data[0] >> 4 == _FLOW_CONTROL:
+            self._pull.link.feed(msg)  # the host's flow control for the pull
+            return
         if not self._receiver.feed(msg):
             self._garbage("IsoTpToRobot without a DeployBegin")
 

@@ -396,6 +396,75 @@ class OnboardRuntime:
             except Exception as exc:
                 self._error("reset", exc)
 
+    def current_binary(self) -> bytes | None:
+        """The rule set as the node holds it now, packed (:func:`sim2real.packing.pack_ruleset`,
+        the binary a deploy sends, CRC included): what a pull (``PullBegin``) reads back.
+
+        With learning, the learned strengths and rules: the Python engine's controller
+        written back into a rule set (``to_dict``, the deployed rule set's extra fields such
+        as ``made_for`` kept), the C engine's strength tables as its runtime holds them
+        (``afw_rules``/``afw_strengths``) written into the deployed binary. Both give the same
+        bytes for the same run: strengths are Q16.16 in the binary either way. None when no
+        rule set is deployed.
+
+        Raises:
+            ValueError: If the rule set does not pack (e.g. a strength beyond Q16.16).
+        """
+        if self._ruleset is None:
+            return None
+        from sim2real.packing import pack_ruleset
+
+        ctrl = self._controller
+        if ctrl is None:
+            return pack_ruleset(self._ruleset)
+        if self.engine == "firmware":
+            return _firmware_binary(ctrl, self._ruleset)
+        rs = dict(ctrl.to_dict())
+        for key, value in self._ruleset.items():
+            rs.setdefault(key, value)
+        for mod in rs["modules"].values():  # the binary carries no resumable state
+            if isinstance(mod, dict):
+                mod.pop("state", None)
+        return pack_ruleset(rs)
+
     def _forget(self) -> None:
         self._last_decision = None
         self._parts.clear()
+
+
+def _firmware_binary(ctrl: Any, ruleset: Mapping[str, Any]) -> bytes:
+    """The deployed binary with each strength table replaced by what the C runtime holds
+    now (its rules, then its strengths as unsigned Q16.16), CRC recomputed."""
+    import struct
+
+    from sim2real.packing import (
+        DESCRIPTOR_SIZE,
+        HEADER_SIZE,
+        KIND_CODES,
+        binary_crc,
+        pack_ruleset,
+        strength_to_fixed,
+    )
+
+    blob = bytearray(pack_ruleset(ruleset))
+    for k in range(len(ruleset["modules"])):
+        d = HEADER_SIZE + DESCRIPTOR_SIZE * k
+        name = bytes(blob[d : d + 16]).rstrip(b"\0").decode()
+        kind, _, record, pop = struct.unpack_from("<BBHI", blob, d + 16)
+        (offset,) = struct.unpack_from("<I", blob, d + 32)
+        if kind != KIND_CODES["strength"] or pop == 0:
+            continue  # the C runtime learns the strength kind only: the rest is as deployed
+        rules = ctrl.rules(name)
+        strengths = ctrl.strengths(name)
+        body = record - 4
+        if len(rules) != pop * body or len(strengths) != pop:
+            raise ValueError(
+                f"module {name!r}: the runtime holds {len(rules)} bytes of rules and "
+                f"{len(strengths)} strengths for {pop} records of {record} bytes"
+            )
+        for i in range(pop):
+            at = offset + i * record
+            blob[at : at + body] = rules[i * body : (i + 1) * body]
+            struct.pack_into("<I", blob, at + body, strength_to_fixed(float(strengths[i])))
+    struct.pack_into("<I", blob, 12, binary_crc(bytes(blob)))
+    return bytes(blob)

@@ -141,6 +141,21 @@ REASONS = value_codes("DeployResult", "Reason", REASON_TEXT)
 #: Deploy reason code -> name.
 REASON_NAMES = _names(REASONS)
 
+#: What each pull reason means (``PullResult.Reason``): reading the rule set back.
+PULL_REASON_TEXT: dict[str, str] = {
+    "ok": "sent",
+    "no_ruleset": "the node has no rule set to send (none deployed)",
+    "busy": "a deploy or another pull is in progress on the node; try again when it ends",
+    "transfer_timeout": "the transfer did not complete in time",
+    "transport_error": "ISO-TP transport error",
+    "internal_error": "the node failed while packing its rule set",
+    "too_large": "the node's rule set does not fit the binary (too large)",
+}
+#: Pull reasons (``PullResult.Reason``): name -> code.
+PULL_REASONS = value_codes("PullResult", "Reason", PULL_REASON_TEXT)
+#: Pull reason code -> name.
+PULL_REASON_NAMES = _names(PULL_REASONS)
+
 
 def _signal_name(modality: str) -> str:
     """The ``SensorMsgs`` signal of a modality: ``"light_b_dist"`` -> ``"LightBDist"``."""
