@@ -114,8 +114,9 @@ def build_controller(
     (``docs/architecture.md``, "Onboard semantics and the firmware"): its draws from
     ``OnboardRandom(seed)``, summed moves by the exact direction rule; learning on.
 
-    ``engine`` ``firmware`` runs it in the compiled C runtime instead (frozen only; the
-    same decisions, bit for bit: :class:`sim2real.firmware.FirmwareController`).
+    ``engine`` ``firmware`` runs it in the compiled C runtime instead (the same decisions,
+    bit for bit, and for the strength kind the same onboard learning:
+    :class:`sim2real.firmware.FirmwareController`).
 
     Raises:
         UnsupportedRuleset: If the rule set's architecture is not one of
