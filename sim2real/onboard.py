@@ -436,36 +436,8 @@ class OnboardRuntime:
 def _firmware_binary(ctrl: Any, ruleset: Mapping[str, Any]) -> bytes:
     """The deployed binary with each strength table replaced by what the C runtime holds
     now (its rules, then its strengths as unsigned Q16.16), CRC recomputed."""
-    import struct
+    from sim2real.packing import pack_ruleset, with_strength_tables
 
-    from sim2real.packing import (
-        DESCRIPTOR_SIZE,
-        HEADER_SIZE,
-        KIND_CODES,
-        binary_crc,
-        pack_ruleset,
-        strength_to_fixed,
+    return with_strength_tables(
+        pack_ruleset(ruleset), lambda name: (ctrl.rules(name), ctrl.strengths(name))
     )
-
-    blob = bytearray(pack_ruleset(ruleset))
-    for k in range(len(ruleset["modules"])):
-        d = HEADER_SIZE + DESCRIPTOR_SIZE * k
-        name = bytes(blob[d : d + 16]).rstrip(b"\0").decode()
-        kind, _, record, pop = struct.unpack_from("<BBHI", blob, d + 16)
-        (offset,) = struct.unpack_from("<I", blob, d + 32)
-        if kind != KIND_CODES["strength"] or pop == 0:
-            continue  # the C runtime learns the strength kind only: the rest is as deployed
-        rules = ctrl.rules(name)
-        strengths = ctrl.strengths(name)
-        body = record - 4
-        if len(rules) != pop * body or len(strengths) != pop:
-            raise ValueError(
-                f"module {name!r}: the runtime holds {len(rules)} bytes of rules and "
-                f"{len(strengths)} strengths for {pop} records of {record} bytes"
-            )
-        for i in range(pop):
-            at = offset + i * record
-            blob[at : at + body] = rules[i * body : (i + 1) * body]
-            struct.pack_into("<I", blob, at + body, strength_to_fixed(float(strengths[i])))
-    struct.pack_into("<I", blob, 12, binary_crc(bytes(blob)))
-    return bytes(blob)

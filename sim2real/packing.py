@@ -200,7 +200,7 @@ import os
 import stat
 import struct
 import zlib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -1144,6 +1144,40 @@ def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
     blob = bytearray(header + b"".join(descs) + b"".join(tables) + block + meta)
     struct.pack_into("<I", blob, _CRC_OFFSET, zlib.crc32(blob))
     return bytes(blob)
+
+
+def with_strength_tables(
+    blob: bytes, learned: Callable[[str], tuple[bytes, Sequence[float]]]
+) -> bytes:
+    """``blob`` (a version-3 binary) with each strength table's records replaced by
+    ``learned(name)``: the records' packed rules (conditions, action, flags; ``population x
+    (record - 4)`` bytes) and their strengths (written as unsigned Q16.16); the header's
+    CRC recomputed. Other kinds' tables stay as they are. What a learning C runtime holds,
+    written back into the binary it was deployed from (a pull from the firmware engine).
+
+    Raises:
+        ValueError: If ``learned`` gives a table of another size than the descriptor's.
+    """
+    version, n_mod, _ = check_header(blob)
+    out = bytearray(blob)
+    tables, _ = _tables(blob, version, n_mod)
+    for t in tables:
+        if t.kind != "strength":
+            continue
+        rules, strengths = learned(t.name)
+        record = t.layout.record
+        body = record - 4
+        if len(rules) != t.population * body or len(strengths) != t.population:
+            raise ValueError(
+                f"module {t.name!r}: the runtime holds {len(rules)} bytes of rules and "
+                f"{len(strengths)} strengths for {t.population} records of {record} bytes"
+            )
+        for i in range(t.population):
+            at = t.offset + i * record
+            out[at : at + body] = rules[i * body : (i + 1) * body]
+            struct.pack_into("<I", out, at + body, strength_to_fixed(float(strengths[i])))
+    struct.pack_into("<I", out, _CRC_OFFSET, binary_crc(bytes(out)))
+    return bytes(out)
 
 
 def binary_crc(blob: bytes) -> int:
