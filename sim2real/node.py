@@ -78,7 +78,7 @@ import can
 from contract import MODALITY_WIDTHS
 from robot.interface import Observation, RobotInterface
 from sim2real.onboard import Done, OnboardRuntime, RewardOutcome, RewardRefused, warm_up
-from sim2real.packing import MAX_BINARY_SIZE
+from sim2real.packing import MAX_BINARY_SIZE, BinaryTooLarge
 from sim2real.protocol import (
     DECIDE_OK,
     ESTOP,
@@ -784,7 +784,7 @@ class RobotNode:
             blob = self._runtime.current_binary()
         except ValueError as exc:
             log.warning("node %d: pull: the rule set does not pack: %s", self.node_id, exc)
-            self._pull_result("too_large" if "accepts at most" in str(exc) else "internal_error")
+            self._pull_result("too_large" if isinstance(exc, BinaryTooLarge) else "internal_error")
             return
         except Exception as exc:
             self._internal_error("pull", exc)

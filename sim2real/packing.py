@@ -1071,6 +1071,10 @@ def _block(
     return bytes(out)
 
 
+class BinaryTooLarge(ValueError):
+    """The packed rule set is larger than :data:`MAX_BINARY_SIZE` (what the node accepts)."""
+
+
 def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
     """Pack a rule set into the binary (see the module docstring for the layout).
 
@@ -1126,7 +1130,7 @@ def pack_ruleset(ruleset: Mapping[str, Any]) -> bytes:
     ).encode("utf-8")
     total = offset + len(meta)
     if total > MAX_BINARY_SIZE:
-        raise ValueError(
+        raise BinaryTooLarge(
             f"the packed rule set has {total} bytes; the node accepts at most {MAX_BINARY_SIZE}"
         )
     header = _HEADER.pack(
