@@ -47,6 +47,7 @@ from animat.presets import (
 from animat.progress import ProgressBar
 from animat.tasks import Scene, Task, make_task
 from controllers import Controller, FixedController, RandomController, architectures
+from controllers.tinbergen import Tinbergen
 from robot.config import ConfigError
 from robot.interface import RobotInterface
 from robot.sim import SimRobot
@@ -500,6 +501,8 @@ def _from_ruleset(ruleset, preset, cfg, rng, frozen, force) -> tuple[Controller,
     rs, info = checked_ruleset(ruleset, preset, cfg, force)
     ctrl = architectures.from_dict(rs, rng)
     ctrl.learning = not frozen
+    if not frozen and isinstance(ctrl, Tinbergen):  # it goes on growing, as a fresh one would
+        ctrl.allow_growth(rng.spawn(1)[0], coordinator=cfg.coordinator.learner_config())
     return ctrl, {"frozen": bool(frozen), **info}
 
 

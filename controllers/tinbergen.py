@@ -42,7 +42,8 @@ may have several parents (characteristic 11). Each cycle, from the top level dow
    *overruled* (a black-box payoff reaches them with ``executed=False``).
 
 **Growth** (characteristic 4 and extendibility), when the controller was built fresh
-(:class:`Growth`; a loaded rule set keeps its centers):
+(:class:`Growth`; a loaded rule set grows only after :meth:`Tinbergen.allow_growth`, which
+``animat run --ruleset`` calls unless ``--frozen``):
 
 - **Association** (``associate`` = a window of W cycles, 0: off): over the last W cycles,
   the controller counts for each pair of same-level centers the cycles in which both were
@@ -172,7 +173,7 @@ class Tinbergen(Architecture):
             :data:`DEFAULTS` and the growth keys (``associate``, ``associate_threshold``,
             ``candidates``).
         growth: what new centers are made of (:class:`Growth`); without it (a loaded rule
-            set) the hierarchy does not grow.
+            set, until :meth:`allow_growth`) the hierarchy does not grow.
     """
 
     architecture = "tinbergen"
@@ -477,6 +478,25 @@ class Tinbergen(Architecture):
         ]
 
     # -- growth --------------------------------------------------------------------------------
+
+    def allow_growth(
+        self, rng: np.random.Generator, coordinator: Any = None, backend: str | None = None
+    ) -> None:
+        """Let a loaded hierarchy grow (association and extendibility, as a fresh one does).
+
+        A loaded rule set has no :class:`Growth`: what new centers are made of is taken here
+        from what it holds. A new leaf's learner is sized from the config of its first leaf
+        (the leaves' kind and parameters); a new higher center's from the config of its
+        first higher center, or, in a hierarchy without one, from ``coordinator`` (the run's
+        ``coordinator.*`` config; None: the leaves' config). Each new learner is seeded
+        from the next child of ``rng``, in creation order.
+        """
+        leaf_cfg = self.learners[self.specs[0].name].config
+        if self.centers:
+            center_cfg = self.learners[self.centers[0].name].config
+        else:
+            center_cfg = leaf_cfg if coordinator is None else coordinator
+        self.growth = Growth(leaf_cfg, center_cfg, rng, backend)
 
     def _extend(self, messages: Mapping[str, int]) -> None:
         """Extendibility: a candidate module whose stimulus appears becomes a new leaf, under

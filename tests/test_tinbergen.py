@@ -476,3 +476,45 @@ def test_a_grown_centers_name_fits_a_binary_module_name():
     arch.level.update(dict.fromkeys(many, 1))
     name = arch._name(many)
     assert name == "center1" and len(name) <= NAME_MAX
+
+
+def test_a_loaded_hierarchy_grows_when_it_goes_on_learning_and_not_when_frozen():
+    """Extendibility after loading: a rule set trained before its predator came carries the
+    predator as a candidate; run on from it (`run --ruleset`), the predator's center grows
+    the cycle its stimulus first reaches the sensors, the loaded learners are kept; frozen,
+    the hierarchy stays as loaded."""
+    rs = run_episode("novel-tinbergen", cycles=400, seed=0, progress=False).ruleset
+    assert [c["name"] for c in rs["layout"]["params"]["candidates"]] == ["predator"]
+    late = ["predator.appear_at=50", "predator.x=0.4", "predator.y=0.4"]
+    m = run_episode("novel-tinbergen", cycles=600, seed=1, overrides=late, ruleset=rs,
+                    progress=False).metrics  # fmt: skip
+    grown = {c["name"]: c for c in m["centers"] if c["created_at"]}
+    assert set(grown) == {"predator", "light+food+preda"}
+    assert grown["predator"]["created_at"] == m["novel"]["first_sensed"] > 50
+    assert grown["light+food+preda"]["level"] == 3
+    assert m["behaviours"]["predator"] is not None  # the new center took part in the run
+    frozen = run_episode("novel-tinbergen", cycles=600, seed=1, overrides=late, ruleset=rs,
+                         frozen=True, progress=False)  # fmt: skip
+    assert all(c["created_at"] == 0 for c in frozen.metrics["centers"])
+    assert [c["name"] for c in frozen.ruleset["layout"]["params"]["candidates"]] == ["predator"]
+
+
+def test_allow_growth_takes_new_learners_from_the_loaded_ones():
+    """A new leaf is sized from the first leaf's config and a new center from the first
+    center's (here accuracy leaves under a strength center); the loaded learners stay."""
+    specs = THREE[:2]
+    params = {"centers": [{"name": "forage", "children": ["food", "light"]}],
+              "candidates": [THREE[2].to_dict()]}  # fmt: skip
+    arch = A.build("tinbergen", specs, XCSConfig(population_size=60), np.random.default_rng(0),
+                   coordinator=LCSConfig(population_size=30), params=params)  # fmt: skip
+    loaded = A.from_dict(arch.to_dict(), np.random.default_rng(1))
+    old = dict(loaded.learners)
+    loaded.decide(msgs(light=0b0100, food=0b0001, predator=0b0010))
+    assert "predator" not in loaded.learners  # no growth without allow_growth
+    loaded.allow_growth(np.random.default_rng(2))
+    loaded.decide(msgs(light=0b0100, food=0b0001, predator=0b0010))
+    assert isinstance(loaded.learners["predator"].config, XCSConfig)
+    assert loaded.learners["predator"].config.population_size == 60
+    top = loaded.learners["light+food+preda"].config
+    assert isinstance(top, LCSConfig) and top.population_size == 30
+    assert all(loaded.learners[n] is lr for n, lr in old.items())
