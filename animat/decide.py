@@ -32,8 +32,7 @@ def add_decide_parser(sub: Any) -> None:
     p.add_argument(
         "--learn",
         action="store_true",
-        help="learn onboard from the r= payoffs (rule sets whose learners are all of the "
-        "strength kind, as the firmware)",
+        help="learn onboard from the r= payoffs (either learner kind, as the firmware)",
     )
     p.set_defaults(func=cmd_decide)
 

@@ -10,9 +10,10 @@ decisions and the firmware's are the same, bit for bit.
 Both run rule sets frozen (learning off) or learning onboard. A strength module whose
 internal messages are on (``message_list_size`` > 1 with ``internal_messages`` and equal
 condition and action widths) is refused: the firmware has no message list. Learning
-(:func:`check_onboard_learning`) is built for rule sets whose learners are all of the
-strength kind, the GA included (the host build's ``-DAFW_GA``; a firmware built without it
-refuses a strength learner with ``ga_replace`` > 0); an accuracy-kind learner is refused.
+(:func:`check_onboard_learning`) is built for both learner kinds, the strength LCS and the
+accuracy kind (XCS), in any mix, their GAs included (the host build's ``-DAFW_GA``; a
+firmware built without it refuses a strength learner with ``ga_replace`` > 0 and an XCS
+whose ``theta_ga`` is below 2**52).
 
 The line format of ``animat decide`` and of ``firmware/build/animat_fw_host``: one line per
 decision, ``MODALITY=BITS`` tokens in any order (``light=1100 light_dist=111000``; and
@@ -70,25 +71,38 @@ def check_onboard(ruleset: Mapping[str, Any]) -> None:
             )
 
 
+#: An accuracy learner's ``theta_ga`` from which its GA never runs onboard: the GA is due
+#: when the clock minus the action set's mean time stamp exceeds ``theta_ga``, and no clock
+#: reaches 2**52 steps (142,000 years at 1 kHz).
+XCS_GA_OFF = 2**52
+
+
 def check_onboard_learning(ruleset: Mapping[str, Any], ga: bool = True) -> None:
     """Raise :class:`UnsupportedOnboard` for a rule set the firmware cannot learn with (the
-    firmware's ``afw_learning_refusal``, in its order): an accuracy-kind learner, then,
-    for a firmware built without the GA (``ga`` False: ``-DAFW_GA`` off), a strength
-    learner whose config has ``ga_replace`` > 0."""
+    firmware's ``afw_learning_refusal``, in its order): for a firmware built without the GA
+    (``ga`` False: ``-DAFW_GA`` off), a strength learner whose config has ``ga_replace`` > 0,
+    then an accuracy learner (XCS) whose GA can run (``theta_ga`` below
+    :data:`XCS_GA_OFF`). Both kinds learn onboard otherwise."""
     check_onboard(ruleset)
+    if ga:
+        return
     mods = ruleset["modules"]
-    accuracy = [n for n, m in mods.items() if m.get("kind", DEFAULT_KIND) != "strength"]
-    if accuracy:
-        raise UnsupportedOnboard(
-            f"module(s) {', '.join(map(repr, accuracy))} of the accuracy kind (XCS): onboard "
-            "learning of the accuracy kind is not built yet (run it frozen)"
-        )
-    with_ga = [n for n, m in mods.items() if m["config"].get("ga_replace", 10) > 0]
-    if with_ga and not ga:
+    strength = {n: m for n, m in mods.items() if m.get("kind", DEFAULT_KIND) == "strength"}
+    with_ga = [n for n, m in strength.items() if m["config"].get("ga_replace", 10) > 0]
+    if with_ga:
         raise UnsupportedOnboard(
             f"module(s) {', '.join(map(repr, with_ga))} have ga_replace > 0 and this firmware "
             "has no GA: deploy with --set lcs.ga_replace=0 (and coordinator.ga_replace=0 for "
             "a coordinator or switch), which disables the GA, or build it with -DAFW_GA=1"
+        )
+    xcs_ga = [n for n, m in mods.items() if n not in strength
+              and m["config"].get("theta_ga", 25) < XCS_GA_OFF]  # fmt: skip
+    if xcs_ga:
+        raise UnsupportedOnboard(
+            f"accuracy module(s) {', '.join(map(repr, xcs_ga))} can run their GA (theta_ga "
+            f"below 2**52) and this firmware has no GA: deploy with --set "
+            f"lcs.theta_ga={XCS_GA_OFF} (and coordinator.theta_ga), which keeps the GA off, "
+            "or build it with -DAFW_GA=1"
         )
 
 
@@ -283,6 +297,13 @@ def load_library(path: str | None = None):
         lib.afw_rules.restype = ctypes.c_long
         lib.afw_ga_runs.argtypes = [vp, ctypes.c_uint]
         lib.afw_ga_runs.restype = ctypes.c_long
+        if hasattr(lib, "afw_accuracy_table"):  # the accuracy kind's learned tables
+            u64p = ctypes.POINTER(ctypes.c_uint64)
+            lib.afw_accuracy_table.argtypes = [vp, ctypes.c_uint, ctypes.POINTER(ctypes.c_double),
+                                               u64p, ctypes.c_uint32]  # fmt: skip
+            lib.afw_accuracy_table.restype = ctypes.c_long
+            lib.afw_accuracy_stats.argtypes = [vp, ctypes.c_uint, u64p]
+            lib.afw_accuracy_stats.restype = ctypes.c_long
         lib.afw_n_tables.argtypes = [vp]
         lib.afw_table_name.argtypes = [vp, ctypes.c_uint, ctypes.c_char_p]
         lib.afw_table_name.restype = ctypes.c_char_p
@@ -390,6 +411,35 @@ class FirmwareController(Controller):
         if got < 0:
             raise ValueError(f"module {name!r} is not of the strength kind")
         return buf.raw[:got]
+
+    def accuracy_table(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """An accuracy learner's classifiers as the runtime holds them now, in population
+        order: ``(numbers, integers)``, numbers float64 rows (prediction, error, fitness,
+        action-set size), integers uint64 rows (care, value, action, numerosity, experience,
+        time stamp)."""
+        k = self._names.index(name)
+        lib, n = self._lib, 0
+        while True:
+            nums, ints = np.zeros((max(n, 1), 4)), np.zeros((max(n, 1), 6), np.uint64)
+            got = lib.afw_accuracy_table(
+                self._rt, k, nums.ctypes.data_as(ctypes.POINTER(ctypes.c_double)),
+                ints.ctypes.data_as(ctypes.POINTER(ctypes.c_uint64)), n,
+            )  # fmt: skip
+            if got < 0:
+                raise ValueError(f"module {name!r} is not of the accuracy kind")
+            if got <= n:
+                return nums[:got], ints[:got]
+            n = got
+
+    def accuracy_stats(self, name: str) -> dict[str, int]:
+        """An accuracy learner's clock and counters (``afw_accuracy_stats``; all 0 while
+        its state is not in RAM)."""
+        out = (ctypes.c_uint64 * 10)()
+        if self._lib.afw_accuracy_stats(self._rt, self._names.index(name), out) < 0:
+            raise ValueError(f"module {name!r} is not of the accuracy kind")
+        keys = ("time", "micro", "covered", "ga_events", "subsumed", "deleted", "explored",
+                "matched", "action_set", "pending")  # fmt: skip
+        return dict(zip(keys, (int(v) for v in out), strict=True))
 
     def covered(self, name: str) -> int:
         """Covering events of a learner since the start."""

@@ -434,10 +434,13 @@ class OnboardRuntime:
 
 
 def _firmware_binary(ctrl: Any, ruleset: Mapping[str, Any]) -> bytes:
-    """The deployed binary with each strength table replaced by what the C runtime holds
-    now (its rules, then its strengths as unsigned Q16.16), CRC recomputed."""
-    from sim2real.packing import pack_ruleset, with_strength_tables
+    """The deployed rule set with each accuracy table's classifiers as the C runtime holds
+    them now (packed anew: an XCS's table grows and shrinks), then each strength table
+    replaced by the runtime's (its rules, then its strengths as unsigned Q16.16), CRC
+    recomputed."""
+    from sim2real.packing import pack_ruleset, with_accuracy_classifiers, with_strength_tables
 
+    rs = with_accuracy_classifiers(ruleset, ctrl.accuracy_table)
     return with_strength_tables(
-        pack_ruleset(ruleset), lambda name: (ctrl.rules(name), ctrl.strengths(name))
+        pack_ruleset(rs), lambda name: (ctrl.rules(name), ctrl.strengths(name))
     )

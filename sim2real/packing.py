@@ -947,6 +947,10 @@ _CHOICES = {
 _CONFIG_CLASSES = {"strength": LCSConfig, "accuracy": XCSConfig}
 
 
+#: Integers a runtime block's doubles hold exactly (and the firmware takes): |n| < 2**53.
+EXACT_INT = 1 << 53
+
+
 def config_numbers(kind: str, config: Any) -> list[float]:
     """A learner config's fields as the runtime block holds them: every field of its
     dataclass, in order, as a float (ints and bools exactly, strings as their choice's
@@ -956,6 +960,12 @@ def config_numbers(kind: str, config: Any) -> list[float]:
         v = getattr(config, f.name)
         if isinstance(v, str):
             v = _CHOICES[f.name].index(v)
+        elif isinstance(v, int) and not isinstance(v, bool) and not -EXACT_INT < v < EXACT_INT:
+            raise ValueError(
+                f"{kind} config {f.name}={v}: the binary holds config numbers as doubles, "
+                f"exact only below 2**53 ({EXACT_INT}); use a smaller value (an XCS's GA stays "
+                "off at theta_ga=2**52)"
+            )
         out.append(float(v))
     return out
 
@@ -1182,6 +1192,42 @@ def with_strength_tables(
             struct.pack_into("<I", out, at + body, strength_to_fixed(float(strengths[i])))
     struct.pack_into("<I", out, _CRC_OFFSET, binary_crc(bytes(out)))
     return bytes(out)
+
+
+def with_accuracy_classifiers(
+    ruleset: Mapping[str, Any], learned: Callable[[str], tuple[Any, Any]]
+) -> dict[str, Any]:
+    """A copy of ``ruleset`` whose accuracy modules' classifiers are ``learned(name)``:
+    what a learning C runtime holds (``FirmwareController.accuracy_table``: rows of
+    prediction, error, fitness, action-set size, and of care, value, action, numerosity,
+    experience, time stamp, in population order), as the Python XCS's ``to_dict`` lists
+    them (its resumable ``state`` dropped). An XCS's table grows and shrinks as it learns, so
+    the rule set is packed anew (a pull from the firmware engine: strength tables then go
+    in with :func:`with_strength_tables`)."""
+    from controllers.rules import unmask
+
+    out = dict(ruleset)
+    out["modules"] = modules = {}
+    for name, mod in ruleset["modules"].items():
+        if mod.get("kind", "strength") != "accuracy":
+            modules[name] = mod
+            continue
+        cfg = mod["config"]
+        cb, ab = cfg["condition_bits"], cfg["action_bits"]
+        nums, ints = learned(name)
+        classifiers = []
+        for (p, e, f, a), (care, value, act, num, exp, ts) in zip(
+            (tuple(map(float, r)) for r in nums), (tuple(map(int, r)) for r in ints),
+            strict=True,
+        ):  # fmt: skip
+            classifiers.append({
+                "rule": f"{unmask(care, value, cb)} -> {act:0{ab}b}", "prediction": p,
+                "error": e, "fitness": f, "numerosity": num, "experience": exp, "as_size": a,
+                "time_stamp": ts,
+            })  # fmt: skip
+        modules[name] = {k: v for k, v in mod.items() if k != "state"}
+        modules[name]["classifiers"] = classifiers
+    return out
 
 
 def binary_crc(blob: bytes) -> int:

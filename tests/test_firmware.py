@@ -611,7 +611,7 @@ def test_node_skeleton_speaks_the_dbc_and_decides_as_python():
         assert (out.id, bytes(out.data[: out.len])) == (py.arbitration_id, bytes(py.data))
     learn = proto.encode("OnboardControl", Enable=1, Learning=1, Seed=77)
     lib.afw_node_receive(node, _frame(learn), reply)
-    assert ask(9)[0] == 3  # error: the firmware cannot learn yet
+    assert ask(9)[0] == 0  # it learns: both kinds learn onboard (a strength switch, XCS modules)
 
 
 MODALITIES_ORDER = list(MODALITY_WIDTHS)

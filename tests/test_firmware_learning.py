@@ -7,7 +7,8 @@ bit (float64), after every decision and every payoff, and the same rules (coveri
 the GA rewrite them): covering, bids, taxes, the bucket brigade, the GA (``-DAFW_GA``, the
 host build's default), payoffs to the learners that acted (one for all, or per module),
 over generated and recorded streams of every strength architecture. Refused for learning:
-accuracy-kind learners (not built yet), and ``ga_replace`` > 0 in a build without the GA.
+``ga_replace`` > 0 in a build without the GA. The accuracy kind learning onboard:
+``tests/test_firmware_accuracy.py``.
 """
 
 from __future__ import annotations
@@ -396,27 +397,16 @@ def test_learning_switched_off_and_on_reset_and_a_fresh_seed():
 # ---- refusals ------------------------------------------------------------------------------
 
 
-def test_learning_is_refused_for_accuracy_learners():
+def test_learning_is_refused_only_for_a_ga_the_build_lacks():
+    """Both kinds learn onboard (the accuracy kind: test_firmware_accuracy.py); a firmware
+    built without the GA refuses a strength learner with ga_replace > 0."""
     library()
-    cases = [
-        (trained("hierarchical-accuracy"), "accuracy"),
-        (pack_ruleset(no_ga(unpack_ruleset(trained("switch-mixed")))), "accuracy"),
-    ]
-    for blob, words in cases:
-        rs = unpack_ruleset(blob)
-        with pytest.raises(UnsupportedOnboard, match=words):
-            check_onboard_learning(rs)
-        with pytest.raises(UnsupportedOnboard, match=words):
-            onboard_controller(rs, 0, learning=True)
+    for system in ("hierarchical-accuracy", "switch-mixed", "switch-strength"):
+        rs = unpack_ruleset(trained(system))
+        check_onboard_learning(rs)  # no complaint
         fw = FirmwareController(rs, 0)
-        with pytest.raises(UnsupportedOnboard, match=words):
-            fw.learning = True
-        assert not fw.learning
-        # the C reason on its own (the Python check skipped)
-        assert fw._lib.afw_set_learning(fw._rt, 1) == 8
-        assert words in fw._lib.afw_learning_refusal(fw._rt).decode()
-        fw.decide({n: 1 for n in MODALITY_WIDTHS})  # still runs, frozen
-    check_onboard_learning(unpack_ruleset(trained("switch-strength")))  # no complaint
+        fw.learning = True
+        assert fw.learning and fw._lib.afw_learning_refusal(fw._rt) is None
     with pytest.raises(UnsupportedOnboard, match="ga_replace.*-DAFW_GA"):  # a no-GA build's
         check_onboard_learning(unpack_ruleset(trained("switch-strength")), ga=False)
     check_onboard_learning(unpack_ruleset(learnable("switch-strength")), ga=False)
@@ -473,18 +463,22 @@ def test_host_program_and_animat_decide_learn_print_the_same_lines(system, tmp_p
     assert frozen.returncode == 0 and frozen.stdout != host.stdout  # the payoffs mattered
 
 
-def test_host_program_and_animat_decide_refuse_learning_alike(tmp_path):
+def test_host_program_and_animat_decide_learn_accuracy_rule_sets_alike(tmp_path):
+    """Rule sets with accuracy learners (once refused for learning) learn in both programs,
+    to the same lines."""
     library()
     host = str(FW / "build" / "animat_fw_host")
-    for system, words in [("switch-mixed", "accuracy"), ("vectorial-accuracy", "accuracy")]:
+    for system in ("switch-mixed", "vectorial-accuracy"):
         path = tmp_path / f"{system}.bin"
         path.write_bytes(trained(system))
-        for cmd in ([host, "--learn", str(path)],
-                    [sys.executable, "-m", "animat", "decide", "--learn", str(path)]):  # fmt: skip
-            proc = _run(cmd, "light=1100 light_b=0001 light_dist=000001 light_b_dist=000001\n")
-            err = proc.stderr.strip().splitlines()
-            assert proc.returncode == 3, (cmd, proc.stderr)
-            assert len(err) == 1 and words in err[0] and "unsupported_architecture" in err[0]
+        text = _reward_lines(random_stream(np.random.default_rng(4), 200),
+                             list(unpack_ruleset(trained(system))["modules"]),
+                             np.random.default_rng(5))  # fmt: skip
+        runs = [_run(cmd, text) for cmd in (
+            [host, "--learn", str(path)],
+            [sys.executable, "-m", "animat", "decide", "--learn", str(path)])]  # fmt: skip
+        assert all(r.returncode == 0 for r in runs), [r.stderr for r in runs]
+        assert runs[0].stdout == runs[1].stdout and len(runs[0].stdout.split()) == 200
 
 
 def test_host_program_reads_payoffs_as_python_floats(tmp_path):
@@ -654,9 +648,9 @@ def test_node_skeleton_learns_from_reward_frames_as_the_python_node():
 ARM = shutil.which("arm-none-eabi-gcc")
 QEMU = shutil.which("qemu-system-arm")
 #: The learning build sized to three-switch's rule set (960 classifiers, 4 bytes of rule
-#: each) with no accuracy scratch (a strength-only firmware).
+#: each) with no accuracy scratch and no XCS learning (a strength-only firmware).
 M4_LEARN = ["-DAFW_MAX_CLASSIFIERS=300", "-DAFW_LEARNING=1", "-DAFW_LEARN_CLASSIFIERS=960",
-            "-DAFW_LEARN_RULE_BYTES=3840", "-DAFW_MAX_PA_SLOTS=1"]  # fmt: skip
+            "-DAFW_LEARN_RULE_BYTES=3840", "-DAFW_MAX_PA_SLOTS=1", "-DAFW_LEARN_XCS=0"]  # fmt: skip
 #: ... with the GA sized to its ga_replace of 10 (10 parents of at most 12 genes).
 M4_GA = ["-DAFW_GA=1", "-DAFW_GA_MAX_PARENTS=10", "-DAFW_GA_SCRATCH=144"]
 
@@ -790,14 +784,19 @@ def test_hil_firmware_learning_writes_the_python_nodes_episode_byte_for_byte(tmp
     assert (tmp_path / "f" / "episode.csv").read_bytes() != runs["firmware"]  # it learned
 
 
-def test_hil_firmware_learning_refuses_an_accuracy_rule_set_in_one_line(tmp_path, capsys):
-    from animat.cli import main
+def test_hil_firmware_learning_an_accuracy_rule_set_writes_the_python_nodes_episode(tmp_path):
+    """`animat hil light-circle --ruleset R --firmware --learning` with an XCS rule set (once
+    refused): the compiled runtime's episode.csv is the Python node's, byte for byte."""
+    from animat.hil import run_hil
 
     library()
     rules = tmp_path / "rules.bin"
     rules.write_bytes(trained("monolithic-accuracy"))
-    argv = ["hil", "light-circle", "--cycles", "5", "--out", str(tmp_path / "o"), "-q",
-            "--ruleset", str(rules), "--firmware", "--learning"]  # fmt: skip
-    assert main(argv) == 2
-    err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "--firmware --learning" in err[0] and "accuracy" in err[0], err
+    runs = {}
+    for engine in ("python", "firmware"):
+        out = tmp_path / engine
+        res = run_hil("light-circle", cycles=300, seed=4, ruleset=str(rules), out_dir=str(out),
+                      progress=False, firmware=engine == "firmware", learning=True)  # fmt: skip
+        assert res.metrics["hil"]["engine"] == engine and res.metrics["hil"]["learning"]
+        runs[engine] = (out / "episode.csv").read_bytes()
+    assert runs["firmware"] == runs["python"]

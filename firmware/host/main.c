@@ -124,12 +124,15 @@ static int module_index(const uint8_t *image, size_t n, const char *name)
 }
 
 /* One line's payoff: none, one for the whole controller, or one per named table (the
- * last given for a name counts, as the Python reference's dict keeps it). */
+ * last given for a name counts, at its first place, as the Python reference's dict keeps
+ * it: the order matters to accuracy learners, whose payoffs may draw uniforms). */
 typedef struct {
     int kind; /* 0 none, 1 a float, 2 per module */
     double all;
     double per[AFW_MAX_MODULES];
     uint8_t given[AFW_MAX_MODULES];
+    uint8_t order[AFW_MAX_MODULES]; /* the tables named, in order of first appearance */
+    unsigned n_order;
 } payoff_t;
 
 /* "r=..." after "r=": a number, or MODULE:PAYOFF[,MODULE:PAYOFF...]; NULL when fine */
@@ -153,6 +156,8 @@ static const char *check_reward(const uint8_t *image, const char *s, payoff_t *p
         n = comma ? (size_t)(comma - colon - 1) : strlen(colon + 1);
         if (t >= AFW_MAX_MODULES || !parse_payoff(colon + 1, n, &pay->per[t]))
             return "a module's reward is not a finite number";
+        if (!pay->given[t])
+            pay->order[pay->n_order++] = (uint8_t)t;
         pay->given[t] = 1;
         if (!comma)
             break;
@@ -326,10 +331,9 @@ int main(int argc, char **argv)
         if (pay.kind == 1) {
             afw_reward(&rt, pay.all);
         } else if (pay.kind == 2) {
-            unsigned t;
-            for (t = 0; t < AFW_MAX_MODULES; t++)
-                if (pay.given[t])
-                    afw_reward_module(&rt, t, pay.per[t]);
+            unsigned k;
+            for (k = 0; k < pay.n_order; k++)
+                afw_reward_module(&rt, pay.order[k], pay.per[pay.order[k]]);
         }
         printf("%u%u%u%u\n", (unsigned)(motor >> 3 & 1u), (unsigned)(motor >> 2 & 1u),
                (unsigned)(motor >> 1 & 1u), (unsigned)(motor & 1u));

@@ -4,15 +4,16 @@
  *
  * The runtime checks a deployed rule-set binary ("image", format version 3: version 2 of
  * sim2real/packing.py plus the runtime block) and executes it, frozen (learning off) or,
- * built with AFW_LEARNING, learning onboard (the strength kind: afw_set_learning,
- * afw_reward): it makes bit for bit the decisions (and, learning, the strengths and rule
- * changes) of the Python learners with controllers.onboard_random.OnboardRandom seeded
- * alike (one splitmix64 stream shared by all learners, consumed in call order: the
- * layout's modules in order, then the coordinator or switch; tinbergen: the released
- * higher centers from the top level down, then the stimulated leaves) and
- * controllers.architectures.nearest_direction_exact. Architectures: monolithic,
- * vectorial, hierarchical, switch and tinbergen (a loaded rule set: it does not grow; its
- * motivation, the robot's hunger level, comes in through afw_decide_ext).
+ * built with AFW_LEARNING, learning onboard (both kinds, the strength LCS and XCS:
+ * afw_set_learning, afw_reward): it makes bit for bit the decisions (and, learning, the
+ * strengths, rules and XCS classifiers) of the Python learners with
+ * controllers.onboard_random.OnboardRandom seeded alike (one splitmix64 stream shared by
+ * all learners, consumed in call order: the layout's modules in order, then the
+ * coordinator or switch; tinbergen: the released higher centers from the top level down,
+ * then the stimulated leaves) and controllers.architectures.nearest_direction_exact.
+ * Architectures: monolithic, vectorial, hierarchical, switch and tinbergen (a loaded rule
+ * set: it does not grow; its motivation, the robot's hunger level, comes in through
+ * afw_decide_ext).
  *
  * Usage:
  *     static afw_runtime rt;                       // static storage, no heap
@@ -71,9 +72,9 @@ extern "C" {
 #define AFW_FORMAT_VERSION 3
 #define AFW_STRENGTH_FIELDS 30 /* fields of a strength module's parameter record */
 
-/* Onboard learning (the strength kind): compiled in with -DAFW_LEARNING=1 (the host build's
- * default; the Cortex-M4 targets build frozen unless DEFS asks for it). Its RAM, shared by
- * every table of a rule set and sized at compile time:
+/* Onboard learning: compiled in with -DAFW_LEARNING=1 (the host build's default; the
+ * Cortex-M4 targets build frozen unless DEFS asks for it). The strength kind's RAM (the
+ * accuracy kind's: below), shared by every table of a rule set and sized at compile time:
  *   AFW_LEARN_CLASSIFIERS  classifiers of all tables together (a double strength and a
  *                          flag byte each; default AFW_MAX_MODULES * AFW_MAX_CLASSIFIERS)
  *   AFW_LEARN_RULE_BYTES   the rules' bytes of all tables together (each record without
@@ -110,6 +111,33 @@ extern "C" {
 #endif
 #endif
 #define AFW_ACCURACY_FIELDS 27 /* fields of an accuracy module's parameter record */
+#if AFW_LEARNING
+/* The accuracy kind learning onboard (XCS, afw_xcs.c), with AFW_LEARNING: its RAM, sized
+ * at compile time:
+ *   AFW_LEARN_XCS     macro-classifier slots of all accuracy tables together; a table takes
+ *                     population_size + 2 (80 bytes each, and 4 for its action set;
+ *                     default AFW_MAX_MODULES * (AFW_MAX_CLASSIFIERS + 2))
+ *   AFW_XCS_MAX_SET   the largest population_size + 2 of one table (the match set's and
+ *                     the previous action set's scratch, 8 bytes a slot; default
+ *                     AFW_MAX_CLASSIFIERS + 2)
+ *   AFW_XCS_TABLES    accuracy tables (their parameters and state, 272 bytes each on a
+ *                     Cortex-M4; default AFW_MAX_MODULES, 0 when AFW_LEARN_XCS is 0)
+ * -DAFW_LEARN_XCS=0 is a strength-only learning firmware (no XCS state, no XCS learning
+ * code: an accuracy table runs frozen and refuses learning).
+ * A rule set beyond them runs frozen (from the image); learning is then refused. The
+ * accuracy kind's GA needs AFW_GA too: without it learning is refused for an accuracy
+ * module whose GA could run (theta_ga below 2**52; theta_ga = 2**52 = 4503599627370496
+ * keeps the GA off for longer than any clock runs). */
+#ifndef AFW_LEARN_XCS
+#define AFW_LEARN_XCS (AFW_MAX_MODULES * (AFW_MAX_CLASSIFIERS + 2))
+#endif
+#ifndef AFW_XCS_MAX_SET
+#define AFW_XCS_MAX_SET (AFW_LEARN_XCS > 0 ? AFW_MAX_CLASSIFIERS + 2 : 0)
+#endif
+#ifndef AFW_XCS_TABLES
+#define AFW_XCS_TABLES (AFW_LEARN_XCS > 0 ? AFW_MAX_MODULES : 0)
+#endif
+#endif
 
 /* ---- reason codes (the DBC's deploy reasons) ------------------------------------------ */
 
@@ -193,6 +221,33 @@ typedef struct afw_tinbergen {
     uint8_t center_motor[AFW_MAX_MODULES];
 } afw_tinbergen;
 
+#if AFW_LEARNING
+/* One macro-classifier of an accuracy table in RAM (controllers/_xcs_kernels.py ci, cf). */
+typedef struct afw_xcl {
+    uint64_t care, val; /* a message m matches when m & care == val */
+    double p, e, f, as; /* prediction, error, fitness, action-set size estimate */
+    double k;           /* scratch: accuracy times numerosity (F_K) */
+    uint64_t exp, ts;   /* experience, time stamp */
+    uint32_t num;       /* numerosity */
+    uint16_t act;
+    uint8_t spec;       /* specified positions (popcount of care) */
+} afw_xcl;
+#endif
+
+#if AFW_LEARNING
+/* An accuracy learner's XCSConfig and state while it learns (afw_xcs.c). */
+typedef struct afw_xcs {
+    afw_xcl *xcl;     /* the classifiers in RAM, x_cap slots, x_nmac live (NULL: frozen
+                       * from the image) */
+    uint32_t *x_aset; /* [A] */
+    uint32_t x_cap, x_nmac, x_na, x_mna, x_theta_mna, x_matched, x_action;
+    uint64_t x_N, x_nsum, x_time, x_msg, x_thdel, x_thsub, x_nga, x_nsub, x_ndel;
+    double x_thga, x_beta, x_invbeta, x_alpha, x_eps0, x_nu, x_gamma, x_chi, x_mu, x_delta;
+    double x_phash, x_pexplr, x_pinit, x_einit, x_finit, x_tau, x_racc;
+    uint8_t x_roulette, x_two_point, x_gasub, x_assub, x_multi, x_pending, x_explored;
+} afw_xcs;
+#endif
+
 /* One learner (a table of the image), as the runtime reads it. */
 typedef struct afw_module {
     const uint8_t *table; /* its records, inside the image */
@@ -240,6 +295,8 @@ typedef struct afw_module {
     double p_crossover, p_mutation, p_negation, offspring_strength;
     uint8_t pass_through;
     uint32_t ga_clock, n_ga;
+    /* accuracy learning: its XCSConfig and state (NULL beyond AFW_XCS_TABLES) */
+    struct afw_xcs *x;
 #endif
 } afw_module;
 
@@ -274,6 +331,9 @@ typedef struct afw_runtime {
     double pa_val[AFW_MAX_PA_SLOTS];
     double pa_fsum[AFW_MAX_PA_SLOTS];
     uint16_t acted;       /* bit t: table t stepped in the last decision (Decision.acted) */
+    uint16_t overruled;   /* bit t: table t acted, its proposal not performed (overruled) */
+    uint8_t order[AFW_MAX_MODULES]; /* the tables of Decision.acted, in its order */
+    uint8_t n_order;
     uint8_t learning;     /* learning on (afw_set_learning) */
     uint32_t reads_internal; /* bit c set when the rule set reads internal message c */
     afw_tinbergen tb;     /* AFW_ARCH_TINBERGEN's parameters and state */
@@ -284,6 +344,14 @@ typedef struct afw_runtime {
     double l_strength[AFW_LEARN_CLASSIFIERS];
     uint8_t l_flags[AFW_LEARN_CLASSIFIERS];
     uint8_t l_rules[AFW_LEARN_RULE_BYTES];
+#if AFW_LEARN_XCS > 0
+    afw_xcs l_xs[AFW_XCS_TABLES];     /* the XCS tables' parameters and state */
+    afw_xcl l_xcl[AFW_LEARN_XCS];     /* their classifiers */
+    uint32_t l_xaset[AFW_LEARN_XCS];  /* their action sets */
+    uint32_t x_m[AFW_XCS_MAX_SET];    /* [M] of the step running */
+    uint32_t x_p[AFW_XCS_MAX_SET];    /* [P], the previous [A] (multi-step) */
+    uint32_t x_nm, x_np;
+#endif
 #endif
 #if AFW_GA
     uint32_t ga_par[AFW_GA_MAX_PARENTS];    /* parents, then the victims */
@@ -362,14 +430,15 @@ int afw_decide(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_
 int afw_decide_ext(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uint32_t present,
                    const uint32_t *internal, uint32_t internal_present, uint8_t *motor);
 
-/* ---- onboard learning (strength kind) -------------------------------------------------- */
+/* ---- onboard learning (both kinds) ------------------------------------------------------ */
 
 /* Learning on (1) or off (0), as Architecture.learning's setter sets every learner. Turning
  * it on returns AFW_OK, or AFW_UNSUPPORTED_ARCHITECTURE (learning stays off) when this
- * build or rule set cannot learn: built without AFW_LEARNING, an accuracy-kind module, a
- * strength module with ga_replace > 0 (no GA onboard), or a rule set beyond the learning
- * RAM; afw_learning_refusal says which. Turning it off always succeeds (and keeps what was
- * learned). Returns AFW_DECIDE_NOT_LOADED (-1) when nothing is loaded. */
+ * build or rule set cannot learn: built without AFW_LEARNING, a rule set beyond the
+ * learning RAM, or, built without AFW_GA, a strength module with ga_replace > 0 or an
+ * accuracy module with theta_ga below 2**52; afw_learning_refusal says which. Turning it
+ * off always succeeds (and keeps what was learned). Returns AFW_DECIDE_NOT_LOADED (-1)
+ * when nothing is loaded. */
 int afw_set_learning(afw_runtime *rt, int on);
 int afw_learning(const afw_runtime *rt);
 
@@ -377,17 +446,21 @@ int afw_learning(const afw_runtime *rt);
 const char *afw_learning_refusal(const afw_runtime *rt);
 
 /* The payoff of the decision just made (Architecture.reward with a float): each learner
- * that acted in it (stepped: Decision.acted) gets ClassifierSystem.reward(payoff). Ignored
- * while learning is off. Returns AFW_OK, -1 when nothing is loaded. */
+ * that acted in it (stepped: Decision.acted), in that order, gets Learner.reward(payoff,
+ * executed=not overruled): a strength learner always, an XCS unless it was overruled (a
+ * switch's module not in control, a tinbergen leaf not released). Ignored while learning
+ * is off. Returns AFW_OK, -1 when nothing is loaded. */
 int afw_reward(afw_runtime *rt, double payoff);
 
-/* One learner's payoff (Architecture.reward with a mapping, one entry): table t's learner
- * gets it when it acted in the last decision. Returns AFW_OK, -1 when nothing is loaded or
+/* One learner's payoff (Architecture.reward with a mapping, one entry; call them in the
+ * mapping's order, an XCS may draw uniforms): table t's learner gets it when it acted in
+ * the last decision. Returns AFW_OK, -1 when nothing is loaded or
  * t is out of range. */
 int afw_reward_module(afw_runtime *rt, unsigned t, double payoff);
 
-/* End an episode (Architecture.reset): every strength learner forgets its last action set
- * (the population and strengths are kept); a tinbergen rule set forgets its centers'
+/* End an episode (Architecture.reset), the learners in table order: every learner forgets
+ * its last action set (the population is kept; a multi-step XCS first pays a pending one
+ * its last reward, XCSClassifierSystem.reset); a tinbergen rule set forgets its centers'
  * activations and releases (Tinbergen.reset_state), in every build. */
 void afw_reset(afw_runtime *rt);
 
@@ -407,6 +480,22 @@ long afw_rules(const afw_runtime *rt, unsigned t, uint8_t *out, uint32_t n);
  * without the GA, in this build); -1 out of range. */
 long afw_covered(const afw_runtime *rt, unsigned t);
 long afw_ga_runs(const afw_runtime *rt, unsigned t);
+
+/* Table t's accuracy classifiers in population order as they are now (learning changes
+ * them; without the state in RAM, the image's): per classifier 4 doubles into nums
+ * (prediction, error, fitness, action-set size) and 6 integers into ints (care, value,
+ * action, numerosity, experience, time stamp), for at most n classifiers. Returns how
+ * many classifiers the table holds (may exceed n), -1 when t is out of range, nothing is
+ * loaded or t is not of the accuracy kind. */
+long afw_accuracy_table(const afw_runtime *rt, unsigned t, double *nums, uint64_t *ints,
+                        uint32_t n);
+
+/* Table t's accuracy learner's counters (with its state in RAM): out[0..9] = time (the GA's
+ * clock), the numerosities' sum, covering events, GA invocations, micro-classifiers
+ * subsumed, deleted, whether the last step explored, |[M]| of the last step, |[A]|, a
+ * multi-step [A] pending. Returns 10, 0 without the state in RAM (out all 0), -1 as
+ * afw_accuracy_table. */
+long afw_accuracy_stats(const afw_runtime *rt, unsigned t, uint64_t out[10]);
 
 /* "ok", "truncated", ... as the DBC's value table names the reason; "unknown" otherwise. */
 const char *afw_reason_name(int reason);

@@ -15,6 +15,10 @@ uint32_t afw_accuracy_step(afw_runtime *rt, afw_module *m, uint64_t msg)
     const uint8_t *p;
     long best = -1;
     double bestv = 0.0, bestf = 0.0;
+#if AFW_LEARNING
+    if (AFW_XCL(m)) /* the state is in RAM (afw_xcs.c): learning or frozen */
+        return afw_xcs_step(rt, m, msg);
+#endif
     for (i = 0, p = m->table; i < m->population; i++, p += m->record) {
         uint64_t care, val;
         int extra;

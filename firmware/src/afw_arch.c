@@ -49,6 +49,8 @@ void afw_seed(afw_runtime *rt, uint64_t seed)
     for (k = 0; k < AFW_MAX_LAYOUT; k++)
         rt->last_motor[k] = AFW_NO_PROPOSAL;
     rt->acted = 0;
+    rt->n_order = 0;
+    rt->overruled = 0;
     afw_tinbergen_reset(rt);
     afw_learn_fresh(rt);
 }
@@ -99,6 +101,7 @@ uint32_t afw_step(afw_runtime *rt, unsigned table, uint64_t msg)
 {
     afw_module *m = &rt->modules[table];
     rt->acted = (uint16_t)(rt->acted | 1u << table); /* Decision.acted */
+    rt->order[rt->n_order++] = (uint8_t)table;
     return m->kind == 0 ? afw_strength_step(rt, m, msg) : afw_accuracy_step(rt, m, msg);
 }
 
@@ -164,6 +167,8 @@ int afw_decide_ext(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uin
     for (k = 0; k < AFW_MAX_LAYOUT; k++)
         rt->last_motor[k] = AFW_NO_PROPOSAL;
     rt->acted = 0;
+    rt->n_order = 0;
+    rt->overruled = 0;
     for (k = 0; k < L; k++) {
         if (!active[k])
             continue;
@@ -246,6 +251,9 @@ int afw_decide_ext(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uin
             }
         }
         *motor = rt->last_motor[best];
+        for (k = 0; k < L; k++) /* Decision.overruled: the proposals not in control */
+            if ((long)k != best && rt->last_motor[k] != AFW_NO_PROPOSAL)
+                rt->overruled = (uint16_t)(rt->overruled | 1u << rt->layout[k].table);
         break;
     }
     default:

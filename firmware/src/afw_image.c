@@ -221,6 +221,9 @@ static int block_params(afw_runtime *rt, const uint8_t *b, uint32_t B, uint32_t 
 {
     uint32_t L = b[6], pos, t;
     uint8_t arch = b[4];
+#if AFW_LEARNING
+    uint32_t n_xs = 0; /* accuracy tables given their parameters' place */
+#endif
     if (n_mod > AFW_MAX_MODULES)
         FAIL(AFW_BAD_LAYOUT, "more tables than a layout and a coordinator use");
     if ((arch == 0xFFu) ? L != 0u : (L < 1u || L > AFW_MAX_LAYOUT))
@@ -295,6 +298,42 @@ static int block_params(afw_runtime *rt, const uint8_t *b, uint32_t B, uint32_t 
             if (v[A_NACT] > 4096.0)
                 FAIL(AFW_BAD_LAYOUT, "parameter record: n_actions out of range");
             m->n_actions = (uint32_t)v[A_NACT];
+#if AFW_LEARNING
+#if AFW_LEARN_XCS > 0
+            m->x = n_xs + 1u <= (uint32_t)AFW_XCS_TABLES ? &rt->l_xs[n_xs++] : NULL;
+#else
+            m->x = NULL; /* no XCS learning in this build */
+            (void)n_xs;
+#endif
+            if (m->x) {
+                afw_xcs *x = m->x;
+                x->x_N = (uint64_t)v[A_POP];
+                x->x_beta = v[3];
+                x->x_invbeta = 1.0 / v[3];
+                x->x_alpha = v[4];
+                x->x_eps0 = v[5] * v[6]; /* XCSConfig.error_threshold */
+                x->x_nu = v[7];
+                x->x_gamma = v[8];
+                x->x_multi = (uint8_t)(v[8] > 0.0);
+                x->x_thga = v[9];
+                x->x_chi = v[10];
+                x->x_two_point = (uint8_t)(v[11] != 0.0);
+                x->x_mu = v[12];
+                x->x_thdel = (uint64_t)v[13];
+                x->x_delta = v[14];
+                x->x_thsub = (uint64_t)v[15];
+                x->x_phash = v[16];
+                x->x_pexplr = v[17];
+                x->x_theta_mna = v[18] > 4096.0 ? 4097u : (uint32_t)v[18];
+                x->x_gasub = (uint8_t)(v[19] != 0.0);
+                x->x_assub = (uint8_t)(v[20] != 0.0);
+                x->x_pinit = v[21];
+                x->x_einit = v[22];
+                x->x_finit = v[23];
+                x->x_roulette = (uint8_t)(v[24] != 0.0);
+                x->x_tau = v[25];
+            }
+#endif
         }
     }
     if (arch == AFW_ARCH_TINBERGEN) { /* its section follows the parameter records */
@@ -787,6 +826,7 @@ static void learning_ram(afw_runtime *rt)
 #if AFW_LEARNING
     unsigned t;
     uint32_t n_cls = 0, n_bytes = 0;
+    uint32_t n_x = 0;
     rt->in_ram = 0;
     rt->learn_refusal = NULL;
     for (t = 0; t < rt->n_tables; t++) {
@@ -794,19 +834,32 @@ static void learning_ram(afw_runtime *rt)
         m->ram_rules = NULL;
         m->strength = NULL;
         m->flags = NULL;
-        if (m->kind != AFW_KIND_STRENGTH)
-            continue;
-        if (m->population > AFW_LEARN_CLASSIFIERS - n_cls ||
-            (uint64_t)m->population * (m->record - 4u) > AFW_LEARN_RULE_BYTES - n_bytes) {
-            rt->learn_refusal = "the rule set does not fit the learning RAM (build with larger "
-                                "-DAFW_LEARN_CLASSIFIERS / -DAFW_LEARN_RULE_BYTES)";
-            for (t = 0; t < rt->n_tables; t++) { /* frozen from the image, all of it */
-                rt->modules[t].ram_rules = NULL;
-                rt->modules[t].strength = NULL;
-                rt->modules[t].flags = NULL;
-            }
-            return;
+        if (m->x) {
+            m->x->xcl = NULL;
+            m->x->x_aset = NULL;
         }
+        if (m->kind != AFW_KIND_STRENGTH) {
+            /* XCS: population_size + 2 slots (covering and the GA's two children add before
+             * they delete); covering puts min_actions in every match set */
+            uint64_t cap;
+            if (!m->x)
+                goto too_large;
+            cap = m->x->x_N + 2u;
+            m->x->x_mna = m->x->x_theta_mna ? m->x->x_theta_mna : m->n_actions;
+            if (cap > AFW_LEARN_XCS - n_x || cap > AFW_XCS_MAX_SET ||
+                (cap > AFW_MAX_PA_SLOTS && m->n_actions > AFW_MAX_PA_SLOTS))
+                goto too_large;
+            m->x->x_cap = (uint32_t)cap;
+#if AFW_LEARN_XCS > 0
+            m->x->xcl = rt->l_xcl + n_x;
+            m->x->x_aset = rt->l_xaset + n_x;
+#endif
+            n_x += (uint32_t)cap;
+            continue;
+        }
+        if (m->population > AFW_LEARN_CLASSIFIERS - n_cls ||
+            (uint64_t)m->population * (m->record - 4u) > AFW_LEARN_RULE_BYTES - n_bytes)
+            goto too_large;
         m->ram_rules = rt->l_rules + n_bytes;
         m->strength = rt->l_strength + n_cls;
         m->flags = rt->l_flags + n_cls;
@@ -816,15 +869,7 @@ static void learning_ram(afw_runtime *rt)
     rt->in_ram = 1;
     for (t = 0; t < rt->n_tables; t++) {
         const afw_module *m = &rt->modules[t];
-        if (m->kind != AFW_KIND_STRENGTH) {
-            rt->learn_refusal = "an accuracy-kind (XCS) module: onboard learning of the "
-                                "accuracy kind is not built yet (run it frozen)";
-            return;
-        }
-    }
-    for (t = 0; t < rt->n_tables; t++) {
-        const afw_module *m = &rt->modules[t];
-        if (m->ga_replace == 0u)
+        if (m->kind != AFW_KIND_STRENGTH || m->ga_replace == 0u)
             continue;
 #if AFW_GA
         {
@@ -844,6 +889,31 @@ static void learning_ram(afw_runtime *rt)
                             "GA, or build with -DAFW_GA=1)";
         return;
 #endif
+    }
+#if !AFW_GA
+    for (t = 0; t < rt->n_tables; t++) {
+        const afw_module *m = &rt->modules[t];
+        if (m->kind != AFW_KIND_STRENGTH && m->x && m->x->x_thga < 4503599627370496.0) {
+            rt->learn_refusal = "an accuracy module's GA can run (theta_ga below 2**52) and this "
+                                "build has no GA (deploy with --set lcs.theta_ga=4503599627370496, "
+                                "which keeps the GA off, or build with -DAFW_GA=1)";
+            return;
+        }
+    }
+#endif
+    return;
+too_large:
+    rt->learn_refusal = "the rule set does not fit the learning RAM (build with larger "
+                        "-DAFW_LEARN_CLASSIFIERS / -DAFW_LEARN_RULE_BYTES / -DAFW_LEARN_XCS / "
+                        "-DAFW_XCS_MAX_SET)";
+    for (t = 0; t < rt->n_tables; t++) { /* frozen from the image, all of it */
+        rt->modules[t].ram_rules = NULL;
+        rt->modules[t].strength = NULL;
+        rt->modules[t].flags = NULL;
+        if (rt->modules[t].x) {
+            rt->modules[t].x->xcl = NULL;
+            rt->modules[t].x->x_aset = NULL;
+        }
     }
 #else
     (void)rt;

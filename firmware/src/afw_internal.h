@@ -20,6 +20,10 @@ uint32_t afw_below(uint64_t *state, uint32_t n);  /* min((int)(u * n), n - 1) */
 void afw_block_need(uint64_t *state, afw_module *m, uint32_t need);
 double afw_block_draw(afw_module *m);
 
+/* ---- afw_pow.c: x ** y as the host's C library computes it (the accuracy kind's kappa) --- */
+
+double afw_pow(double x, double y);
+
 /* ---- little-endian reads, masks ------------------------------------------------------ */
 
 static inline uint32_t afw_u16(const uint8_t *p) { return (uint32_t)p[0] | (uint32_t)p[1] << 8; }
@@ -54,6 +58,15 @@ double afw_record_strength(const afw_module *m, const uint8_t *record);
  * ClassifierSystem.reward. */
 uint32_t afw_strength_cycle(afw_runtime *rt, afw_module *m, uint64_t msg);
 void afw_strength_reward(afw_module *m, double payoff);
+/* An accuracy table's classifiers in RAM, or NULL (frozen from the image). */
+#define AFW_XCL(m) ((m)->x ? (m)->x->xcl : NULL)
+/* afw_xcs.c: the accuracy kind with its state in RAM (step_loops learning or frozen,
+ * XCSClassifierSystem.reward with the action executed, reset), and a fresh start from the
+ * image's records. */
+uint32_t afw_xcs_step(afw_runtime *rt, afw_module *m, uint64_t msg);
+void afw_xcs_reward(afw_runtime *rt, afw_module *m, double payoff);
+void afw_xcs_reset(afw_runtime *rt, afw_module *m);
+void afw_xcs_fresh(afw_module *m);
 #endif
 /* afw_learn.c: a fresh start of the learning state (the image's rules and strengths). */
 void afw_learn_fresh(afw_runtime *rt);

@@ -16,6 +16,10 @@ void afw_learn_fresh(afw_runtime *rt)
     for (t = 0; t < rt->n_tables; t++) {
         afw_module *m = &rt->modules[t];
         uint32_t stride = m->record - 4u; /* the record without its Q16.16 strength */
+        if (AFW_XCL(m)) { /* an accuracy table (afw_xcs.c) */
+            afw_xcs_fresh(m);
+            continue;
+        }
         if (!m->strength)
             continue;
         for (i = 0; i < m->population; i++) {
@@ -60,27 +64,44 @@ const char *afw_learning_refusal(const afw_runtime *rt)
 #endif
 }
 
+/* Learner.reward(payoff, executed=...) of table t, if it acted; ignored while frozen. The
+ * accuracy kind ignores a payoff for an action not executed (an overruled proposal); the
+ * strength kind does not look at it. */
+static void reward_one(afw_runtime *rt, unsigned t, double payoff, int executed)
+{
+#if AFW_LEARNING
+    afw_module *m = &rt->modules[t];
+    if (!rt->learning || !((unsigned)rt->acted >> t & 1u))
+        return;
+    if (m->kind == AFW_KIND_STRENGTH)
+        afw_strength_reward(m, payoff);
+    else if (AFW_XCL(m) && executed)
+        afw_xcs_reward(rt, m, payoff);
+#else
+    (void)rt;
+    (void)t;
+    (void)payoff;
+    (void)executed;
+#endif
+}
+
 int afw_reward_module(afw_runtime *rt, unsigned t, double payoff)
 {
     if (!rt->loaded || t >= rt->n_tables)
         return AFW_DECIDE_NOT_LOADED;
-#if AFW_LEARNING
-    /* Learner.reward of a learner that acted; ignored while frozen */
-    if (rt->learning && ((unsigned)rt->acted >> t & 1u) && rt->modules[t].kind == AFW_KIND_STRENGTH)
-        afw_strength_reward(&rt->modules[t], payoff);
-#else
-    (void)payoff;
-#endif
+    reward_one(rt, t, payoff, 1); /* a payoff by name: executed (Architecture.reward) */
     return AFW_OK;
 }
 
 int afw_reward(afw_runtime *rt, double payoff)
 {
-    unsigned t;
+    unsigned k;
     if (!rt->loaded)
         return AFW_DECIDE_NOT_LOADED;
-    for (t = 0; t < rt->n_tables; t++) /* each learner's own strengths: any order */
-        afw_reward_module(rt, t, payoff);
+    /* in Decision.acted's order (an accuracy learner may draw a block of uniforms), each
+     * overruled one told its move was not performed */
+    for (k = 0; k < rt->n_order; k++)
+        reward_one(rt, rt->order[k], payoff, !((unsigned)rt->overruled >> rt->order[k] & 1u));
     return AFW_OK;
 }
 
@@ -95,9 +116,13 @@ void afw_reset(afw_runtime *rt)
     if (rt->arch == AFW_ARCH_TINBERGEN) /* Tinbergen.reset_state: a fresh episode */
         afw_tinbergen_reset(rt);
 #if AFW_LEARNING
-    for (t = 0; t < rt->n_tables; t++) { /* ClassifierSystem.reset: no last action set */
+    for (t = 0; t < rt->n_tables; t++) { /* each learner's reset, in order */
         afw_module *m = &rt->modules[t];
-        if (!m->strength)
+        if (AFW_XCL(m)) { /* XCSClassifierSystem.reset: a pending multi-step [A] is paid */
+            afw_xcs_reset(rt, m);
+            continue;
+        }
+        if (!m->strength) /* ClassifierSystem.reset: no last action set */
             continue;
         for (i = 0; i < m->population; i++)
             m->flags[i] = 0;

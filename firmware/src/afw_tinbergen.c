@@ -71,6 +71,8 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
     for (k = 0; k < AFW_MAX_MODULES; k++)
         tb->center_motor[k] = AFW_NO_PROPOSAL;
     rt->acted = 0;
+    rt->n_order = 0;
+    rt->overruled = 0;
     /* stimulus: a leaf's first input is not zero; a center's, any leaf below it */
     for (k = 0; k < L; k++) {
         stim[k] = active[k];
@@ -148,5 +150,17 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
         tb->rel[k] = rel[k];
     }
     tb->in_control = best < 0 ? -1 : (int)rt->layout[best].table;
+    /* Decision.acted: the stepped leaves (layout order), then the centers in their order;
+     * overruled: the stimulated leaves not released */
+    rt->n_order = 0;
+    for (k = 0; k < L; k++) {
+        if (!stim[k])
+            continue;
+        rt->order[rt->n_order++] = rt->layout[k].table;
+        if (!rel[k])
+            rt->overruled = (uint16_t)(rt->overruled | 1u << rt->layout[k].table);
+    }
+    for (k = 0; k < n_acted; k++)
+        rt->order[rt->n_order++] = tb->centers[acted[k]].table;
     return AFW_DECIDE_OK;
 }
