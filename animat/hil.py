@@ -11,11 +11,17 @@ the trajectory in lockstep.
 
 With ``ruleset`` the rule set is deployed over ISO-TP first and runs *on the node*
 (``sim2real.OnboardController``: the node decides every move, learning frozen unless
-``learning``).
+``learning``). With ``autonomous`` as well (realtime mode) the node decides by itself every
+control period on its own clock (``AutonomousControl``) and the host only observes:
+``sim2real.autonomous.NodeDecides`` reads each period's ``Decision`` and publication, the
+task judges it and, learning on, the payoff goes back for that period's ``Seq``; the
+``hil`` section says ``clock: node`` and an ``autonomous`` section counts the node's periods,
+its decisions, missed periods (overruns) and late judgements or rewards.
 """
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import math
@@ -50,7 +56,7 @@ def run_hil(
     controller: str | None = None,
     ruleset: str | os.PathLike | None = None,
     learning: bool = False,
-    mode: str = "lockstep",
+    mode: str | None = None,
     latency_ms: float = 0.0,
     drop: float = 0.0,
     log: str | os.PathLike | None = None,
@@ -59,6 +65,7 @@ def run_hil(
     force: bool = False,
     firmware: bool = False,
     pull: str | os.PathLike | None = None,
+    autonomous: bool = False,
 ) -> Any:
     """Run one episode of ``preset`` over a virtual CAN bus; returns the runner's result.
 
@@ -71,7 +78,8 @@ def run_hil(
             with ``ruleset``.
         ruleset: Deploy this rule set (JSON or binary) and run it onboard.
         learning: Let the onboard rule set learn from the rewards (default: frozen).
-        mode: The node's timing, ``lockstep`` (fast) or ``realtime`` (0.1 s a cycle).
+        mode: The node's timing, ``lockstep`` (fast) or ``realtime`` (0.1 s a cycle); default
+            ``lockstep``, ``realtime`` with ``autonomous``.
         latency_ms: Delay of every frame, each way, in milliseconds.
         drop: Probability that a frame is lost, each way.
         log: The bus log (``.blf`` or ``.asc``; default ``OUT/bus.blf`` when ``out_dir``).
@@ -86,6 +94,9 @@ def run_hil(
             over ISO-TP (``PullBegin``; learned strengths included) and write it to this
             JSON file, atomically (``result.files["pulled"]``; its sha256 in the ``hil``
             section of ``metrics.json``). A transfer that fails a check writes nothing.
+        autonomous: With ``ruleset`` and ``mode`` ``realtime``: the node decides by itself
+            every control period, the host observes (no ``--drop``: every period must be
+            seen). ``cycles`` is the number of the node's periods observed.
 
     Raises:
         ConfigError/ValueError: For bad arguments, or a rule set that does not fit the
@@ -97,6 +108,8 @@ def run_hil(
     from sim2real import OnboardController, load_ruleset, virtual_rig
     from sim2real.node import MODES
 
+    if mode is None:
+        mode = "realtime" if autonomous else "lockstep"
     if mode not in MODES:
         raise ConfigError(f"--mode takes one of {', '.join(MODES)}, got {mode!r}")
     latency_ms = _check("--latency-ms", latency_ms, 0.0, 10_000.0)
@@ -109,6 +122,17 @@ def run_hil(
         raise ConfigError("--firmware runs a deployed rule set in the C runtime: give --ruleset")
     if pull is not None and ruleset is None:
         raise ConfigError("--pull reads a deployed rule set back from the node: give --ruleset")
+    if autonomous and ruleset is None:
+        raise ConfigError("--autonomous has a deployed rule set decide on the node: give --ruleset")
+    if autonomous and mode != "realtime":
+        raise ConfigError(
+            "--autonomous runs on the node's own clock: it needs --mode realtime (in lockstep "
+            "the host's commands are the clock)"
+        )
+    if autonomous and drop:
+        raise ConfigError(
+            "--autonomous: the host observes every period the node decides; leave out --drop"
+        )
     if pull is not None:
         pull = os.fspath(pull)
         folder = os.path.dirname(os.path.abspath(pull))
@@ -138,7 +162,12 @@ def run_hil(
             except UnsupportedOnboard as exc:
                 raise ConfigError(f"--firmware --learning: {exc}") from None
         modules = list(rs["modules"])
-        onboard = OnboardController(learning=learning, seed=seed, modules=modules)
+        if autonomous:
+            from sim2real.autonomous import NodeDecides
+
+            onboard = NodeDecides(learning=learning, seed=seed, modules=modules)
+        else:
+            onboard = OnboardController(learning=learning, seed=seed, modules=modules)
         kwargs["controller"] = onboard
     elif controller is not None:
         kwargs["controller"] = controller
@@ -146,8 +175,13 @@ def run_hil(
     pulled: list[Any] = []  # the rule set read back at the end of the episode
 
     def interface(sim):
+        served = sim
+        if autonomous:  # the node's steps counted: was one under way when the host judged?
+            from sim2real.autonomous import StepCounter
+
+            served = onboard.counter = StepCounter(sim)
         rig = virtual_rig(
-            sim,
+            served,
             mode=mode,
             latency_s=latency_ms / 1000.0,
             drop=drop,
@@ -159,16 +193,27 @@ def run_hil(
         rigs.append(rig)
         if onboard is not None:
             onboard.attach(rig.robot)
-        return rig.robot
+        return onboard.body() if autonomous else rig.robot
 
     class _HilMetrics(Hook):
         """Adds the run's ``hil`` section and the bus statistics to ``metrics.json``."""
 
         def on_start(self, info: Any) -> None:
             self.t0 = time.perf_counter()
+            self.cycles: list[int] = []
+
+        def on_cycle(self, record: Any) -> None:
+            if autonomous:  # judged and rewarded: had the node begun its next step already?
+                onboard.judged()
+                self.cycles.append(record.obs.cycle)
 
         def close(self) -> None:
             self.loop_s = time.perf_counter() - self.t0
+            if autonomous:  # the node stops deciding (and learning) before anything is read
+                from sim2real import CanTimeoutError, NodeError
+
+                with contextlib.suppress(NodeError, CanTimeoutError):  # e.g. after an e-stop
+                    onboard.stop()
             if pull is not None:  # the episode's last reward is in: read the rule set back
                 pulled.append(rigs[0].robot.pull())
 
@@ -183,6 +228,8 @@ def run_hil(
             return {
                 "hil": {
                     "mode": mode,
+                    "clock": "node" if autonomous else "host",
+                    "autonomous": bool(autonomous),
                     "latency_ms": latency_ms,
                     "drop": drop,
                     "node_id": rig.node.node_id,
@@ -205,6 +252,29 @@ def run_hil(
                     ),
                 },
                 "timing": {"bus": bus},
+                **({"autonomous": self._autonomous(rig, bus["node"])} if autonomous else {}),
+            }
+
+        def _autonomous(self, rig: Any, node: dict[str, int]) -> dict[str, Any]:
+            """The node's own periods: counts, and the intervals between its steps."""
+            seen = set(self.cycles)
+            times = [t for t, cycle, _m, _s in rig.node.trace() if cycle in seen]
+            gaps = [b - a for a, b in zip(times, times[1:], strict=False)]
+            return {
+                "periods": node["autonomous_periods"],
+                "decisions": node["decisions"],
+                "observed": onboard.counts["observed"],
+                "unobserved": onboard.counts["unobserved"],
+                "busy_at_start": onboard.counts["busy"],
+                "overruns": node["overruns"],
+                "late_judgements": onboard.counts["late_judgements"],
+                "rewards_sent": onboard.counts["rewards_sent"],
+                "rewards_taken": node["rewards"],
+                "late_rewards": node["late_rewards"],
+                "period_s": rig.node.period_s,
+                "period_median_s": round(statistics.median(gaps), 5) if gaps else None,
+                "period_min_s": round(min(gaps), 5) if gaps else None,
+                "period_max_s": round(max(gaps), 5) if gaps else None,
             }
 
     result = run_episode(
@@ -398,15 +468,23 @@ def add_hil_parser(sub: Any, add_common: Any) -> None:
         "(refused by default; one that reads a message the robot does not send never runs)",
     )
     p.add_argument(
+        "--autonomous",
+        action="store_true",
+        help="with --ruleset, realtime mode (the default then): the node decides by itself "
+        "every control period on its own clock; the host only observes, judges and (with "
+        "--learning) sends the rewards; --cycles counts the node's periods",
+    )
+    p.add_argument(
         "--controller",
         default=None,
         help="host-side controller as for `animat run` (default: run's); not with --ruleset",
     )
     p.add_argument(
         "--mode",
-        default="lockstep",
+        default=None,
         choices=["lockstep", "realtime"],
-        help="node timing: lockstep (one period per command, fast) or realtime (0.1 s a cycle)",
+        help="node timing: lockstep (one period per command, fast; the default) or realtime "
+        "(0.1 s a cycle; the default with --autonomous)",
     )
     p.add_argument("--latency-ms", type=float, default=0.0, help="delay of every frame, each way")
     p.add_argument(
@@ -429,6 +507,8 @@ def add_hil_parser(sub: Any, add_common: Any) -> None:
 def cmd_hil(args: Any) -> int:
     """``animat hil``: one episode (or ``--bench``); prints a summary line and the files."""
     if args.bench:
+        if args.autonomous:
+            raise ConfigError("--bench times lockstep episodes; leave out --autonomous")
         if args.repeats < 1:
             raise ConfigError(f"--repeats takes a whole number >= 1, got {args.repeats}")
         print_bench(
@@ -440,12 +520,12 @@ def cmd_hil(args: Any) -> int:
             )
         )
         return 0
-    from sim2real import DeployError, PullError
+    from sim2real import DeployError, NodeError, PullError
 
     out = args.out or os.path.join("runs", f"{args.preset}-seed{args.seed}-hil")
     try:
         result = _run_cli(args, out)
-    except (DeployError, PullError) as exc:
+    except (DeployError, PullError, NodeError) as exc:
         raise ValueError(str(exc)) from None  # the node's reason, as one line (exit 2)
     return _summary(result)
 
@@ -468,6 +548,7 @@ def _run_cli(args: Any, out: str) -> Any:
         force=args.force,
         firmware=args.firmware,
         pull=args.pull,
+        autonomous=args.autonomous,
     )
 
 
@@ -491,6 +572,20 @@ def _summary(result: Any) -> int:
         f"({bus['host_dropped'] + bus['node_dropped']} dropped, {bus['retries']} retransmitted)"
     )
     print("; ".join(parts))
+    if hil.get("autonomous"):
+        a = m["autonomous"]
+        period = (
+            f", period median {a['period_median_s'] * 1000:.1f} ms (max "
+            f"{a['period_max_s'] * 1000:.1f} ms)"
+            if a["period_median_s"] is not None
+            else ""
+        )
+        print(
+            f"timing: the node's clock: {a['periods']} periods decided by the node, "
+            f"{a['decisions']} decisions ok, {a['observed']} observed by the host, "
+            f"{a['overruns']} missed (overruns), {a['late_judgements']} judged late{period}; "
+            f"rewards {a['rewards_taken']} taken, {a['late_rewards']} late"
+        )
     if "pulled" in result.files:
         print(f"pulled rule set {hil['pulled_crc']} from the node into {result.files['pulled']}")
     print(f"wrote {', '.join(sorted(result.files.values()))}")

@@ -23,6 +23,29 @@ controller is in.
   (a new ``Seq``), then publishes; a repeated ``Seq`` (a retransmission after a lost frame)
   only republishes the last observation, so lost frames never change the trajectory.
 
+**Autonomous onboard execution** (``AutonomousControl`` ``Enable=1``, realtime mode only):
+every control period, on the node's own clock, the onboard rule set decides from the node's
+latest publication (the observation it last sent), the node announces the decision (a
+``Decision`` frame whose ``Seq`` the node counts itself, 1, 2, ... from the switch on), applies
+its motor message for that period (the robot's own speed), steps the robot and publishes,
+with that ``Seq`` echoed in ``CycleStatus``. A decision whose status is not ``ok`` (no rule
+set, onboard off, ``busy`` while the controller is rebuilt, ``error``) is announced too, and
+the motors stay stopped that period. Each ``AutonomousControl`` is answered by
+``AutonomousResult``; in lockstep, where the host's commands are the node's clock, and in
+e-stop or a fault it is refused (``Reason`` ``lockstep``, ``stopped``; counted in
+``stats["refused"]``). Meanwhile the host only observes: ``MotorCmd`` is refused (counted in
+``stats["refused"]``, never applied) and ``Decide`` is answered with status ``autonomous``
+(counted there too); a ``Reward`` is taken only for the node's latest decision (its ``Seq``,
+status ``ok``), since the controller's payoff goes to the decision just made: one for an
+older ``Seq`` came too late and is counted in ``stats["late_rewards"]``. The node's own
+decisions feed the motor watchdog. ``Estop`` and every fault (robot, internal, bus) end
+autonomous execution at once: after ``ClearFaults`` the host switches it on again, as a stop
+never resumes by itself. The host's heartbeat is not needed
+(a robot that decides by itself goes on without a host; ``Estop`` stops it).
+``Heartbeat.Autonomous`` tells the host whether the node decides by itself. A control period
+that starts a whole period or more late (the loop was held up) counts the periods it missed
+in ``stats["overruns"]``, in either mode.
+
 **Safety**, as motor controllers do it:
 
 - watchdog: without a valid motor command for ``watchdog_s`` the motors stop (realtime: the
@@ -80,6 +103,8 @@ from robot.interface import Observation, RobotInterface
 from sim2real.onboard import Done, OnboardRuntime, RewardOutcome, RewardRefused, warm_up
 from sim2real.packing import MAX_BINARY_SIZE, BinaryTooLarge
 from sim2real.protocol import (
+    AUTONOMOUS_REASONS,
+    DECIDE_AUTONOMOUS,
     DECIDE_OK,
     ESTOP,
     FAULT,
@@ -129,6 +154,9 @@ STATS = (
     "decisions",
     "rewards",
     "internal_errors",
+    "autonomous_periods",
+    "late_rewards",
+    "overruns",
 )
 #: How long the loop waits for frames at most while the worker or a transfer is busy.
 BUSY_POLL_S = 0.005
@@ -332,6 +360,10 @@ class RobotNode:
         self._echo = 0
         self._last_step_seq: int | None = None
         self._last_reset_seq: int | None = None
+        # autonomous onboard execution (the node's own decisions, numbered by _auto_seq)
+        self._autonomous = False
+        self._auto_seq = 0
+        self._auto_decided: int | None = None  # the Seq of the latest ok decision, if any
 
     # -- public ------------------------------------------------------------------------------
 
@@ -441,6 +473,11 @@ class RobotNode:
         return self._runtime.enabled
 
     @property
+    def autonomous(self) -> bool:
+        """Whether the node decides by itself every control period (``AutonomousControl``)."""
+        return self._autonomous
+
+    @property
     def controller(self) -> Any:
         """The onboard controller built from the active rule set (None when none)."""
         return self._runtime.controller
@@ -514,6 +551,7 @@ class RobotNode:
             log.warning("node %d: bus error, motors stopped: %s", self.node_id, exc)
         self._bus_fault = True
         self._cmd = None
+        self._end_autonomous("bus error")
 
     # -- main loop ---------------------------------------------------------------------------
 
@@ -563,6 +601,9 @@ class RobotNode:
                 if next_hb < now:
                     next_hb = now + self.heartbeat_s
             if realtime and now >= next_tick:
+                late = now - next_tick
+                if late >= self.period_s:  # the loop was held up: whole periods were missed
+                    self.stats["overruns"] += int(late // self.period_s)
                 self._guarded("step", self._tick)
                 next_tick += self.period_s
                 if next_tick < now:
@@ -580,11 +621,42 @@ class RobotNode:
 
     def _tick(self) -> None:
         """A realtime control period: the latest command (or "stay") for one step."""
+        if self._autonomous:
+            self._autonomous_tick()
+            return
         if self._blocked() or self._cmd is None:
             motor, speed = 0, 0
         else:
             motor, speed = self._cmd[0], self._cmd[1]
         self._step(motor, speed, self._cmd[2] if self._cmd else self._echo)
+
+    def _autonomous_tick(self) -> None:
+        """An autonomous control period: the onboard rule set decides from the latest
+        publication, the decision is announced, applied for one step and published."""
+        seq = (self._auto_seq + 1) & 0xFF
+        self._auto_seq = seq
+        self.stats["autonomous_periods"] += 1
+        d = self._runtime.decide(seq, self._obs.messages)
+        ok = d.status == DECIDE_OK
+        if ok:
+            self.stats["decisions"] += 1
+        if ok and not self._blocked():
+            motor = d.motor
+            self._cmd = (motor, 0, seq)  # the node's own command feeds the watchdog
+            self._cmd_time = time.monotonic()
+            self._auto_decided = seq
+        else:  # no decision (or the decision faulted the node): the motors stay stopped
+            motor = 0
+            self._cmd = None
+            self._auto_decided = None
+        self._send(self.proto.encode("Decision", Seq=seq, Motor=motor, Status=d.status))
+        self._step(motor, 0, seq)
+
+    def _end_autonomous(self, why: str) -> None:
+        """Autonomous execution ends (e-stop, a fault): the host must switch it on again."""
+        if self._autonomous:
+            self._autonomous = False
+            log.warning("node %d: autonomous execution ended: %s", self.node_id, why)
 
     def _internal_error(self, what: str, exc: BaseException) -> None:
         """Latch the ``internal_error`` fault: motors stopped, told at once by a heartbeat."""
@@ -594,6 +666,7 @@ class RobotNode:
         first = not self._internal_fault
         self._internal_fault = True
         self._cmd = None
+        self._end_autonomous("internal error")
         if first:
             log.error(
                 "node %d: internal error in %s, motors stopped: %s", self.node_id, what, exc,
@@ -630,6 +703,7 @@ class RobotNode:
             Onboard=int(rt.enabled),
             Learning=int(rt.learning),
             HostAlive=int(now - self._host_seen <= HOST_ALIVE_S),
+            Autonomous=int(self._autonomous),
             GarbageCount=self.stats["garbage"] & 0xFFFF,
             Cycle=(obs.cycle if obs is not None else 0) & 0xFFFF,
         )
@@ -670,6 +744,7 @@ class RobotNode:
         was = self._estop
         self._estop = True
         self._cmd = None
+        self._end_autonomous("e-stop")
         if not was:
             log.warning("node %d: e-stop", self.node_id)
             self._heartbeat(now)
@@ -688,7 +763,7 @@ class RobotNode:
             self._garbage("MotorCmd.Speed: this robot has no speed control")
             return
         if self.mode == "realtime":
-            if self._blocked():
+            if self._blocked() or self._autonomous:  # autonomous: the node commands itself
                 self.stats["refused"] += 1
                 return
             self._cmd = (motor, speed, seq)
@@ -732,6 +807,9 @@ class RobotNode:
         self._publish(int(sig["Seq"]))
 
     def _on_Reward(self, sig, msg, now) -> None:  # noqa: N802
+        if self._autonomous and int(sig["Seq"]) != self._auto_decided:
+            self.stats["late_rewards"] += 1  # not the latest decision: it has decided since
+            return
         try:
             outcome = self._runtime.reward(
                 int(sig["Seq"]), int(sig["Module"]), int(sig["Count"]), float(sig["Payoff"])
@@ -747,8 +825,42 @@ class RobotNode:
     def _on_OnboardControl(self, sig, msg, now) -> None:  # noqa: N802
         self._runtime.control(bool(sig["Enable"]), bool(sig["Learning"]), int(sig["Seed"]))
 
+    def _on_AutonomousControl(self, sig, msg, now) -> None:  # noqa: N802
+        enable = bool(sig["Enable"])
+        reason = "ok"
+        if enable and self.mode != "realtime":
+            reason = "lockstep"
+        elif enable and self._blocked():
+            reason = "stopped"
+        if reason != "ok":
+            self.stats["refused"] += 1
+            log.warning("node %d: autonomous execution refused: %s", self.node_id, reason)
+        elif enable and not self._autonomous:
+            self._autonomous = True
+            self._auto_seq = 0
+            self._auto_decided = None
+            self._cmd = None  # the host's last command is not applied again
+            self._runtime.restart_numbering()
+            log.info("node %d: autonomous execution on", self.node_id)
+        elif not enable and self._autonomous:
+            self._autonomous = False
+            self._cmd = None  # motors stopped until the host's next command
+            log.info("node %d: autonomous execution off", self.node_id)
+        self._send(
+            self.proto.encode(
+                "AutonomousResult",
+                Autonomous=int(self._autonomous),
+                Reason=AUTONOMOUS_REASONS[reason],
+                Seq=self._auto_seq,
+            )
+        )
+
     def _on_Decide(self, sig, msg, now) -> None:  # noqa: N802
         seq = int(sig["Seq"])
+        if self._autonomous:  # deciding here would put a decision between the node's own
+            self.stats["refused"] += 1
+            self._send(self.proto.encode("Decision", Seq=seq, Motor=0, Status=DECIDE_AUTONOMOUS))
+            return
         d = self._runtime.decide(seq, self._obs.messages)
         if d.repeated:
             self.stats["duplicates"] += 1
@@ -878,6 +990,7 @@ class RobotNode:
         log.error("node %d: robot error, motors stopped: %s", self.node_id, exc)
         self._robot_fault = True
         self._cmd = None
+        self._end_autonomous("robot error")
 
     def _step(self, motor: int, speed: int, seq: int) -> None:
         t = time.monotonic()

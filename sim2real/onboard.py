@@ -397,6 +397,14 @@ class OnboardRuntime:
             except Exception as exc:
                 self._error("reset", exc)
 
+    def restart_numbering(self) -> None:
+        """A new numbering of the cycles begins (the node's own, when it starts deciding by
+        itself): the last decision, the pending ``Reward`` frames and the memory of the
+        rewarded ``Seq`` values are forgotten, so that no ``Seq`` of the old numbering is
+        taken for a retransmission of the new one. What the controller learned stays."""
+        self._forget()
+        self._rewarded.clear()
+
     def current_binary(self) -> bytes | None:
         """The rule set as the node holds it now, packed (:func:`sim2real.packing.pack_ruleset`,
         the binary a deploy sends, CRC included): what a pull (``PullBegin``) reads back.

@@ -7,7 +7,8 @@ decoded with cantools. Like ODrive's CANSimple, an 11-bit arbitration id is
 
 The codes both ends share come from the DBC's value tables, read once at import: node
 states (:data:`STATES`), fault codes (:data:`FAULTS`), decision statuses
-(:data:`DECISIONS`) and deploy reasons (:data:`REASONS`). The modalities of ``SensorMsgs``
+(:data:`DECISIONS`), deploy and pull reasons (:data:`REASONS`, :data:`PULL_REASONS`) and the
+answers to ``AutonomousControl`` (:data:`AUTONOMOUS_REASONS`). The modalities of ``SensorMsgs``
 (:data:`MODALITIES`) are ``contract.MODALITY_WIDTHS``, checked against the DBC's signals.
 Importing this module fails (``LookupError``, naming the value or signal) when the DBC
 lacks something the code needs.
@@ -108,12 +109,25 @@ DECISION_TEXT: dict[str, str] = {
     "onboard_off": "onboard execution is off",
     "error": "the onboard decision failed",
     "busy": "the node is building its controller; ask again",
+    "autonomous": "the node decides by itself (autonomous); Decide is refused meanwhile",
 }
 #: Decision statuses (``Decision.Status``): name -> code.
 DECISIONS = value_codes("Decision", "Status", DECISION_TEXT)
-DECIDE_OK, DECIDE_NO_RULESET, DECIDE_OFF, DECIDE_ERROR, DECIDE_BUSY = (
-    DECISIONS[n] for n in ("ok", "no_ruleset", "onboard_off", "error", "busy")
+DECIDE_OK, DECIDE_NO_RULESET, DECIDE_OFF, DECIDE_ERROR, DECIDE_BUSY, DECIDE_AUTONOMOUS = (
+    DECISIONS[n] for n in ("ok", "no_ruleset", "onboard_off", "error", "busy", "autonomous")
 )
+
+#: What each answer to ``AutonomousControl`` means (``AutonomousResult.Reason``).
+AUTONOMOUS_REASON_TEXT: dict[str, str] = {
+    "ok": "done",
+    "lockstep": "the node is in lockstep mode, where the host's commands are its clock: "
+    "autonomous decisions need the realtime mode",
+    "stopped": "the node is in e-stop or a fault (ClearFaults first, then ask again)",
+}
+#: ``AutonomousResult.Reason``: name -> code.
+AUTONOMOUS_REASONS = value_codes("AutonomousResult", "Reason", AUTONOMOUS_REASON_TEXT)
+#: ``AutonomousResult.Reason`` code -> name.
+AUTONOMOUS_REASON_NAMES = _names(AUTONOMOUS_REASONS)
 
 #: What each deploy reason means (``DeployResult.Reason``).
 REASON_TEXT: dict[str, str] = {

@@ -9,7 +9,11 @@ import pytest
 
 from contract import MODALITY_WIDTHS
 from sim2real.protocol import (
+    AUTONOMOUS_REASON_NAMES,
+    AUTONOMOUS_REASON_TEXT,
+    AUTONOMOUS_REASONS,
     DBC_PATH,
+    DECIDE_AUTONOMOUS,
     DECIDE_BUSY,
     DECIDE_ERROR,
     DECIDE_NO_RULESET,
@@ -116,6 +120,7 @@ CODE_TABLES = {
     ("Heartbeat", "FaultCode"): FAULTS,
     ("Decision", "Status"): DECISIONS,
     ("DeployResult", "Reason"): REASONS,
+    ("AutonomousResult", "Reason"): AUTONOMOUS_REASONS,
 }
 STATE_CONSTANTS = {"init": INIT, "ready": READY, "running": RUNNING, "fault": FAULT, "estop": ESTOP}
 #: Per value table: the named constants the protocol exports.
@@ -134,6 +139,7 @@ CODE_CONSTANTS = {
         "onboard_off": DECIDE_OFF,
         "error": DECIDE_ERROR,
         "busy": DECIDE_BUSY,
+        "autonomous": DECIDE_AUTONOMOUS,
     },
 }
 
@@ -176,6 +182,8 @@ def test_every_code_has_a_text_for_people():
     assert REASON_NAMES[0] == "ok"
     assert set(REASONS) == set(REASON_TEXT)
     assert set(DECISIONS) == set(DECISION_TEXT)
+    assert set(AUTONOMOUS_REASONS) == set(AUTONOMOUS_REASON_TEXT)
+    assert AUTONOMOUS_REASON_NAMES[0] == "ok"
 
 
 def test_a_code_the_dbc_lacks_fails_loudly():
@@ -212,7 +220,8 @@ def test_strict_decoding_names_the_problem(msg, why):
 def test_sender_filter():
     p = Protocol(1)
     hb = p.encode("Heartbeat", State=1, FaultCode=0, Counter=3, Lockstep=0, RulesetLoaded=0,
-                  Onboard=0, Learning=0, HostAlive=1, GarbageCount=0, Cycle=0)  # fmt: skip
+                  Onboard=0, Learning=0, HostAlive=1, Autonomous=0, GarbageCount=0,
+                  Cycle=0)  # fmt: skip
     assert p.decode(hb, sender="Robot")[0] == "Heartbeat"
     with pytest.raises(InvalidFrame, match="sent by the robot"):
         p.decode(hb, sender="Host")

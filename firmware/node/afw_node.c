@@ -108,19 +108,21 @@ static void reward(afw_node *n, uint8_t seq, uint8_t module, uint8_t count, doub
         p->seq = seq;
     }
     p->payoff[slot] = payoff;
+    if (!(p->given >> slot & 1u))
+        p->order[p->n_order++] = (uint8_t)slot;
     p->given = (uint16_t)(p->given | 1u << slot);
     for (k = 0; k <= AFW_MAX_MODULES; k++)
         have += (unsigned)(p->given >> k & 1u);
     if (have < count)
         return; /* PENDING */
     /* GIVEN: every pending cycle's parts go; the whole controller's payoff, else each
-     * module's (Architecture.reward with a float, or with a mapping) */
+     * module's in the order their frames came (Architecture.reward with a float, or with a
+     * mapping in that order: an XCS's GA draws from the stream, so the order counts) */
     if (p->given >> AFW_MAX_MODULES & 1u) {
         afw_reward(n->rt, p->payoff[AFW_MAX_MODULES]);
     } else {
-        for (k = 0; k < n_tables; k++)
-            if (p->given >> k & 1u)
-                afw_reward_module(n->rt, k, p->payoff[k]);
+        for (k = 0; k < p->n_order; k++)
+            afw_reward_module(n->rt, p->order[k], p->payoff[p->order[k]]);
     }
     memset(n->parts, 0, sizeof n->parts);
     n->rewarded[n->rewarded_at] = seq;
@@ -144,8 +146,81 @@ static uint8_t decide(afw_node *n, uint8_t *motor)
                                                                             : AFW_STATUS_ERROR;
 }
 
+static int decision_frame(const afw_node *n, uint8_t seq, uint8_t motor, uint8_t status,
+                          afw_frame *out)
+{
+    struct robot_decision_t d;
+    int size;
+    robot_decision_init(&d);
+    d.seq = seq;
+    d.motor = motor;
+    d.status = status;
+    size = robot_decision_pack(out->data, &d, sizeof out->data);
+    if (size < 0)
+        return -1;
+    out->len = (uint8_t)size;
+    out->id = frame_id(n, ROBOT_DECISION_FRAME_ID);
+    return 1;
+}
+
+int afw_node_tick(afw_node *n, afw_frame *decision, uint8_t *motor)
+{
+    uint8_t m, status;
+    *motor = 0u;
+    if (!n->autonomous)
+        return 0;
+    n->auto_seq = (uint8_t)(n->auto_seq + 1u);
+    n->autonomous_periods++;
+    status = decide(n, &m);
+    n->auto_decided = (uint8_t)(status == AFW_STATUS_OK);
+    if (status == AFW_STATUS_OK)
+        *motor = m;
+    else
+        m = 0u; /* no decision: the motors stay stopped this period */
+    return decision_frame(n, n->auto_seq, m, status, decision);
+}
+
+uint32_t afw_node_count(const afw_node *n, int which)
+{
+    switch (which) {
+    case 0: return n->rewards;
+    case 1: return n->garbage;
+    case 2: return n->late_rewards;
+    case 3: return n->autonomous_periods;
+    default: return 0u;
+    }
+}
+
 int afw_node_receive(afw_node *n, const afw_frame *in, afw_frame *reply)
 {
+    if (in->id == frame_id(n, ROBOT_AUTONOMOUS_CONTROL_FRAME_ID)) {
+        struct robot_autonomous_control_t c;
+        struct robot_autonomous_result_t r;
+        int size;
+        if (in->len != ROBOT_AUTONOMOUS_CONTROL_LENGTH ||
+            robot_autonomous_control_unpack(&c, in->data, in->len) != 0)
+            return -1;
+        if (c.enable && !n->autonomous) { /* OnboardRuntime.restart_numbering */
+            n->autonomous = 1;
+            n->auto_seq = 0;
+            n->auto_decided = 0;
+            memset(n->parts, 0, sizeof n->parts);
+            n->n_rewarded = 0;
+            n->rewarded_at = 0;
+        } else if (!c.enable) {
+            n->autonomous = 0;
+        }
+        robot_autonomous_result_init(&r);
+        r.autonomous = n->autonomous;
+        r.reason = ROBOT_AUTONOMOUS_RESULT_REASON_OK_CHOICE;
+        r.seq = n->auto_seq;
+        size = robot_autonomous_result_pack(reply->data, &r, sizeof reply->data);
+        if (size < 0)
+            return -1;
+        reply->len = (uint8_t)size;
+        reply->id = frame_id(n, ROBOT_AUTONOMOUS_RESULT_FRAME_ID);
+        return 1;
+    }
     if (in->id == frame_id(n, ROBOT_ONBOARD_CONTROL_FRAME_ID)) {
         struct robot_onboard_control_t c;
         if (in->len != ROBOT_ONBOARD_CONTROL_LENGTH ||
@@ -172,6 +247,10 @@ int afw_node_receive(afw_node *n, const afw_frame *in, afw_frame *reply)
         struct robot_reward_t w;
         if (in->len != ROBOT_REWARD_LENGTH || robot_reward_unpack(&w, in->data, in->len) != 0)
             return -1;
+        if (n->autonomous && (!n->auto_decided || w.seq != n->auto_seq)) {
+            n->late_rewards++; /* not the latest decision: the node has decided since */
+            return 0;
+        }
         reward(n, w.seq, w.module, w.count, robot_reward_payoff_decode(w.payoff));
         return 0;
     }
@@ -190,19 +269,13 @@ int afw_node_receive(afw_node *n, const afw_frame *in, afw_frame *reply)
     }
     if (in->id == frame_id(n, ROBOT_DECIDE_FRAME_ID)) {
         struct robot_decide_t d;
-        struct robot_decision_t out;
-        int size;
+        uint8_t motor, status;
         if (in->len != ROBOT_DECIDE_LENGTH || robot_decide_unpack(&d, in->data, in->len) != 0)
             return -1;
-        robot_decision_init(&out);
-        out.seq = d.seq;
-        out.status = decide(n, &out.motor);
-        size = robot_decision_pack(reply->data, &out, sizeof reply->data);
-        if (size < 0)
-            return -1;
-        reply->len = (uint8_t)size;
-        reply->id = frame_id(n, ROBOT_DECISION_FRAME_ID);
-        return 1;
+        if (n->autonomous) /* a decision here would come between the node's own */
+            return decision_frame(n, d.seq, 0u, AFW_STATUS_AUTONOMOUS, reply);
+        status = decide(n, &motor);
+        return decision_frame(n, d.seq, motor, status, reply);
     }
     return 0;
 }

@@ -14,9 +14,20 @@
  * are assembled into one cycle's payoff as sim2real.onboard.OnboardRuntime.reward does
  * (Count frames of one Seq, Module 255 for the whole controller, else the module's index;
  * a Seq among the last 8 rewarded is a retransmission) and given to the runtime, and Reset
- * ends the runtime's episode (afw_reset; a repeated Seq is ignored). Not covered yet: motor
- * commands and the watchdog, heartbeats, the robot's publication after Reset, the deploy
- * transfer (ISO-TP), the realtime clock. Frame ids are the DBC's for the node id given
+ * ends the runtime's episode (afw_reset; a repeated Seq is ignored).
+ *
+ * Autonomous execution (AutonomousControl, answered by AutonomousResult), as the Python node
+ * twin's (sim2real/node.py): the robot's firmware calls afw_node_tick every control period
+ * on its own clock; while autonomous is on, the rule set decides from the latest sensor
+ * messages, the node numbers the decision itself (Seq 1, 2, ... from the switch on, modulo
+ * 256), and the tick returns the Decision frame to send and the motor message to apply for
+ * the period ("stay" when the status is not ok). Meanwhile Decide is answered with status
+ * autonomous, and a Reward is taken only for the latest ok decision's Seq (an older one
+ * came too late: counted in late_rewards). The skeleton has no lockstep mode and no e-stop,
+ * so AutonomousControl is never refused here.
+ *
+ * Not covered yet: motor commands and the watchdog, heartbeats, the robot's publication
+ * after Reset, the deploy transfer (ISO-TP). Frame ids are the DBC's for the node id given
  * (node_id << 5 | command id).
  */
 #ifndef ANIMAT_FW_NODE_H
@@ -32,6 +43,7 @@
 #define AFW_STATUS_NO_RULESET 1u
 #define AFW_STATUS_ONBOARD_OFF 2u
 #define AFW_STATUS_ERROR 3u
+#define AFW_STATUS_AUTONOMOUS 5u
 
 /* Reward.Module of a payoff for the whole controller (sim2real.protocol.ALL_MODULES). */
 #define AFW_ALL_MODULES 255u
@@ -46,6 +58,8 @@ typedef struct afw_reward_parts {
     uint8_t used;
     uint8_t seq;
     uint16_t given; /* bit k: slot k has a frame */
+    uint8_t n_order; /* slots in the order their first frame came (OnboardRuntime's dict) */
+    uint8_t order[AFW_MAX_MODULES + 1];
     double payoff[AFW_MAX_MODULES + 1];
 } afw_reward_parts;
 
@@ -62,8 +76,13 @@ typedef struct afw_node {
     uint8_t rewarded_at;
     uint8_t rewarded[AFW_NODE_REWARDED];
     afw_reward_parts parts[AFW_NODE_PENDING];
+    uint8_t autonomous;   /* AutonomousControl.Enable: the node decides by itself */
+    uint8_t auto_seq;     /* the Seq of its last own decision (0: none since the switch on) */
+    uint8_t auto_decided; /* 1: auto_seq's decision was ok (a Reward for it is taken) */
     uint32_t garbage;     /* Reward frames refused (execution off, module out of range) */
     uint32_t rewards;     /* cycles rewarded */
+    uint32_t late_rewards; /* autonomous: Reward frames for an older Seq, dropped */
+    uint32_t autonomous_periods; /* autonomous: control periods decided */
     uint32_t seed;        /* OnboardControl.Seed */
     uint32_t values[AFW_N_MODALITIES]; /* the latest sensor messages, by modality code */
     uint32_t present;     /* bit c: modality c was read */
@@ -100,5 +119,13 @@ int afw_node_sensor_frame(const afw_node *n, uint32_t cycle, afw_frame *out);
  * interest, OnboardControl, Reward, Reset), -1 for a frame of this node that does not
  * unpack. */
 int afw_node_receive(afw_node *n, const afw_frame *in, afw_frame *reply);
+/* One control period on the node's own clock: while autonomous, the node's own Decision
+ * frame in `decision` and the motor message to apply for the period in `motor`, returning 1;
+ * 0 when autonomous execution is off (nothing to send; the motor is "stay"), -1 when the
+ * frame does not pack. */
+int afw_node_tick(afw_node *n, afw_frame *decision, uint8_t *motor);
+/* The node's counters: 0 rewards, 1 garbage, 2 late_rewards, 3 autonomous_periods (for
+ * bindings; 0 for any other). */
+uint32_t afw_node_count(const afw_node *n, int which);
 
 #endif /* ANIMAT_FW_NODE_H */
