@@ -1,7 +1,8 @@
 """The paper's loop: train in the nominal world, deploy, refine onboard in a changed world, pull.
 
 For each seed: train a rule set with :func:`animat.runner.run_episode` in the preset's
-nominal world (its own learner, its default length); deploy it to the node twin over a
+nominal world (its own learner, or the accuracy kind with ``--kind accuracy``; its default
+length); deploy it to the node twin over a
 virtual CAN bus in a changed world (default ``sensors.flip_prob=0.05``, ``robot.speed=0.15``)
 with onboard learning on for ``--cycles`` cycles (:func:`animat.hil.run_hil`); read the
 refined rule set back (``--pull``: ``PullBegin`` over ISO-TP, CRC checked). Then both the
@@ -9,8 +10,8 @@ deployed and the pulled rule set are evaluated frozen in the changed world
 (``run_episode(..., ruleset=..., frozen=True)``) on held-out evaluation seeds, and the table
 gives deployed vs pulled (mean over seeds, 95% t interval) and their paired difference.
 
-    python -m animat.bench_refine [--preset light-circle] [--seeds 5] [--cycles 2000]
-        [--eval-seeds 3] [--eval-cycles 1000] [--json FILE]
+    python -m animat.bench_refine [--preset light-circle] [--kind strength|accuracy]
+        [--seeds 5] [--cycles 2000] [--eval-seeds 3] [--eval-cycles 1000] [--json FILE]
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ CHANGED = ("sensors.flip_prob=0.05", "robot.speed=0.15")
 #: Held-out evaluation seeds start here (training uses the seeds 0.., refinement 1000..).
 EVAL_SEED_BASE = 100_000
 REFINE_SEED_BASE = 1000
+#: The learner kinds a rule set can be trained with (``lcs.kind``, and ``coordinator.kind``).
+KINDS = ("strength", "accuracy")
 
 # two-sided 95% Student t quantiles, df 1..30
 _T95 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
@@ -75,8 +78,17 @@ def refine_loop(
     overrides: Sequence[str] = CHANGED,
     firmware: bool = False,
     workdir: str | None = None,
+    kind: str = "strength",
+    learner_sets: Sequence[str] = (),
 ) -> dict[str, Any]:
-    """Run the loop for ``seeds`` seeds; returns the per-seed rows and the summary."""
+    """Run the loop for ``seeds`` seeds; returns the per-seed rows and the summary.
+
+    ``kind``: the learner kind of the rule set trained (every module's and the
+    coordinator's). ``learner_sets``: ``KEY=VALUE`` settings of the deployed rule set's
+    learners, for the refinement (e.g. ``beta=0.05``; :func:`with_learner_settings`)."""
+    if kind not in KINDS:
+        raise ValueError(f"kind: use one of {', '.join(KINDS)}, got {kind!r}")
+    settings = parse_learner_sets(learner_sets)
     from animat.hil import run_hil
     from animat.runner import run_episode
 
@@ -85,10 +97,11 @@ def refine_loop(
     held_out = [EVAL_SEED_BASE + k for k in range(eval_seeds)]
     with tempfile.TemporaryDirectory(prefix="animat-refine-", dir=workdir) as tmp:
         for s in range(seeds):
-            trained = run_episode(preset, cycles=train_cycles, seed=s, progress=False)
+            trained = run_episode(preset, cycles=train_cycles, seed=s, progress=False,
+                                  overrides=_kind_sets(kind))  # fmt: skip
             deployed = os.path.join(tmp, f"deployed-{s}.json")
             with open(deployed, "w", encoding="utf-8") as fh:
-                json.dump(trained.ruleset, fh)
+                json.dump(with_learner_settings(trained.ruleset, settings), fh)
             pulled = os.path.join(tmp, f"pulled-{s}.json")
             hil = run_hil(
                 preset, cycles=cycles, seed=REFINE_SEED_BASE + s, overrides=overrides,
@@ -122,17 +135,57 @@ def refine_loop(
         "eval_seeds": held_out,
         "eval_cycles": eval_cycles,
         "engine": "firmware" if firmware else "python",
+        "kind": kind,
+        "learner_sets": dict(settings),
         "rows": rows,
         "summary": summary,
         "wall_s": round(time.perf_counter() - t0, 1),
     }
 
 
+def parse_learner_sets(items: Sequence[str]) -> dict[str, Any]:
+    """``["KEY=VALUE", ...]`` as a mapping, each value read as JSON (``0.05``, ``false``)
+    or else kept as text; ``ValueError`` naming a malformed item."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        key = key.strip()
+        if not sep or not key or not text.strip():
+            raise ValueError(f"learner setting {item!r}: use KEY=VALUE, e.g. beta=0.05")
+        try:
+            out[key] = json.loads(text)
+        except json.JSONDecodeError:
+            out[key] = text.strip()
+    return out
+
+
+def with_learner_settings(ruleset: dict[str, Any], settings: dict[str, Any]) -> dict[str, Any]:
+    """A copy of ``ruleset`` whose learners have ``settings`` in their configs: each key
+    goes to every module whose config has it (the deployed learners' settings for the
+    refinement; frozen, they decide as before). ``ValueError`` when no module has a key."""
+    rs = json.loads(json.dumps(ruleset))
+    for key, value in settings.items():
+        mods = [m for m in rs["modules"].values() if key in m["config"]]
+        if not mods:
+            raise ValueError(
+                f"learner setting {key!r}: no module of this rule set has it (its kinds: "
+                f"{', '.join(sorted({m.get('kind', 'strength') for m in rs['modules'].values()}))})"
+            )
+        for m in mods:
+            m["config"][key] = value
+    return rs
+
+
+def _kind_sets(kind: str) -> list[str]:
+    """The training's overrides for a learner kind (none for the paper's strength LCS)."""
+    return [] if kind == "strength" else [f"lcs.kind={kind}", f"coordinator.kind={kind}"]
+
+
 def print_table(r: dict[str, Any], file: Any = None) -> None:
     """The per-seed rows and the summary, as text."""
     out = file or sys.stdout
     print(
-        f"{r['preset']}: trained nominal, refined onboard ({r['engine']}) for "
+        f"{r['preset']} ({r['kind']}): trained nominal, refined onboard ({r['engine']}) for "
         f"{r['refine_cycles']} cycles in {' '.join(r['changed_world'])}, evaluated frozen "
         f"there on {len(r['eval_seeds'])} held-out seeds x {r['eval_cycles']} cycles",
         file=out,
@@ -158,6 +211,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m animat.bench_refine", description=__doc__.split("\n")[0]
     )
     p.add_argument("--preset", default="light-circle")
+    p.add_argument(
+        "--kind", choices=KINDS, default="strength",
+        help="the learner kind trained, deployed and refined (default strength)",
+    )  # fmt: skip
     p.add_argument("--seeds", type=int, default=5, help="training seeds (default 5)")
     p.add_argument("--cycles", type=int, default=2000, help="onboard refinement cycles")
     p.add_argument("--train-cycles", type=int, default=None, help="default: the preset's")
@@ -168,16 +225,30 @@ def main(argv: Sequence[str] | None = None) -> int:
         help=f"the changed world (default: {' '.join(CHANGED)})",
     )  # fmt: skip
     p.add_argument("--firmware", action="store_true", help="refine in the C runtime")
+    p.add_argument(
+        "--learner-set", action="append", default=[], metavar="KEY=VALUE",
+        help="a setting of the deployed learners for the refinement, e.g. beta=0.05 "
+        "(repeatable; each goes to every module whose config has it)",
+    )  # fmt: skip
     p.add_argument("--json", default=None, metavar="FILE", help="write the results here")
     args = p.parse_args(argv)
     for name in ("seeds", "cycles", "eval_seeds", "eval_cycles"):
         if getattr(args, name) < 1:
             p.error(f"--{name.replace('_', '-')} takes a whole number >= 1")
-    r = refine_loop(
-        args.preset, args.seeds, args.cycles, train_cycles=args.train_cycles,
-        eval_seeds=args.eval_seeds, eval_cycles=args.eval_cycles,
-        overrides=tuple(args.set) if args.set else CHANGED, firmware=args.firmware,
-    )  # fmt: skip
+    try:
+        parse_learner_sets(args.learner_set)
+    except ValueError as exc:
+        p.error(str(exc))
+    try:
+        r = refine_loop(
+            args.preset, args.seeds, args.cycles, train_cycles=args.train_cycles,
+            eval_seeds=args.eval_seeds, eval_cycles=args.eval_cycles,
+            overrides=tuple(args.set) if args.set else CHANGED, firmware=args.firmware,
+            kind=args.kind, learner_sets=args.learner_set,
+        )  # fmt: skip
+    except ValueError as exc:  # a setting no learner has, or one its config refuses
+        print(f"{p.prog}: error: {exc}", file=sys.stderr)
+        return 2
     print_table(r)
     if args.json:
         from animat.files import write_json

@@ -291,6 +291,49 @@ def test_the_refinement_script_runs_and_writes_its_json(tmp_path, capsys):
     assert "difference" in capsys.readouterr().out
 
 
+def test_the_refinement_loop_refines_an_accuracy_rule_set(tmp_path, capsys):
+    """--kind accuracy: an XCS rule set is trained, learns onboard and is pulled back."""
+    from animat import bench_refine
+
+    r = bench_refine.refine_loop(
+        seeds=1, cycles=60, train_cycles=150, eval_seeds=1, eval_cycles=30, kind="accuracy",
+        workdir=str(tmp_path),
+    )  # fmt: skip
+    assert r["kind"] == "accuracy" and len(r["rows"]) == 1
+    assert r["rows"][0]["pulled_crc"] != 0
+    with pytest.raises(ValueError, match="kind"):
+        bench_refine.refine_loop(seeds=1, kind="xcs")
+    with pytest.raises(SystemExit):
+        bench_refine.main(["--kind", "xcs"])
+    assert "invalid choice" in capsys.readouterr().err
+
+
+def test_the_refinement_loop_sets_the_deployed_learners(capsys):
+    """--learner-set KEY=VALUE goes into every deployed module whose config has the key;
+    one no module has, a malformed one, or a value the config refuses is one line, exit 2."""
+    from animat import bench_refine
+
+    rs = {"modules": {"a": {"kind": "accuracy", "config": {"beta": 0.2, "mu": 0.04}},
+                      "b": {"config": {"bid_tax": 0.01}}}}  # fmt: skip
+    out = bench_refine.with_learner_settings(rs, bench_refine.parse_learner_sets(["beta=0.05"]))
+    assert out["modules"]["a"]["config"] == {"beta": 0.05, "mu": 0.04}
+    assert rs["modules"]["a"]["config"]["beta"] == 0.2  # a copy
+    with pytest.raises(ValueError, match="'gamma'.*no module"):
+        bench_refine.with_learner_settings(rs, {"gamma": 0.5})
+    assert bench_refine.parse_learner_sets(["do_ga_subsumption=false"]) == {
+        "do_ga_subsumption": False}  # fmt: skip
+    with pytest.raises(SystemExit) as e:
+        bench_refine.main(["--learner-set", "beta"])
+    assert e.value.code == 2 and "KEY=VALUE" in capsys.readouterr().err
+    args = ["--seeds", "1", "--cycles", "20", "--train-cycles", "50", "--eval-seeds", "1",
+            "--eval-cycles", "20", "--learner-set"]  # fmt: skip
+    assert bench_refine.main([*args, "bid_tax=0.02"]) == 0  # the strength LCS has it
+    capsys.readouterr()
+    assert bench_refine.main([*args, "beta=0.05"]) == 2  # ... not an XCS's beta
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "'beta'" in err
+
+
 def test_one_transfer_at_a_time_and_a_stalled_pull_times_out(node_host):
     """A host that never sends flow control: meanwhile a second pull and a deploy are refused
     ``busy``; the node ends the stalled pull with ``PullResult`` ``transfer_timeout``."""
