@@ -27,7 +27,6 @@ from controllers import Decision
 from robot.interface import Observation, RobotInterface
 from sim2real.can_robot import BUILD_WAIT_S, CanRobot, CanTimeoutError, NodeError, OnboardController
 from sim2real.protocol import (
-    ALL_MODULES,
     AUTONOMOUS_REASON_NAMES,
     AUTONOMOUS_REASON_TEXT,
     DECIDE_BUSY,
@@ -194,21 +193,7 @@ class NodeDecides(OnboardController):
         node takes it only while that is its latest decision)."""
         if not self._learning or self.seq is None:
             return
-        if isinstance(payoff, Mapping):
-            names = self.module_names
-            unknown = [m for m in payoff if m not in names]
-            if unknown:
-                raise ValueError(f"payoff for unknown module(s) {unknown}; has {names}")
-            parts = {names.index(m): float(p) for m, p in payoff.items()}
-        else:
-            parts = {ALL_MODULES: float(payoff)}
-        robot = self._robot()
-        for module, p in parts.items():
-            robot._send(
-                robot.proto.encode(
-                    "Reward", Seq=self.seq, Module=module, Count=len(parts), Payoff=p
-                )
-            )
+        self._robot().send_reward(self._by_index(payoff), seq=self.seq)
         self.counts["rewards_sent"] += 1
 
     # -- switching ---------------------------------------------------------------------------

@@ -210,9 +210,10 @@ class CanRobot(RobotInterface):
             raise NodeError(f"node {self.node_id} cannot decide: {why}")
         return int(sig["Motor"])
 
-    def send_reward(self, payoff: float | Mapping[int, float]) -> None:
-        """The trainer's payoff for the cycle just stepped: one float, or {module index: p}."""
-        seq = self._seq
+    def send_reward(self, payoff: float | Mapping[int, float], seq: int | None = None) -> None:
+        """The trainer's payoff for the cycle just stepped (or for the node's cycle ``seq``):
+        one float, or {module index: p}."""
+        seq = self._seq if seq is None else seq
         parts = {ALL_MODULES: payoff} if not isinstance(payoff, Mapping) else dict(payoff)
         for module, p in parts.items():
             self._send(
@@ -414,13 +415,16 @@ class OnboardController(Controller):
         return Decision(self._robot().decide())
 
     def reward(self, payoff: float | Mapping[str, float]) -> None:
-        if not self._learning:
-            return
-        if isinstance(payoff, Mapping):
-            names = self.module_names
-            unknown = [m for m in payoff if m not in names]
-            if unknown:
-                raise ValueError(f"payoff for unknown module(s) {unknown}; has {names}")
-            self._robot().send_reward({names.index(m): p for m, p in payoff.items()})
-        else:
-            self._robot().send_reward(float(payoff))
+        if self._learning:
+            self._robot().send_reward(self._by_index(payoff))
+
+    def _by_index(self, payoff: float | Mapping[str, float]) -> float | dict[int, float]:
+        """A payoff as ``Reward`` frames carry it: one float, or {module index: payoff}
+        (``ValueError`` naming a module the rule set does not have)."""
+        if not isinstance(payoff, Mapping):
+            return float(payoff)
+        names = self.module_names
+        unknown = [m for m in payoff if m not in names]
+        if unknown:
+            raise ValueError(f"payoff for unknown module(s) {unknown}; has {names}")
+        return {names.index(m): float(p) for m, p in payoff.items()}

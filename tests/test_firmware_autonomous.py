@@ -75,6 +75,17 @@ class CNode:
         return PROTO.decode(msg, sender="Robot")
 
 
+def learning_pair(blob: bytes, seed: int) -> tuple[CNode, OnboardRuntime]:
+    """The C node and the Python node's engine on one rule set, onboard and learning."""
+    rs = unpack_ruleset(blob)
+    c = CNode(blob)
+    py = OnboardRuntime()
+    py.install(rs, py.build(rs), crc=0)
+    c.send("OnboardControl", Enable=1, Learning=1, Seed=seed)
+    py.control(True, True, seed)
+    return c, py
+
+
 def test_the_c_node_decides_by_itself_every_tick_as_python():
     """Frozen: nothing before AutonomousControl; then one Decision per tick, numbered by
     the node, with the Python reference's motors; Decide refused meanwhile; off again,
@@ -125,13 +136,8 @@ def test_the_c_node_learns_by_itself_from_rewards_for_its_latest_decision():
     dropped, on both sides; the motors stay the Python engine's all along (they would part
     if one side learned from a payoff the other did not), and so do the counts."""
     blob = learnable("hierarchical-strength")
-    rs = unpack_ruleset(blob)
-    names = list(rs["modules"])
-    c = CNode(blob)
-    py = OnboardRuntime()
-    py.install(rs, py.build(rs), crc=0)
-    c.send("OnboardControl", Enable=1, Learning=1, Seed=77)
-    py.control(True, True, 77)
+    names = list(unpack_ruleset(blob)["modules"])
+    c, py = learning_pair(blob, 77)
     c.send("AutonomousControl", Enable=1)
     py.restart_numbering()  # what the Python node does at the switch on
     rng = np.random.default_rng(3)
@@ -171,13 +177,8 @@ def test_the_c_node_gives_module_payoffs_in_the_order_their_frames_came():
     Python engine on every decision (in table order they part at decision 1,706, when two
     modules' payoffs both start a new block of uniforms)."""
     blob = trained("switch-accuracy")
-    rs = unpack_ruleset(blob)
-    n = len(rs["modules"])
-    c = CNode(blob)
-    py = OnboardRuntime()
-    py.install(rs, py.build(rs), crc=0)
-    c.send("OnboardControl", Enable=1, Learning=1, Seed=9)
-    py.control(True, True, 9)
+    n = len(unpack_ruleset(blob)["modules"])
+    c, py = learning_pair(blob, 9)
     rng = np.random.default_rng(8)
     for k, m in enumerate(random_stream(np.random.default_rng(7), 3000)):
         seq = k & 0xFF
