@@ -7,9 +7,10 @@ controller, and :func:`controllers.architectures.nearest_direction_exact` for su
 Given the same rule-set binary, seed and message stream, :func:`onboard_controller`'s
 decisions and the firmware's are the same, bit for bit.
 
-Both run rule sets frozen (learning off) or learning onboard. A strength module whose
-internal messages are on (``message_list_size`` > 1 with ``internal_messages`` and equal
-condition and action widths) is refused: the firmware has no message list. Learning
+Both run rule sets frozen (learning off) or learning onboard, a strength module's message
+list included (internal messages on: ``message_list_size`` > 1 with ``internal_messages``
+and equal condition and action widths; the firmware's ``AFW_MAX_MESSAGES``, 8 by default,
+bounds ``message_list_size`` at load). Learning
 (:func:`check_onboard_learning`) is built for both learner kinds, the strength LCS and the
 accuracy kind (XCS), in any mix, their GAs included (the host build's ``-DAFW_GA``; a
 firmware built without it refuses a strength learner with ``ga_replace`` > 0 and an XCS
@@ -54,21 +55,13 @@ class LineError(ValueError):
 
 
 def check_onboard(ruleset: Mapping[str, Any]) -> None:
-    """Raise :class:`UnsupportedOnboard` for what the firmware cannot run."""
-    for name, mod in ruleset["modules"].items():
-        if mod.get("kind", DEFAULT_KIND) != "strength":
-            continue
-        cfg = mod["config"]
-        if (
-            cfg.get("internal_messages", True)
-            and cfg.get("message_list_size", 1) > 1
-            and cfg.get("condition_bits") == cfg.get("action_bits")
-        ):
-            raise UnsupportedOnboard(
-                f"module {name!r} uses internal messages (message_list_size "
-                f"{cfg['message_list_size']}); the onboard runtime has no message list yet "
-                "(train with --set lcs.message_list_size=1)"
-            )
+    """Raise :class:`UnsupportedOnboard` for what the firmware cannot run.
+
+    Every valid rule set of the five architectures runs onboard, the strength kind's
+    message list included (internal messages, ``message_list_size`` > 1); what a build's
+    compile-time sizes cannot hold (``AFW_MAX_CLASSIFIERS``, ``AFW_MAX_MESSAGES``, ...) is
+    that firmware's own refusal (``unsupported_architecture`` at load)."""
+    del ruleset  # nothing valid is refused by the default build (the loader checks validity)
 
 
 #: An accuracy learner's ``theta_ga`` from which its GA never runs onboard: the GA is due
@@ -297,6 +290,11 @@ def load_library(path: str | None = None):
         lib.afw_rules.restype = ctypes.c_long
         lib.afw_ga_runs.argtypes = [vp, ctypes.c_uint]
         lib.afw_ga_runs.restype = ctypes.c_long
+        if hasattr(lib, "afw_messages"):  # the strength kind's message list
+            lib.afw_messages.argtypes = [vp, ctypes.c_uint, ctypes.POINTER(ctypes.c_uint64),
+                                         ctypes.POINTER(ctypes.c_int32),
+                                         ctypes.c_uint32]  # fmt: skip
+            lib.afw_messages.restype = ctypes.c_long
         if hasattr(lib, "afw_accuracy_table"):  # the accuracy kind's learned tables
             u64p = ctypes.POINTER(ctypes.c_uint64)
             lib.afw_accuracy_table.argtypes = [vp, ctypes.c_uint, ctypes.POINTER(ctypes.c_double),
@@ -342,7 +340,12 @@ class FirmwareController(Controller):
         if code != 0:
             reason = lib.afw_reason_name(code).decode()
             err = UnsupportedOnboard if reason == "unsupported_architecture" else ValueError
-            raise err(f"the firmware refuses the rule set: {reason} (detail {detail.value})")
+            why = ""
+            if hasattr(lib, "afw_load_error"):  # the check that failed
+                lib.afw_load_error.restype = ctypes.c_char_p
+                lib.afw_load_error.argtypes = [ctypes.c_void_p]
+                why = ": " + (lib.afw_load_error(self._rt) or b"").decode()
+            raise err(f"the firmware refuses the rule set: {reason} (detail {detail.value}){why}")
         lib.afw_seed(self._rt, int(seed))
         self._ruleset = ruleset
         buf = ctypes.create_string_buffer(17)
@@ -411,6 +414,18 @@ class FirmwareController(Controller):
         if got < 0:
             raise ValueError(f"module {name!r} is not of the strength kind")
         return buf.raw[:got]
+
+    def messages(self, name: str) -> list[tuple[int, int]]:
+        """A strength learner's pending internal messages, ``[(message, poster), ...]`` by
+        rank (``ClassifierSystem.to_dict()["state"]["pending"]``: poster -2 = replaced
+        since): what its next step's list holds after the detector message."""
+        k = self._names.index(name)
+        n = 64
+        msgs, posters = (ctypes.c_uint64 * n)(), (ctypes.c_int32 * n)()
+        got = self._lib.afw_messages(self._rt, k, msgs, posters, n)
+        if got < 0:
+            raise ValueError(f"module {name!r} is not of the strength kind")
+        return [(int(msgs[i]), int(posters[i])) for i in range(min(got, n))]
 
     def accuracy_table(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """An accuracy learner's classifiers as the runtime holds them now, in population

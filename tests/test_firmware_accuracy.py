@@ -223,6 +223,36 @@ def test_every_accuracy_architecture_learns_as_python_bit_for_bit(system):
     assert learned.shape != deployed.shape or not np.array_equal(learned, deployed)  # learned
 
 
+@pytest.mark.parametrize("system", ACCURACY)
+def test_recorded_episodes_learn_accuracy_as_python(system, tmp_path):
+    """The messages and rewards an episode of that architecture actually produced
+    (episode.csv's msg_ and reward columns), with accuracy learners: the rewards once for
+    the whole controller and once per module, compared after every decision and payoff."""
+    import csv
+
+    from test_firmware import SYSTEMS
+
+    from animat.runner import run_episode
+    from contract import MODALITY_WIDTHS
+
+    blob = trained(system)
+    preset, sets = SYSTEMS[system]
+    run_episode(preset, cycles=800, seed=13, overrides=sets, out_dir=str(tmp_path),
+                progress=False)  # fmt: skip
+    with open(tmp_path / "episode.csv") as f:
+        rows = list(csv.DictReader(f))
+    widths = set(MODALITY_WIDTHS)
+    stream = [{k[4:]: int(v, 2) for k, v in r.items() if k.startswith("msg_") and k[4:] in widths}
+              for r in rows]  # fmt: skip
+    rewards = [float(r["reward"]) for r in rows]
+    assert len(stream) == 800 and any(rewards)
+    for per_module in (False, True):
+        ls = XLockstep(blob, 5)
+        for m, r in zip(stream, rewards, strict=True):
+            ls.step(m, {nm: r for nm in ls.names} if per_module else r)
+        assert sum(ga for _, ga in ls.events().values()) > 0  # the GAs ran, and agreed
+
+
 XVARIANTS = [
     {"selection": "roulette", "crossover": "two_point"},
     {"gamma": 0.71, "p_explr": 0.3},  # multi-step: [A]-1 paid r + gamma max PA, resets

@@ -648,9 +648,12 @@ def test_node_skeleton_learns_from_reward_frames_as_the_python_node():
 ARM = shutil.which("arm-none-eabi-gcc")
 QEMU = shutil.which("qemu-system-arm")
 #: The learning build sized to three-switch's rule set (960 classifiers, 4 bytes of rule
-#: each) with no accuracy scratch and no XCS learning (a strength-only firmware).
+#: each) with no accuracy scratch, no XCS learning (a strength-only firmware) and no
+#: message list (trained with message_list_size 1; tests/test_firmware_messages.py sizes
+#: one with lists).
 M4_LEARN = ["-DAFW_MAX_CLASSIFIERS=300", "-DAFW_LEARNING=1", "-DAFW_LEARN_CLASSIFIERS=960",
-            "-DAFW_LEARN_RULE_BYTES=3840", "-DAFW_MAX_PA_SLOTS=1", "-DAFW_LEARN_XCS=0"]  # fmt: skip
+            "-DAFW_LEARN_RULE_BYTES=3840", "-DAFW_MAX_PA_SLOTS=1", "-DAFW_LEARN_XCS=0",
+            "-DAFW_MAX_MESSAGES=1"]  # fmt: skip
 #: ... with the GA sized to its ga_replace of 10 (10 parents of at most 12 genes).
 M4_GA = ["-DAFW_GA=1", "-DAFW_GA_MAX_PARENTS=10", "-DAFW_GA_SCRATCH=144"]
 

@@ -11,7 +11,7 @@ import pytest
 from controllers import ClassifierSystem, LCSConfig, XCSClassifierSystem, XCSConfig
 from controllers.architectures import nearest_direction, nearest_direction_exact
 from controllers.onboard_random import OnboardRandom
-from sim2real.firmware import UnsupportedOnboard, onboard_controller
+from sim2real.firmware import onboard_controller
 from sim2real.packing import (
     HEADER_SIZE,
     NO_ARCH,
@@ -128,11 +128,19 @@ def test_a_block_that_disagrees_with_the_rule_set_is_refused():
     assert at > HEADER_SIZE
 
 
-def test_internal_messages_are_refused_onboard():
+def test_internal_messages_run_onboard():
+    """The message list is built onboard (tests/test_firmware_messages.py): a strength
+    module with internal messages is no longer refused, and it posts them."""
     from controllers import ModuleSpec, build
 
     specs = [ModuleSpec("lcs", (("light", 4),), "light")]
-    rs = build("monolithic", specs, LCSConfig(population_size=20, message_list_size=4),
+    rs = build("monolithic", specs, LCSConfig(population_size=20, message_list_size=4,
+                                              p_internal=0.8, p_wildcard=0.9),
                np.random.default_rng(0)).to_dict()  # fmt: skip
-    with pytest.raises(UnsupportedOnboard, match="message list"):
-        onboard_controller(rs)
+    ctrl = onboard_controller(rs, learning=True)
+    posted = 0
+    for k in range(60):
+        ctrl.decide({"light": k % 16})
+        ctrl.reward(1.0)
+        posted += ctrl.learners["lcs"].to_dict()["state"]["pending"] != []
+    assert posted > 0

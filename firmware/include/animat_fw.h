@@ -32,6 +32,9 @@
  *   AFW_MAX_PA_SLOTS     sets that apart (an accuracy table whose classifiers or actions
  *                        in use both exceed it is refused, unsupported_architecture).
  *   AFW_JSON_MAX_DEPTH   deepest nesting of objects/arrays the metadata may have (32).
+ *   AFW_MAX_MESSAGES     the strength kind's longest message list (message_list_size of a
+ *                        module with internal messages; default 8, 1..32): a longer one is
+ *                        refused with AFW_UNSUPPORTED_ARCHITECTURE.
  * An image beyond AFW_MAX_CLASSIFIERS is refused with AFW_UNSUPPORTED_ARCHITECTURE (after
  * every check of the image passed); one of more than AFW_MAX_MODULES tables or
  * AFW_MAX_LAYOUT layout modules with AFW_BAD_LAYOUT (tinbergen: leaves + centers <= 9,
@@ -62,6 +65,18 @@ extern "C" {
 /* the accuracy kind's prediction-array slots (distinct actions of a match set); a
  * strength-only firmware can set 1 to save 20 bytes per classifier of RAM */
 #define AFW_MAX_PA_SLOTS AFW_MAX_CLASSIFIERS
+#endif
+#ifndef AFW_MAX_MESSAGES
+/* the strength kind's message list (ClassifierSystem: the detector message and the
+ * internal messages posted on the previous cycle): the largest message_list_size of a
+ * module whose internal messages are on (1..32; a larger one is refused at load,
+ * unsupported_architecture); each of the AFW_MAX_MODULES modules keeps
+ * AFW_MAX_MESSAGES - 1 pending messages, 8 bytes each (and 4 more for their posters with
+ * AFW_LEARNING); 1 builds a firmware without message lists (no RAM for them) */
+#define AFW_MAX_MESSAGES 8
+#endif
+#if AFW_MAX_MESSAGES < 1 || AFW_MAX_MESSAGES > 32
+#error "AFW_MAX_MESSAGES must lie in 1..32"
 #endif
 #ifndef AFW_JSON_MAX_DEPTH
 #define AFW_JSON_MAX_DEPTH 32 /* nesting of the metadata's objects and arrays */
@@ -263,6 +278,11 @@ typedef struct afw_module {
     /* strength parameters */
     uint8_t payment_action_set; /* payment == "action_set" */
     uint8_t roulette;           /* effector_choice == "roulette" */
+    /* the message list: slots = message_list_size - 1 with internal messages on (else 0);
+     * n_pend internal messages posted on the last step (pend_msg), read after the next
+     * detector message */
+    uint8_t slots;
+    uint8_t n_pend;
     double bid_coefficient;
     double bid_specificity;
     double bid_noise;
@@ -275,6 +295,10 @@ typedef struct afw_module {
     uint32_t block_end;  /* uniforms in the block (0: empty) */
     /* the last step */
     double weight;       /* Learner.weight() after its last step */
+#if AFW_MAX_MESSAGES > 1
+    /* the internal messages posted on the last step, by rank (ClassifierSystem._pend_msgs) */
+    uint64_t pend_msg[AFW_MAX_MESSAGES - 1];
+#endif
     /* where the rules are read: the image's table (frozen build, or a rule set beyond the
      * learning RAM) or their copy in RAM; `stride` bytes per classifier */
     const uint8_t *rules;
@@ -288,6 +312,10 @@ typedef struct afw_module {
     uint8_t *ram_rules;  /* records without their strength, stride bytes each */
     double *strength;    /* ClassifierSystem.strength */
     uint8_t *flags;      /* bit 0: in the last action set (ClassifierSystem._last_as) */
+#if AFW_MAX_MESSAGES > 1
+    /* the pending messages' posters (ClassifierSystem._pend_posters; -2: replaced since) */
+    int32_t pend_poster[AFW_MAX_MESSAGES - 1];
+#endif
     uint32_t n_prev;     /* size of the last action set */
     uint32_t n_covered;  /* covering events since afw_seed (diagnostics) */
     /* the GA's parameters and clock (LCSConfig; ClassifierSystem._ga_clock, n_ga) */
@@ -358,7 +386,9 @@ typedef struct afw_runtime {
     double ga_off[AFW_GA_MAX_PARENTS];      /* offspring strengths */
     uint8_t ga_cross[AFW_GA_MAX_PARENTS];   /* per pair: crossed */
     uint32_t ga_point[AFW_GA_MAX_PARENTS];  /* per pair: the crossing point */
-    uint8_t ga_neg[8 * AFW_GA_MAX_PARENTS]; /* negation flags, parents x conditions */
+    /* per parent and condition: bit 0 negated, bit 1 reads internal messages ('@') */
+    uint8_t ga_neg[8 * AFW_GA_MAX_PARENTS];
+    uint8_t ga_tag[AFW_GA_MAX_PARENTS];     /* per parent: an internal classifier ('=>') */
     uint8_t ga_sym[AFW_GA_SCRATCH];         /* symbols 0, 1, 2 (*), parents x genes */
 #endif
 } afw_runtime;
@@ -403,6 +433,9 @@ size_t afw_runtime_size(void);
  * On failure rt->error names the check and the runtime holds no rule set (afw_decide
  * refuses). */
 int afw_load(afw_runtime *rt, const uint8_t *image, uint32_t len, uint32_t *detail);
+/* After a failed afw_load: the check that failed (rt->error, static text; "" after a
+ * successful one). */
+const char *afw_load_error(const afw_runtime *rt);
 
 /* Seed the shared generator (splitmix64 state = seed) and reset the per-episode state:
  * every accuracy module's block of uniforms is emptied, the last steps forgotten (as a
@@ -476,6 +509,15 @@ long afw_strengths(const afw_runtime *rt, unsigned t, double *out, uint32_t n);
  * records only), or -1 as afw_strengths. */
 long afw_rules(const afw_runtime *rt, unsigned t, uint8_t *out, uint32_t n);
 
+/* Table t's message list as the next step reads it (strength kind): the internal
+ * messages its internal classifiers posted on the last step (ClassifierSystem._pend_msgs,
+ * by rank; the detector message comes first in the list, these after it) into msgs[0..n),
+ * and their posters (_pend_posters: the classifier's index, -2 when the GA replaced it
+ * since; -2 for every one in a build without AFW_LEARNING) into posters (may be NULL).
+ * Returns how many are pending (may exceed n; 0 after afw_reset or afw_seed), -1 as
+ * afw_strengths. */
+long afw_messages(const afw_runtime *rt, unsigned t, uint64_t *msgs, int32_t *posters,
+                  uint32_t n);
 /* Covering events and GA invocations of table t since afw_seed (0 without learning, or
  * without the GA, in this build); -1 out of range. */
 long afw_covered(const afw_runtime *rt, unsigned t);

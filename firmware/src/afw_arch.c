@@ -45,6 +45,7 @@ void afw_seed(afw_runtime *rt, uint64_t seed)
         rt->modules[k].block_cur = 0;
         rt->modules[k].block_end = 0;
         rt->modules[k].weight = 0.0;
+        rt->modules[k].n_pend = 0; /* an empty message list */
     }
     for (k = 0; k < AFW_MAX_LAYOUT; k++)
         rt->last_motor[k] = AFW_NO_PROPOSAL;

@@ -199,6 +199,7 @@ typedef struct {
     uint32_t population_size;
     uint8_t pass_through;  /* strength: '*' allowed in actions */
     uint8_t internal_on;   /* strength: internal messages enabled */
+    double list_size;      /* strength: message_list_size */
 } table_extra;
 
 /* The runtime block's size (packing._block_size): it lies between the tables and the
@@ -291,10 +292,16 @@ static int block_params(afw_runtime *rt, const uint8_t *b, uint32_t B, uint32_t 
             ex[t].pass_through = (uint8_t)(v[S_PASS] != 0.0 && v[S_AB] == v[S_CB]);
             ex[t].internal_on =
                 (uint8_t)(v[S_INTERNAL] != 0.0 && v[S_AB] == v[S_CB] && v[S_MLS] > 1.0);
+            ex[t].list_size = v[S_MLS];
             ex[t].population_size = (uint32_t)v[S_POP];
             m->n_actions = 0; /* unused by the strength kind */
+            /* the message list's internal slots (message_list_size - 1 detector message) */
+            m->slots = (uint8_t)(ex[t].internal_on && v[S_MLS] <= (double)AFW_MAX_MESSAGES
+                                     ? (uint32_t)v[S_MLS] - 1u
+                                     : 0u);
         } else {
             ex[t].population_size = (uint32_t)v[A_POP];
+            m->slots = 0; /* no message list */
             if (v[A_NACT] > 4096.0)
                 FAIL(AFW_BAD_LAYOUT, "parameter record: n_actions out of range");
             m->n_actions = (uint32_t)v[A_NACT];
@@ -794,9 +801,10 @@ int afw_load(afw_runtime *rt, const uint8_t *img, uint32_t len, uint32_t *detail
         FAIL(AFW_UNSUPPORTED_ARCHITECTURE, "the learners form no architecture");
     for (t = 0; t < n_mod; t++) {
         const afw_module *m = &rt->modules[t];
-        if (m->kind == 0 && ex[t].internal_on)
+        if (m->kind == 0 && ex[t].internal_on && ex[t].list_size > (double)AFW_MAX_MESSAGES)
             FAIL(AFW_UNSUPPORTED_ARCHITECTURE,
-                 "a strength module with internal messages (no message list onboard)");
+                 "a strength module's message list exceeds AFW_MAX_MESSAGES (build with a "
+                 "larger -DAFW_MAX_MESSAGES)");
         if (m->population > AFW_MAX_CLASSIFIERS)
             FAIL(AFW_UNSUPPORTED_ARCHITECTURE, "a table exceeds AFW_MAX_CLASSIFIERS");
         if (m->kind == AFW_KIND_ACCURACY && m->population > AFW_MAX_PA_SLOTS &&
@@ -919,6 +927,8 @@ too_large:
     (void)rt;
 #endif
 }
+
+const char *afw_load_error(const afw_runtime *rt) { return rt->error ? rt->error : ""; }
 
 int afw_architecture(const afw_runtime *rt) { return rt->loaded ? (int)rt->arch : -1; }
 

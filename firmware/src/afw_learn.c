@@ -107,14 +107,16 @@ int afw_reward(afw_runtime *rt, double payoff)
 
 void afw_reset(afw_runtime *rt)
 {
-#if AFW_LEARNING
     unsigned t;
+#if AFW_LEARNING
     uint32_t i;
 #endif
     if (!rt->loaded)
         return;
     if (rt->arch == AFW_ARCH_TINBERGEN) /* Tinbergen.reset_state: a fresh episode */
         afw_tinbergen_reset(rt);
+    for (t = 0; t < rt->n_tables; t++) /* ClassifierSystem.reset: an empty message list */
+        rt->modules[t].n_pend = 0;
 #if AFW_LEARNING
     for (t = 0; t < rt->n_tables; t++) { /* each learner's reset, in order */
         afw_module *m = &rt->modules[t];
@@ -184,4 +186,31 @@ long afw_rules(const afw_runtime *rt, unsigned t, uint8_t *out, uint32_t n)
     for (i = 0; i < m->population && (uint64_t)(i + 1u) * rule <= n; i++)
         memcpy(out + (size_t)i * rule, m->rules + (size_t)i * m->stride, rule);
     return (long)i * (long)rule;
+}
+
+long afw_messages(const afw_runtime *rt, unsigned t, uint64_t *msgs, int32_t *posters,
+                  uint32_t n)
+{
+    const afw_module *m;
+    uint32_t k;
+    if (!rt->loaded || t >= rt->n_tables || rt->modules[t].kind != AFW_KIND_STRENGTH)
+        return -1;
+    m = &rt->modules[t];
+#if AFW_MAX_MESSAGES > 1
+    for (k = 0; k < m->n_pend && k < n && k < AFW_MAX_MESSAGES - 1u; k++) {
+        msgs[k] = m->pend_msg[k];
+        if (posters)
+#if AFW_LEARNING
+            posters[k] = m->pend_poster[k];
+#else
+            posters[k] = -2;
+#endif
+    }
+#else
+    (void)k;
+    (void)msgs;
+    (void)posters;
+    (void)n;
+#endif
+    return (long)m->n_pend;
 }

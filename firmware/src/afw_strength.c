@@ -1,6 +1,9 @@
 /* The strength kind (controllers/lcs.py ClassifierSystem, controllers/_kernels.py
  * match_numpy / auction_numpy, the same as match_loops / auction_loops): one detector
- * message a step, no internal messages (refused at load).
+ * message a step and, with internal messages on (message_list_size > 1, internal_messages,
+ * condition_bits == action_bits), the message list: the detector message first, then the
+ * internal messages the internal classifiers with the highest noisy bids posted on the
+ * previous step (m->pend_msg, up to message_list_size - 1 = m->slots), frozen or learning.
  *
  * afw_strength_step, frozen from the image: nothing is stored per classifier, the records
  * are read in place, and a strength and its bid factor are recomputed exactly as
@@ -13,22 +16,68 @@
  * are doubles in RAM. */
 #include "afw_internal.h"
 
+/* The message list of one step (ClassifierSystem._fill_list): position 0 the detector
+ * message (poster -1, the environment), 1.. the pending internal messages by rank, each
+ * with the classifier that posted it (-2: replaced since, by the GA). */
 typedef struct {
-    int match;     /* satisfied by the message */
-    int has_pos;   /* it has a non-negated condition (pmsg >= 0) */
+    uint32_t n;
+    uint64_t msg[AFW_MAX_MESSAGES];
+    int32_t poster[AFW_MAX_MESSAGES];
+} mlist;
+
+/* The internal winners of one step (auction_loops' out_iw / out_imsg): the matched
+ * internal classifiers of the highest noisy bids, at most m->slots, by rank (a tie keeps
+ * the earlier classifier first), with the messages they post. */
+#define N_PEND (AFW_MAX_MESSAGES > 1 ? AFW_MAX_MESSAGES - 1 : 1)
+typedef struct {
+    uint32_t n;
+    uint32_t cls[N_PEND];
+    double eb[N_PEND];
+    uint64_t msg[N_PEND];
+} winners;
+
+typedef struct {
+    int match;     /* satisfied by the list (match_loops) */
+    int pmsg;      /* the list position satisfying its first non-negated condition, or -1 */
+    uint32_t sat;  /* bit k: list message k satisfies one of its non-negated conditions */
     int internal;  /* an internal classifier: it matches and draws noise, never acts */
     uint64_t cared; /* care bits of all its conditions */
     uint64_t act_care, act_val;
     double strength; /* clamped into [min_strength, max_strength] */
 } srec;
 
+/* ClassifierSystem._fill_list: the detector message, then the pending internal messages
+ * (all of them: at most message_list_size - 1 were posted). */
+static void fill_list(const afw_module *m, uint64_t msg, mlist *L)
+{
+    L->n = 1u;
+    L->msg[0] = msg;
+    L->poster[0] = -1;
+#if AFW_MAX_MESSAGES > 1
+    uint32_t k;
+    L->n = 1u + m->n_pend;
+    for (k = 0; k < m->n_pend && k < AFW_MAX_MESSAGES - 1u; k++) {
+        L->msg[1u + k] = m->pend_msg[k];
+#if AFW_LEARNING
+        L->poster[1u + k] = m->pend_poster[k];
+#else
+        L->poster[1u + k] = -2; /* frozen: nobody is paid */
+#endif
+    }
+#else
+    (void)m;
+#endif
+}
+
 /* Classifier i's rule (the image's record, or its copy in RAM while learning) decoded
- * against message msg, with its strength. */
-static void decode(const afw_module *m, uint32_t i, uint64_t msg, srec *r)
+ * against the message list, with its strength (match_loops): a plain condition is
+ * satisfied by the detector message, an "@" one by some internal message, a negated one
+ * by none of its source. */
+static void decode(const afw_module *m, uint32_t i, const mlist *L, srec *r)
 {
     unsigned j, k;
     uint64_t care, val;
-    int extra;
+    int extra, seen = 0;
     uint32_t flags = 0;
     const uint8_t *p = m->rules + (size_t)i * m->stride;
     const uint8_t *fp = p + (size_t)m->n_cond * m->cond_bytes + m->act_bytes;
@@ -36,22 +85,34 @@ static void decode(const afw_module *m, uint32_t i, uint64_t msg, srec *r)
     for (k = 0; k < m->flag_bytes; k++)
         flags |= (uint32_t)fp[k] << (8u * k);
     r->match = 1;
-    r->has_pos = 0;
+    r->pmsg = -1;
+    r->sat = 0;
     r->internal = (int)(flags >> (2u * m->n_cond) & 1u);
     r->cared = 0;
     for (j = 0; j < m->n_cond; j++) {
-        int found;
+        uint32_t hits = 0, lo = 0, hi = 1;
         afw_masks(p + (size_t)j * m->cond_bytes, m->cond_bytes, m->cb, &care, &val, &extra);
         r->cared += afw_popcount(care);
-        /* an "@" condition reads internal messages, of which there are none onboard */
-        found = (flags >> (m->n_cond + j) & 1u) ? 0 : (msg & care) == val;
+        if (flags >> (m->n_cond + j) & 1u) { /* "@": the internal messages */
+            lo = 1;
+            hi = L->n;
+        }
+        for (k = lo; k < hi; k++)
+            if ((L->msg[k] & care) == val)
+                hits |= UINT32_C(1) << k;
         if (flags >> j & 1u) { /* negated */
-            if (found)
+            if (hits)
                 r->match = 0;
         } else {
-            if (!found)
+            if (!hits)
                 r->match = 0;
-            r->has_pos = 1;
+            r->sat |= hits;
+            if (!seen) { /* pmsg: the first message satisfying the first such condition */
+                seen = 1;
+                for (k = 0; hits && !(hits >> k & 1u); k++)
+                    ;
+                r->pmsg = hits ? (int)k : -1;
+            }
         }
     }
     afw_masks(p + (size_t)m->n_cond * m->cond_bytes, m->act_bytes, m->ab, &r->act_care,
@@ -87,25 +148,73 @@ static double bid(const afw_module *m, const srec *r)
     return m->bid_coefficient * r->strength * bidf;
 }
 
-static uint64_t action_of(const afw_module *m, const srec *r, uint64_t msg)
+/* Its action (or, internal, the message it posts): pass-through '*' bits copy the message
+ * satisfying its first non-negated condition (none: 0). */
+static uint64_t action_of(const afw_module *m, const srec *r, const mlist *L)
 {
-    uint64_t base = r->has_pos ? msg : 0u;
+    uint64_t base = r->pmsg >= 0 ? L->msg[r->pmsg] : 0u;
     return (r->act_val | (base & ~r->act_care)) & afw_low_mask(m->ab);
+}
+
+/* An internal classifier of noisy bid e into the winners (at most slots): after every one
+ * of a higher or equal bid (auction_loops picks the first highest, rank by rank). */
+static void enter(winners *w, uint32_t slots, uint32_t i, double e, uint64_t msg)
+{
+    uint32_t p = w->n, k;
+    if (slots > N_PEND) /* not reached: a longer list is refused at load */
+        slots = N_PEND;
+    while (p > 0 && w->eb[p - 1u] < e)
+        p--;
+    if (p >= slots)
+        return;
+    for (k = w->n < slots ? w->n : slots - 1u; k > p; k--) {
+        w->cls[k] = w->cls[k - 1u];
+        w->eb[k] = w->eb[k - 1u];
+        w->msg[k] = w->msg[k - 1u];
+    }
+    w->cls[p] = i;
+    w->eb[p] = e;
+    w->msg[p] = msg;
+    if (w->n < slots)
+        w->n++;
+}
+
+/* The internal winners' messages become the next step's (ClassifierSystem._pend_msgs and
+ * _pend_posters). */
+static void post(afw_module *m, const winners *w)
+{
+#if AFW_MAX_MESSAGES > 1
+    uint32_t k;
+    m->n_pend = (uint8_t)w->n;
+    for (k = 0; k < w->n && k < N_PEND; k++) {
+        m->pend_msg[k] = w->msg[k];
+#if AFW_LEARNING
+        m->pend_poster[k] = (int32_t)w->cls[k];
+#endif
+    }
+#else
+    (void)w;
+    m->n_pend = 0;
+#endif
 }
 
 /* One matched classifier in the auction (_kernels.py auction_loops): its bid, its noise
  * normal (drawn for internal classifiers too, which never act), then the roulette's total or
- * the max-bid winner so far (a tie keeps the earlier one). */
+ * the max-bid winner so far (a tie keeps the earlier one); an internal one competes for
+ * the list's slots. */
 static void offer(afw_runtime *rt, const afw_module *m, const srec *r, uint32_t i, int noisy,
-                  double *total, long *best, double *best_eb)
+                  double *total, long *best, double *best_eb, winners *w, const mlist *L)
 {
     double b = bid(m, r), e = b;
     if (noisy) {
         double z = afw_normal(&rt->rng_state);
         e = b * (1.0 + m->bid_noise * z);
     }
-    if (r->internal)
+    if (r->internal) {
+        if (m->slots)
+            enter(w, m->slots, i, e, action_of(m, r, L));
         return;
+    }
     if (m->roulette) {
         *total += b;
     } else if (*best < 0 || e > *best_eb) {
@@ -118,7 +227,7 @@ static void offer(afw_runtime *rt, const afw_module *m, const srec *r, uint32_t 
  * matched, times the bids' total; the first matched external classifier at which the
  * running sum of bids exceeds it, else the last one (-1: none). ``flagged``: the learning
  * cycle has marked the matched in m->flags (bit 1), so only those are decoded. */
-static long roulette(afw_runtime *rt, const afw_module *m, uint32_t n, uint64_t msg,
+static long roulette(afw_runtime *rt, const afw_module *m, uint32_t n, const mlist *L,
                      double total, int flagged)
 {
     double target = afw_uniform(&rt->rng_state) * total, run = 0.0;
@@ -132,7 +241,7 @@ static long roulette(afw_runtime *rt, const afw_module *m, uint32_t n, uint64_t 
 #else
         (void)flagged; /* only the learning cycle marks the matched */
 #endif
-        decode(m, i, msg, &r);
+        decode(m, i, L, &r);
         if (!r.match || r.internal)
             continue;
         run += bid(m, &r);
@@ -151,32 +260,37 @@ uint32_t afw_strength_step(afw_runtime *rt, afw_module *m, uint64_t msg)
     long best = -1;
     double best_eb = 0.0, total = 0.0;
     uint64_t action;
+    mlist L;
+    winners w;
     /* pass 1: match, draw the noise in matched order, the max-bid winner */
 #if AFW_LEARNING
     if (m->strength) /* the state is in RAM: the whole cycle, learning or not */
         return afw_strength_cycle(rt, m, msg);
 #endif
+    fill_list(m, msg, &L);
+    memset(&w, 0, sizeof w);
     for (i = 0; i < m->population; i++) {
-        decode(m, i, msg, &r);
+        decode(m, i, &L, &r);
         if (!r.match)
             continue;
-        offer(rt, m, &r, i, noisy, &total, &best, &best_eb);
+        offer(rt, m, &r, i, noisy, &total, &best, &best_eb, &w, &L);
     }
     if (m->roulette)
-        best = roulette(rt, m, m->population, msg, total, 0);
+        best = roulette(rt, m, m->population, &L, total, 0);
+    post(m, &w); /* the next step's internal messages */
     if (best < 0) { /* nothing matched: a uniform action, no action set */
         m->weight = 0.0;
         return afw_below(&rt->rng_state, (uint32_t)1u << m->ab);
     }
-    decode(m, (uint32_t)best, msg, &r);
-    action = action_of(m, &r, msg);
+    decode(m, (uint32_t)best, &L, &r);
+    action = action_of(m, &r, &L);
     m->weight = r.strength;
     if (m->payment_action_set) { /* the action set: every matched one advocating it */
         double wmax = 0.0;
         int any = 0;
         for (i = 0; i < m->population; i++) {
-            decode(m, i, msg, &r);
-            if (r.match && !r.internal && action_of(m, &r, msg) == action) {
+            decode(m, i, &L, &r);
+            if (r.match && !r.internal && action_of(m, &r, &L) == action) {
                 if (!any || r.strength > wmax)
                     wmax = r.strength;
                 any = 1;
@@ -279,8 +393,8 @@ static void cover(afw_runtime *rt, afw_module *m, uint64_t msg, double pop_sum,
 
 
 #if AFW_GA
-/* ---- the GA: ClassifierSystem._ga (internal messages are off onboard: no sources or
- * tags to carry) -------------------------------------------------------------------------- */
+/* ---- the GA: ClassifierSystem._ga, the conditions' sources ('@') and the internal tags
+ * ('=>') carried with the genes ------------------------------------------------------------ */
 
 #define GA_CHOSEN 4u /* flags bit 2: already a victim of this invocation */
 
@@ -375,20 +489,23 @@ static void victims(afw_runtime *rt, afw_module *m, uint32_t n_off, uint32_t gen
  *     classifier whose running strength sum exceeds u * total (np.searchsorted right);
  *   crossover: n_pairs uniforms (crossed when below p_crossover), then n_pairs points
  *     1 + below(genes - 1) (none when there is one gene); a crossed pair swaps the genes
- *     from the point on, and the negation flags of the conditions starting there or later;
+ *     from the point on, the negation and source flags of the conditions starting there
+ *     or later, and the internal tags (they travel with the action, always in the tail);
  *   mutation: parents x genes uniforms (mutated when below p_mutation), then parents x
  *     genes shifts 1 + below(2): a symbol becomes (sym + shift) % 3, an action bit 1 - sym
  *     without pass-through; then, when p_negation > 0, parents x conditions uniforms
- *     flipping negation flags (below p_mutation);
+ *     flipping negation flags (below p_mutation); then, with internal messages on,
+ *     parents x conditions uniforms flipping the source flags and parents uniforms
+ *     flipping the internal tags (below p_mutation);
  *   offspring strength: the pair's mean strength (s_a + s_b) / 2.0 * offspring_strength,
  *     clipped; the first ga_replace offspring replace the victims (victims()), which leave
- *     the last action set. */
+ *     the last action set, and a pending message a victim posted is paid to nobody. */
 static void ga(afw_runtime *rt, afw_module *m)
 {
     uint32_t N = m->population, n_off = m->ga_replace, n_par = n_off + (n_off & 1u);
     uint32_t n_pairs = n_par / 2u, c = m->n_cond, cb = m->cb;
     uint32_t genes = c * cb + m->ab, i, k, g, j;
-    uint8_t *sym = rt->ga_sym, *neg = rt->ga_neg;
+    uint8_t *sym = rt->ga_sym, *neg = rt->ga_neg, *tag = rt->ga_tag;
     double total = 0.0;
     for (i = 0; i < N; i++) /* np.cumsum(s)[-1] */
         total += m->strength[i];
@@ -404,8 +521,9 @@ static void ga(afw_runtime *rt, afw_module *m)
     for (k = 0; k < n_par; k++) {
         uint32_t flags = rule_flags(m, rt->ga_par[k]);
         genome(m, rt->ga_par[k], sym + (size_t)k * genes);
-        for (j = 0; j < c; j++)
-            neg[k * c + j] = (uint8_t)(flags >> j & 1u);
+        for (j = 0; j < c; j++) /* bit 0 negated, bit 1 the source */
+            neg[k * c + j] = (uint8_t)((flags >> j & 1u) | (flags >> (c + j) & 1u) << 1);
+        tag[k] = (uint8_t)(flags >> (2u * c) & 1u);
     }
     for (k = 0; k < n_pairs; k++)
         rt->ga_cross[k] = (uint8_t)(afw_uniform(&rt->rng_state) < m->p_crossover);
@@ -428,6 +546,9 @@ static void ga(afw_runtime *rt, afw_module *m)
                 neg[(2u * k + 1u) * c + j] = tmp;
             }
         }
+        tmp = tag[2u * k];
+        tag[2u * k] = tag[2u * k + 1u];
+        tag[2u * k + 1u] = tmp;
     }
     for (k = 0; k < n_par * genes; k++) /* bit 7: to be mutated */
         if (afw_uniform(&rt->rng_state) < m->p_mutation)
@@ -442,7 +563,15 @@ static void ga(afw_runtime *rt, afw_module *m)
     if (m->p_negation > 0.0)
         for (k = 0; k < n_par * c; k++)
             if (afw_uniform(&rt->rng_state) < m->p_mutation)
-                neg[k] = (uint8_t)(1u - neg[k]);
+                neg[k] = (uint8_t)(neg[k] ^ 1u);
+    if (m->slots) { /* internal messages on: the sources, then the tags */
+        for (k = 0; k < n_par * c; k++)
+            if (afw_uniform(&rt->rng_state) < m->p_mutation)
+                neg[k] = (uint8_t)(neg[k] ^ 2u);
+        for (k = 0; k < n_par; k++)
+            if (afw_uniform(&rt->rng_state) < m->p_mutation)
+                tag[k] = (uint8_t)(tag[k] ^ 1u);
+    }
     for (k = 0; k < n_off; k++) {
         double mean = (m->strength[rt->ga_par[k & ~1u]] + m->strength[rt->ga_par[k | 1u]]) / 2.0;
         rt->ga_off[k] = mean * m->offspring_strength;
@@ -464,8 +593,10 @@ static void ga(afw_runtime *rt, afw_module *m)
                     val |= bit;
             }
             put_masks(p + (size_t)j * m->cond_bytes, m->cond_bytes, cb, care, val);
-            flags |= (uint32_t)neg[k * c + j] << j;
+            flags |= (uint32_t)(neg[k * c + j] & 1u) << j;
+            flags |= (uint32_t)(neg[k * c + j] >> 1) << (c + j);
         }
+        flags |= (uint32_t)tag[k] << (2u * c);
         care = val = 0;
         for (g = 0; g < m->ab; g++) {
             uint64_t bit = UINT64_C(1) << (m->ab - 1u - g);
@@ -486,44 +617,77 @@ static void ga(afw_runtime *rt, afw_module *m)
         if (m->flags[v] & 1u) /* _forget */
             m->n_prev--;
         m->flags[v] = 0;
+#if AFW_MAX_MESSAGES > 1
+        for (j = 0; j < m->n_pend && j < AFW_MAX_MESSAGES - 1u; j++) /* _forget: its pending */
+            if (m->pend_poster[j] == (int32_t)v) /* message is paid to nobody */
+                m->pend_poster[j] = -2;
+#endif
     }
     m->n_ga++;
 }
 #endif
 
-/* One ClassifierSystem.step on the one detector message msg (no internal messages: the
- * list is msg alone, its poster the environment), in the kernels' order (match_numpy /
- * auction_numpy, the same as match_loops / auction_loops):
+/* A payer's bid (auction_loops' bucket brigade), split equally over the list messages that
+ * satisfy its non-negated conditions: an internal message's share to its poster (acc, by
+ * list position; -2, replaced: to nobody), the detector message's, with env_chain, share /
+ * n_prev to each of the last action set (the same sum for each: chain), else lost. */
+static void pay(const afw_module *m, const srec *r, const mlist *L, double *acc, double *chain)
+{
+    uint32_t n_sat = afw_popcount(r->sat), k;
+    double share;
+    if (n_sat == 0)
+        return;
+    share = bid(m, r) / (double)n_sat;
+    for (k = 0; k < L->n; k++) {
+        if (!(r->sat >> k & 1u))
+            continue;
+        if (L->poster[k] >= 0)
+            acc[k] += share;
+        else if (L->poster[k] == -1 && m->env_chain && m->n_prev > 0)
+            *chain += share / (double)m->n_prev;
+    }
+}
+
+/* One ClassifierSystem.step on the detector message msg, in the kernels' order
+ * (match_numpy / auction_numpy, the same as match_loops / auction_loops):
  *   0. (learning, AFW_GA, ga_replace > 0) the GA when ga_period learning cycles have
- *      passed since the last (ga());
- *   1. (learning) match_loops' statistics: the external matches' count and strength sum,
+ *      passed since the last (ga()); a pending message whose poster it replaced is paid
+ *      to nobody;
+ *   1. the message list: msg (poster: the environment), then the internal messages posted
+ *      on the last step (fill_list);
+ *   2. (learning) match_loops' statistics: the external matches' count and strength sum,
  *      the population's sum, sequential in population order; covering when no external
  *      classifier matches or their sum is below cover_threshold * (pop_sum / N), then the
- *      match again;
- *   2. the bids, bid_coef * strength * bidf, of the matched, ascending; bid_noise: one
- *      normal per matched classifier drawn in that order, noisy bid b * (1 + noise * z);
- *      roulette: one uniform drawn next (always);
- *   3. effector: the first highest noisy external bid (max), or the first external
+ *      match again (the list's posters are kept: a covered poster's new classifier is paid
+ *      its share, as in Python, where _forget changes only the pending list);
+ *   3. the bids, bid_coef * strength * bidf, of the matched, ascending; bid_noise: one
+ *      normal per matched classifier drawn in that order (internal ones included), noisy
+ *      bid b * (1 + noise * z); roulette: one uniform drawn next (always);
+ *   4. effector: the first highest noisy external bid (max), or the first external
  *      classifier whose running sum of bids exceeds u * total (roulette, else the last);
  *      the action set: the winner, or (action_set) every matched external classifier
  *      advocating its action; nothing external matched: a uniform action (drawn now) and
- *      an empty action set;
- *   4. (learning) the bucket brigade: each payer's bid goes to the list's poster, here
- *      the environment: with env_chain, bid / n_prev to each of the last action set (the
- *      receipts summed in payer order), else it is lost; then per classifier, ascending:
+ *      an empty action set; the internal winners: the matched internal classifiers of the
+ *      highest noisy bids (the first of equal ones), at most message_list_size - 1;
+ *   5. (learning) the bucket brigade: each payer, the action set ascending then the
+ *      internal winners by rank, pays its bid (pay()); then per classifier, ascending:
  *      s - life_tax * s (life_tax > 0), - bid_tax * s (bid_tax > 0, matched), - bid_coef
  *      * s * bidf (payers), + receipts, clipped to [min_strength, max_strength];
- *   5. the action set becomes the last one (it gets the next reward); weight() = the
- *      largest strength in it, after the update. */
+ *   6. the action set becomes the last one (it gets the next reward); weight() = the
+ *      largest strength in it, after the update; the internal winners' messages are the
+ *      next step's. */
 uint32_t afw_strength_cycle(afw_runtime *rt, afw_module *m, uint64_t msg)
 {
     const int learn = rt->learning != 0;
-    uint32_t i, N = m->population, n_as = 0;
+    uint32_t i, k, N = m->population, n_as = 0;
     srec r;
     int noisy = m->bid_noise > 0.0;
     long best = -1;
     double best_eb = 0.0, total = 0.0, chain = 0.0, wmax = 0.0;
+    double acc[AFW_MAX_MESSAGES];
     uint64_t action = 0;
+    mlist L;
+    winners w;
 #if AFW_GA
     /* 0. every ga_period learning cycles the GA runs first */
     if (learn && m->ga_replace > 0u && m->ga_clock >= m->ga_period) {
@@ -531,7 +695,9 @@ uint32_t afw_strength_cycle(afw_runtime *rt, afw_module *m, uint64_t msg)
         m->ga_clock = 0;
     }
 #endif
-    if (learn) { /* 1. match_loops' stats, covering */
+    fill_list(m, msg, &L); /* 1. */
+    memset(&w, 0, sizeof w);
+    if (learn) { /* 2. match_loops' stats, covering */
         uint32_t n_ext = 0;
         uint64_t n_adv = 0;
         double ext_sum = 0.0, pop_sum = 0.0;
@@ -539,14 +705,14 @@ uint32_t afw_strength_cycle(afw_runtime *rt, afw_module *m, uint64_t msg)
         if (tracked)
             memset(rt->l_adv, 0, sizeof(uint64_t) * ((((size_t)1 << m->ab) + 63u) / 64u));
         for (i = 0; i < N; i++) {
-            decode(m, i, msg, &r);
+            decode(m, i, &L, &r);
             pop_sum += r.strength;
             if (!r.match || r.internal)
                 continue;
             n_ext++;
             ext_sum += r.strength;
             if (tracked) {
-                uint64_t a = action_of(m, &r, msg);
+                uint64_t a = action_of(m, &r, &L);
                 if (!(rt->l_adv[a >> 6] >> (a & 63u) & 1u)) {
                     rt->l_adv[a >> 6] |= UINT64_C(1) << (a & 63u);
                     n_adv++;
@@ -556,55 +722,67 @@ uint32_t afw_strength_cycle(afw_runtime *rt, afw_module *m, uint64_t msg)
         if (n_ext == 0 || ext_sum < m->cover_threshold * (pop_sum / (double)N))
             cover(rt, m, msg, pop_sum, rt->l_adv, tracked, n_adv);
     }
-    /* 2., 3. bids, noise, the effector's winner; flags bit 1 marks the matched (the rules
-     * do not change again in this step, so the passes below decode only those) */
+    /* 3., 4. bids, noise, the effector's winner, the internal winners; flags bit 1 marks
+     * the matched (the rules do not change again in this step, so the passes below decode
+     * only those) */
     for (i = 0; i < N; i++) {
-        decode(m, i, msg, &r);
+        decode(m, i, &L, &r);
         m->flags[i] = (uint8_t)((m->flags[i] & 1u) | (r.match ? 2u : 0u));
         if (!r.match)
             continue;
-        offer(rt, m, &r, i, noisy, &total, &best, &best_eb);
+        offer(rt, m, &r, i, noisy, &total, &best, &best_eb, &w, &L);
     }
     if (m->roulette)
-        best = roulette(rt, m, N, msg, total, 1);
+        best = roulette(rt, m, N, &L, total, 1);
     if (best < 0) {
         action = afw_below(&rt->rng_state, (uint32_t)1u << m->ab); /* no action set */
     } else {
-        decode(m, (uint32_t)best, msg, &r);
-        action = action_of(m, &r, msg);
+        decode(m, (uint32_t)best, &L, &r);
+        action = action_of(m, &r, &L);
     }
-    /* 4. the payers' receipts along the chain: the same sum for each of the last set */
-    if (learn && best >= 0 && m->env_chain && m->n_prev > 0) {
-        for (i = 0; i < N; i++) {
+    /* 5. the payers' receipts: by list position (internal posters), and along the chain
+     * (the same sum for each of the last action set) */
+    for (k = 0; k < L.n; k++)
+        acc[k] = 0.0;
+    if (learn) {
+        for (i = 0; best >= 0 && i < N; i++) { /* the action set, ascending */
             if (!(m->flags[i] & 2u))
                 continue;
-            decode(m, i, msg, &r);
+            decode(m, i, &L, &r);
             if (r.internal)
                 continue;
-            if (m->payment_action_set ? action_of(m, &r, msg) != action : (long)i != best)
+            if (m->payment_action_set ? action_of(m, &r, &L) != action : (long)i != best)
                 continue;
-            if (!r.has_pos)
-                continue; /* no condition satisfied by a message: paid to nobody */
-            chain += bid(m, &r) / 1.0 / (double)m->n_prev; /* share = bid / n_sat */
+            pay(m, &r, &L, acc, &chain);
+        }
+        for (k = 0; k < w.n; k++) { /* the internal winners, by rank */
+            decode(m, w.cls[k], &L, &r);
+            pay(m, &r, &L, acc, &chain);
         }
     }
-    /* 4., 5. the strength update, the new action set and its weight */
+    /* 5., 6. the strength update, the new action set and its weight */
     for (i = 0; i < N; i++) {
-        int in_as = 0, matched = (m->flags[i] & 2u) != 0;
+        int in_as = 0, is_iw = 0, matched = (m->flags[i] & 2u) != 0;
         if (matched) {
-            decode(m, i, msg, &r);
+            decode(m, i, &L, &r);
             in_as = best >= 0 && !r.internal &&
-                    (m->payment_action_set ? action_of(m, &r, msg) == action : (long)i == best);
+                    (m->payment_action_set ? action_of(m, &r, &L) == action : (long)i == best);
+            for (k = 0; k < w.n; k++)
+                if (w.cls[k] == i)
+                    is_iw = 1;
         }
         if (learn) {
-            double s = m->strength[i], x = s;
+            double s = m->strength[i], x = s, recv = (m->flags[i] & 1u) ? chain : 0.0;
+            for (k = 1; k < L.n; k++) /* what it posted on the last step was paid for */
+                if (L.poster[k] == (int32_t)i)
+                    recv = recv + acc[k];
             if (m->life_tax > 0.0)
                 x = x - m->life_tax * s;
             if (m->bid_tax > 0.0 && matched)
                 x = x - m->bid_tax * s;
-            if (in_as)
+            if (in_as || is_iw)
                 x = x - m->bid_coefficient * s * bid_factor(m, &r);
-            x = x + ((m->flags[i] & 1u) ? chain : 0.0);
+            x = x + recv;
             if (x < m->min_strength) /* np.clip */
                 x = m->min_strength;
             else if (x > m->max_strength)
@@ -620,6 +798,7 @@ uint32_t afw_strength_cycle(afw_runtime *rt, afw_module *m, uint64_t msg)
     }
     m->n_prev = n_as;
     m->weight = n_as ? wmax : 0.0;
+    post(m, &w); /* the internal winners' messages: the next step's list */
     if (learn)
         m->ga_clock++;
     return (uint32_t)action;
