@@ -32,7 +32,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_firmware import FW, _run, library, random_stream, sanitised_host, trained
-from test_firmware_learning import _reward_lines, payoffs
+from test_firmware_learning import _reward_lines, host_and_decide_agree, payoffs, recorded_episode
 
 import controllers
 from controllers import ModuleSpec, XCSConfig
@@ -228,24 +228,8 @@ def test_recorded_episodes_learn_accuracy_as_python(system, tmp_path):
     """The messages and rewards an episode of that architecture actually produced
     (episode.csv's msg_ and reward columns), with accuracy learners: the rewards once for
     the whole controller and once per module, compared after every decision and payoff."""
-    import csv
-
-    from test_firmware import SYSTEMS
-
-    from animat.runner import run_episode
-    from contract import MODALITY_WIDTHS
-
     blob = trained(system)
-    preset, sets = SYSTEMS[system]
-    run_episode(preset, cycles=800, seed=13, overrides=sets, out_dir=str(tmp_path),
-                progress=False)  # fmt: skip
-    with open(tmp_path / "episode.csv") as f:
-        rows = list(csv.DictReader(f))
-    widths = set(MODALITY_WIDTHS)
-    stream = [{k[4:]: int(v, 2) for k, v in r.items() if k.startswith("msg_") and k[4:] in widths}
-              for r in rows]  # fmt: skip
-    rewards = [float(r["reward"]) for r in rows]
-    assert len(stream) == 800 and any(rewards)
+    stream, rewards = recorded_episode(system, 800, tmp_path)
     for per_module in (False, True):
         ls = XLockstep(blob, 5)
         for m, r in zip(stream, rewards, strict=True):
@@ -483,22 +467,11 @@ def test_a_rule_set_beyond_the_xcs_ram_runs_frozen_and_refuses_learning(tmp_path
 # ---- the host program, the sanitised build --------------------------------------------------
 
 
-@pytest.mark.parametrize("system", ["monolithic-accuracy", "switch-accuracy", "switch-mixed"])
+@pytest.mark.parametrize(
+    "system", ["monolithic-accuracy", "vectorial-accuracy", "switch-accuracy", "switch-mixed"]
+)
 def test_host_program_and_animat_decide_learn_print_the_same_lines(system, tmp_path):
-    library()
-    blob = trained(system)
-    path = tmp_path / "rules.bin"
-    path.write_bytes(blob)
-    names = list(unpack_ruleset(blob)["modules"])
-    text = _reward_lines(random_stream(np.random.default_rng(16), 1500), names,
-                         np.random.default_rng(17))  # fmt: skip
-    host = _run([str(FW / "build" / "animat_fw_host"), "--learn", "--seed", "9", str(path)], text)
-    ref = _run([sys.executable, "-m", "animat", "decide", "--learn", "--seed", "9", str(path)],
-               text)  # fmt: skip
-    assert host.returncode == 0 and ref.returncode == 0, (host.stderr, ref.stderr)
-    assert host.stdout == ref.stdout and len(host.stdout.splitlines()) == 1500
-    frozen = _run([str(FW / "build" / "animat_fw_host"), "--seed", "9", str(path)], text)
-    assert frozen.returncode == 0 and frozen.stdout != host.stdout  # the payoffs mattered
+    host_and_decide_agree(trained(system), tmp_path, 1500, stream_seed=16, seed=9)
 
 
 def test_sanitised_build_learns_accuracy_as_python(tmp_path):

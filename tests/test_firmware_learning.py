@@ -344,15 +344,13 @@ def test_covering_draws_its_action_as_python(arch, n_modules, cfg):
     ls.check_rules("end")
 
 
-@pytest.mark.parametrize("system", STRENGTH)
-def test_recorded_episodes_learn_as_python(system, tmp_path):
-    """The messages and rewards an episode actually produced (episode.csv's msg_ and
-    reward columns), the rewards once for the whole controller and once per module."""
+def recorded_episode(system: str, cycles: int, tmp_path) -> tuple[list[dict], list[float]]:
+    """The messages and rewards an episode of ``system``'s preset actually produced
+    (episode.csv's msg_ and reward columns)."""
     from animat.runner import run_episode
 
-    blob = learnable(system)
     preset, sets = SYSTEMS[system]
-    run_episode(preset, cycles=1200, seed=13, overrides=sets, out_dir=str(tmp_path),
+    run_episode(preset, cycles=cycles, seed=13, overrides=sets, out_dir=str(tmp_path),
                 progress=False)  # fmt: skip
     with open(tmp_path / "episode.csv") as f:
         rows = list(csv.DictReader(f))
@@ -360,7 +358,16 @@ def test_recorded_episodes_learn_as_python(system, tmp_path):
     stream = [{k[4:]: int(v, 2) for k, v in r.items() if k.startswith("msg_") and k[4:] in names}
               for r in rows]  # fmt: skip
     rewards = [float(r["reward"]) for r in rows]
-    assert len(stream) == 1200 and any(rewards)
+    assert len(stream) == cycles and any(rewards)
+    return stream, rewards
+
+
+@pytest.mark.parametrize("system", STRENGTH)
+def test_recorded_episodes_learn_as_python(system, tmp_path):
+    """The messages and rewards an episode actually produced (episode.csv's msg_ and
+    reward columns), the rewards once for the whole controller and once per module."""
+    blob = learnable(system)
+    stream, rewards = recorded_episode(system, 1200, tmp_path)
     for per_module in (False, True):
         ls = Lockstep(blob, 5)
         for m, r in zip(stream, rewards, strict=True):
@@ -447,38 +454,29 @@ def _reward_lines(stream, names, rng) -> str:
 )
 def test_host_program_and_animat_decide_learn_print_the_same_lines(system, tmp_path):
     """Including the GA (a rule set as trained, ga_replace 10 every 50 cycles)."""
-    library()
     blob = trained(system[:-3]) if system.endswith("+ga") else learnable(system)
+    host_and_decide_agree(blob, tmp_path, 1500, stream_seed=6, seed=8)
+
+
+def host_and_decide_agree(blob: bytes, tmp_path, n: int, stream_seed: int, seed: int) -> None:
+    """``animat_fw_host [--learn]`` and ``animat decide [--learn]`` print the same ``n``
+    lines for ``blob`` over a random stream with payoffs, learning and frozen; and the
+    payoffs mattered (learning, other lines than frozen)."""
+    library()
     path = tmp_path / "rules.bin"
     path.write_bytes(blob)
     names = list(unpack_ruleset(blob)["modules"])
-    text = _reward_lines(random_stream(np.random.default_rng(6), 1500), names,
-                         np.random.default_rng(7))  # fmt: skip
-    host = _run([str(FW / "build" / "animat_fw_host"), "--learn", "--seed", "8", str(path)], text)
-    ref = _run([sys.executable, "-m", "animat", "decide", "--learn", "--seed", "8", str(path)],
-               text)  # fmt: skip
-    assert host.returncode == 0 and ref.returncode == 0, (host.stderr, ref.stderr)
-    assert host.stdout == ref.stdout and len(host.stdout.splitlines()) == 1500
-    frozen = _run([str(FW / "build" / "animat_fw_host"), "--seed", "8", str(path)], text)
-    assert frozen.returncode == 0 and frozen.stdout != host.stdout  # the payoffs mattered
-
-
-def test_host_program_and_animat_decide_learn_accuracy_rule_sets_alike(tmp_path):
-    """Rule sets with accuracy learners (once refused for learning) learn in both programs,
-    to the same lines."""
-    library()
-    host = str(FW / "build" / "animat_fw_host")
-    for system in ("switch-mixed", "vectorial-accuracy"):
-        path = tmp_path / f"{system}.bin"
-        path.write_bytes(trained(system))
-        text = _reward_lines(random_stream(np.random.default_rng(4), 200),
-                             list(unpack_ruleset(trained(system))["modules"]),
-                             np.random.default_rng(5))  # fmt: skip
-        runs = [_run(cmd, text) for cmd in (
-            [host, "--learn", str(path)],
-            [sys.executable, "-m", "animat", "decide", "--learn", str(path)])]  # fmt: skip
-        assert all(r.returncode == 0 for r in runs), [r.stderr for r in runs]
-        assert runs[0].stdout == runs[1].stdout and len(runs[0].stdout.split()) == 200
+    text = _reward_lines(random_stream(np.random.default_rng(stream_seed), n), names,
+                         np.random.default_rng(stream_seed + 1))  # fmt: skip
+    outs = {}
+    for learn in (["--learn"], []):
+        args = [*learn, "--seed", str(seed), str(path)]
+        host = _run([str(FW / "build" / "animat_fw_host"), *args], text)
+        ref = _run([sys.executable, "-m", "animat", "decide", *args], text)
+        assert host.returncode == 0 and ref.returncode == 0, (host.stderr, ref.stderr)
+        assert host.stdout == ref.stdout and len(host.stdout.splitlines()) == n
+        outs[bool(learn)] = host.stdout
+    assert outs[True] != outs[False]  # the payoffs mattered
 
 
 def test_host_program_reads_payoffs_as_python_floats(tmp_path):

@@ -34,6 +34,7 @@ from test_firmware_learning import (
     _fresh_ruleset,
     _m4_sizes,
     _reward_lines,
+    host_and_decide_agree,
     no_ga,
     payoffs,
     reward_streams,
@@ -367,23 +368,8 @@ def test_the_frozen_build_reads_the_list_from_the_image_records(tmp_path):
 def test_host_program_and_animat_decide_print_the_same_lines(system, tmp_path):
     """`animat_fw_host [--learn]` and `animat decide [--learn]` on a message-list rule set:
     the same motor lines, learning (the GA on for two) and frozen."""
-    library()
     blob = trained(system[:-3]) if system.endswith("+ga") else learnable(system)
-    path = tmp_path / "rules.bin"
-    path.write_bytes(blob)
-    names = list(unpack_ruleset(blob)["modules"])
-    text = _reward_lines(random_stream(np.random.default_rng(6), 1500), names,
-                         np.random.default_rng(7))  # fmt: skip
-    outs = {}
-    for learn in (["--learn"], []):
-        host = _run([str(FW / "build" / "animat_fw_host"), *learn, "--seed", "8", str(path)],
-                    text)  # fmt: skip
-        ref = _run([sys.executable, "-m", "animat", "decide", *learn, "--seed", "8", str(path)],
-                   text)  # fmt: skip
-        assert host.returncode == 0 and ref.returncode == 0, (host.stderr, ref.stderr)
-        assert host.stdout == ref.stdout and len(host.stdout.splitlines()) == 1500
-        outs[bool(learn)] = host.stdout
-    assert outs[True] != outs[False]  # the payoffs mattered
+    host_and_decide_agree(blob, tmp_path, 1500, stream_seed=6, seed=8)
 
 
 def test_sanitised_build_runs_message_lists_as_python(tmp_path):
