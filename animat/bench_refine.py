@@ -35,20 +35,14 @@ REFINE_SEED_BASE = 1000
 #: The learner kinds a rule set can be trained with (``lcs.kind``, and ``coordinator.kind``).
 KINDS = ("strength", "accuracy")
 
-# two-sided 95% Student t quantiles, df 1..30
-_T95 = (12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179,
-        2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064,
-        2.060, 2.056, 2.052, 2.048, 2.045, 2.042)  # fmt: skip
-
 
 def interval(values: Sequence[float]) -> tuple[float, float]:
-    """Mean and the half-width of its 95% t interval (0 for a single value)."""
-    m = statistics.fmean(values)
-    n = len(values)
-    if n < 2:
-        return m, 0.0
-    t = _T95[n - 2] if n - 2 < len(_T95) else 1.96
-    return m, t * statistics.stdev(values) / math.sqrt(n)
+    """Mean and the half-width of its 95% t interval (0 for a single value):
+    :func:`animat.reproduce.ci95`."""
+    from animat.reproduce import ci95
+
+    m, h = ci95(values)
+    return m, 0.0 if math.isnan(h) else h
 
 
 def evaluate(
