@@ -54,16 +54,6 @@ class LineError(ValueError):
     """A malformed input line (``line N: ...``)."""
 
 
-def check_onboard(ruleset: Mapping[str, Any]) -> None:
-    """Raise :class:`UnsupportedOnboard` for what the firmware cannot run.
-
-    Every valid rule set of the five architectures runs onboard, the strength kind's
-    message list included (internal messages, ``message_list_size`` > 1); what a build's
-    compile-time sizes cannot hold (``AFW_MAX_CLASSIFIERS``, ``AFW_MAX_MESSAGES``, ...) is
-    that firmware's own refusal (``unsupported_architecture`` at load)."""
-    del ruleset  # nothing valid is refused by the default build (the loader checks validity)
-
-
 #: An accuracy learner's ``theta_ga`` from which its GA never runs onboard: the GA is due
 #: when the clock minus the action set's mean time stamp exceeds ``theta_ga``, and no clock
 #: reaches 2**52 steps (142,000 years at 1 kHz).
@@ -75,8 +65,8 @@ def check_onboard_learning(ruleset: Mapping[str, Any], ga: bool = True) -> None:
     firmware's ``afw_learning_refusal``, in its order): for a firmware built without the GA
     (``ga`` False: ``-DAFW_GA`` off), a strength learner whose config has ``ga_replace`` > 0,
     then an accuracy learner (XCS) whose GA can run (``theta_ga`` below
-    :data:`XCS_GA_OFF`). Both kinds learn onboard otherwise."""
-    check_onboard(ruleset)
+    :data:`XCS_GA_OFF`). Both kinds learn onboard otherwise (every valid rule set runs
+    onboard; what a build's compile-time sizes cannot hold is its loader's refusal)."""
     if ga:
         return
     mods = ruleset["modules"]
@@ -115,8 +105,6 @@ def onboard_controller(
 
     if learning:
         check_onboard_learning(ruleset)
-    else:
-        check_onboard(ruleset)
     ctrl = build_controller(ruleset, seed)
     ctrl.learning = bool(learning)
     return ctrl
@@ -329,7 +317,6 @@ class FirmwareController(Controller):
     def __init__(self, ruleset: Mapping[str, Any], seed: int = 0, library: str | None = None):
         from sim2real.packing import pack_ruleset
 
-        check_onboard(ruleset)
         self._lib = lib = load_library(library)
         self._specs = from_dict(ruleset, np.random.default_rng(0)).modules
         blob = pack_ruleset(ruleset)

@@ -45,7 +45,6 @@ from controllers import LCSConfig
 from sim2real.firmware import (
     FirmwareController,
     UnsupportedOnboard,
-    check_onboard,
     onboard_controller,
 )
 from sim2real.packing import pack_ruleset, unpack_ruleset
@@ -140,11 +139,10 @@ class Messages(Lockstep):
 
 
 def test_the_refusal_is_lifted_and_the_python_reference_runs_message_lists():
-    """check_onboard no longer refuses internal messages; the Python onboard reference
+    """Internal messages are no longer refused; the Python onboard reference
     (OnboardRandom-drawing ClassifierSystem) runs the list: internal messages are posted."""
     for system in SYSTEMS:
         rs = unpack_ruleset(trained(system))
-        check_onboard(rs)
         assert internal_modules(trained(system))
         ctrl = onboard_controller(rs, 0)
         for m in random_stream(np.random.default_rng(0), 50):
@@ -319,7 +317,6 @@ def test_a_list_beyond_afw_max_messages_is_refused_by_the_build_only(tmp_path):
     library()
     blob = with_config(learnable("monolithic"), message_list_size=9)
     rs = unpack_ruleset(blob)
-    check_onboard(rs)
     with pytest.raises(UnsupportedOnboard, match="AFW_MAX_MESSAGES"):
         FirmwareController(rs, 0)
     build = tmp_path / "m16"
