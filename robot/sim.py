@@ -101,7 +101,21 @@ def diff_command(
     ux, uy = motor_vector(motor)
     if ux == 0.0 and uy == 0.0:
         return 0.0, 0.0
-    e = wrap_angle(math.atan2(uy, ux) - heading)
+    return steer(math.atan2(uy, ux), heading, speed, gain, turn_rate, threshold, moving)
+
+
+def steer(
+    aim: float,
+    heading: float,
+    speed: float,
+    gain: float,
+    turn_rate: float,
+    threshold: float,
+    moving: float,
+) -> tuple[float, float]:
+    """:func:`diff_command` for a move whose direction's angle is ``aim`` (radians): the
+    motor layer takes the aim once a cycle and steers toward it several times a cycle."""
+    e = wrap_angle(aim - heading)
     if abs(e) > threshold and moving > BRAKE_BELOW * speed:
         return 0.0, 0.0
     w = gain * e
@@ -318,7 +332,7 @@ class SimRobot(RobotInterface):
         self.hunger = self.config.food.hunger_start
         self.meals = 0
         self._corrupt = Corruptor(self.config.sensors, sens)
-        self._motor = 0
+        self._set_motor(0)
         self._cmd = [0.0, 0.0]
         self._target = (0.0, 0.0)
         self._forward()
@@ -334,7 +348,7 @@ class SimRobot(RobotInterface):
             raise RuntimeError("this SimRobot is closed; make a new one")
         d = self.data
         vx, vy = motor_velocity(motor, self._speed)
-        self._motor = int(motor)
+        self._set_motor(motor)
         if self._chunked:
             self._target = (vx, vy)  # the motor layer runs inside the cycle (_drive)
         else:
@@ -361,6 +375,13 @@ class SimRobot(RobotInterface):
             self._respawn()
         self._obs = self._sense()
         return self._obs
+
+    def _set_motor(self, motor: int) -> None:
+        """The motor message the motor layer drives this cycle (diff body: and its aim, the
+        angle of its direction, or None for "stay")."""
+        self._motor = int(motor)
+        ux, uy = motor_vector(motor)
+        self._aim = None if ux == 0.0 and uy == 0.0 else math.atan2(uy, ux)
 
     def _respawn(self) -> None:
         """Put the robot, at rest, at a uniformly random place 0.3 m or more from the walls."""
@@ -533,9 +554,16 @@ class SimRobot(RobotInterface):
         d = self.data
         if self._diff:
             gain, rate, thr, radius, track = self._ctrl_params
-            qv = d.qvel
-            moving = math.hypot(float(qv[self._dof]), float(qv[self._dof + 1]))
-            v, w = diff_command(self._motor, self.heading(), self._speed, gain, rate, thr, moving)
+            dof = self._dof
+            vx, vy = d.qvel[dof : dof + 2].tolist()
+            a = self._qx + 3
+            qw, qx, qy, qz = d.qpos[a : a + 4].tolist()
+            aim = self._aim  # taken once a cycle (step); None: stay
+            if aim is None:
+                v = w = 0.0
+            else:
+                heading = yaw_of(qw, qx, qy, qz)
+                v, w = steer(aim, heading, self._speed, gain, rate, thr, math.hypot(vx, vy))
             half = 0.5 * track * w
             gl, gr = self._gains
             targets = ((v - half) * gl, (v + half) * gr)
@@ -544,6 +572,11 @@ class SimRobot(RobotInterface):
             radius = 1.0
         cmd = self._cmd
         tau, accel = self._tau, self._accel
+        if tau <= 0 and accel <= 0:  # no lag, no limit: the targets as they are
+            cmd[0], cmd[1] = targets
+            d.ctrl[self._ax] = targets[0] / radius
+            d.ctrl[self._ay] = targets[1] / radius
+            return
         out = []
         for i in (0, 1):
             t, c = targets[i], cmd[i]

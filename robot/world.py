@@ -105,6 +105,10 @@ def build_world(cfg: WorldConfig) -> BuiltWorld:
             material="obstacle",
         )
     arena.option.timestep = cfg.sim.timestep
+    # One body tree moves (the robot's; the sources are mocap bodies), so the constraints
+    # never form more than one island: MuJoCo's island discovery would be work that
+    # changes nothing (the same episode bit for bit, about 6 % less physics time).
+    arena.option.flag.island = "disable"
 
     diff = cfg.robot.body == "diff"
     name = cfg.robot.model

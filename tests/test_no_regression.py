@@ -26,3 +26,19 @@ def test_episode_csv_is_unchanged(key, tmp_path):
                 controller=spec["controller"], out_dir=str(tmp_path), progress=False)  # fmt: skip
     digest = hashlib.sha256((tmp_path / "episode.csv").read_bytes()).hexdigest()
     assert digest == spec["sha256"], f"{key}: episode.csv changed"
+
+
+DIFF_HASHES = json.loads((Path(__file__).parent / "data" / "diff_episode_hashes.json").read_text())
+
+
+@pytest.mark.parametrize("key", sorted(DIFF_HASHES))
+def test_diff_body_episode_is_unchanged(key, tmp_path):
+    """The differential-drive body's episodes (nominal, with lag, acceleration limit and a
+    gain error, with a sensor delay; Rob1 and Rob2) are those of the code that measured the
+    README's diff-body figures (``tests/data/diff_episode_hashes.json``): the motor layer's
+    once-a-cycle aim and the disabled constraint islands changed the time, not a bit."""
+    spec = DIFF_HASHES[key]
+    run_episode(key.split("/")[0], cycles=spec["cycles"], seed=5, overrides=spec["overrides"],
+                controller=spec["controller"], out_dir=str(tmp_path), progress=False)  # fmt: skip
+    digest = hashlib.sha256((tmp_path / "episode.csv").read_bytes()).hexdigest()
+    assert digest == spec["sha256"], f"{key}: episode.csv changed"
