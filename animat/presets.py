@@ -568,10 +568,13 @@ _PHASE1_MODULES = Learners(
     accuracy=dict(_ROBOT_XCS, population_size=3000, payoff_range=1.5, p_explr=0.2, beta=0.05)
 )
 # Two lights: 10-bit (modules) or 20-bit (monolithic) messages; the strength LCS wants
-# more "don't care" in new and covering rules, XCS a larger population.
+# more "don't care" in new and covering rules, XCS a larger population and less
+# exploration (p_explr 0.01: every explore move counts in the performance, and the
+# monolithic XCS keeps up without them; tuning seeds 0-4, performance / ceiling: p_explr 0
+# 0.958, 0.005 0.957, 0.01 0.960, 0.05 0.950).
 _TWO = Learners(
     strength=dict(p_wildcard=0.7, cover_wildcard=0.6),
-    accuracy=dict(_ROBOT_XCS, population_size=4000, payoff_range=1.5),
+    accuracy=dict(_ROBOT_XCS, population_size=4000, payoff_range=1.5, p_explr=0.01),
 )
 # Small coordinators: the switch (3 bits in and out) and the two-lights coordinator.
 _SMALL_COORD = Learners(

@@ -33,7 +33,8 @@ def test_three_behaviours_two_phase_with_the_accuracy_learner():
 
 @pytest.mark.slow
 def test_two_lights_monolithic_accuracy_comes_close_to_its_ceiling():
-    """Measured 0.949 of the ceiling on the report's seeds, 0.953 on the tuning seeds."""
+    """Measured 0.951 of the ceiling on the report's seeds, 0.960 on the tuning seeds 0-4
+    (p_explr 0.01)."""
     ms = _runs("two-lights-monolithic", ACCURACY, SEEDS[:3])
     ratio = [m["performance"] / m["ceiling"] for m in ms]
     assert statistics.mean(ratio) >= 0.94, ratio
