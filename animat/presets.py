@@ -19,7 +19,7 @@ from controllers.architectures import ARCHITECTURES, EXCITATION_LEVELS
 from controllers.learner_config import CONFIG_CLASSES as KINDS
 from controllers.learner_config import LearnerConfig, learner_settings
 from controllers.tinbergen import DEFAULTS as TINBERGEN
-from controllers.tinbergen import centers_from_params
+from controllers.tinbergen import MAX_SETTLE, centers_from_params
 from robot.config import ConfigError, check_choice, check_range, override
 from robot.worlds import WorldConfig, world_config
 
@@ -63,6 +63,10 @@ class ArchConfig:
             centers without a common ancestor released together on ``associate_threshold``
             of the window's cycles get a common center above them.
         associate_threshold: tinbergen: the fraction of the window (0.2).
+        settle: tinbergen: rounds of competition within a cycle (0 to 20; 3): the same
+            level's stimulated centers inhibit each other from this cycle's activations,
+            settled over this many rounds; 0, the inhibition of the centers released on the
+            previous cycle, by their activation then.
         unknown: tinbergen: modules (``predator``, ``food,predator``) the hand-given
             hierarchy lacks: the controller starts without them and creates a center for
             each the first cycle its stimulus appears (extendibility; "" none).
@@ -82,6 +86,10 @@ class ArchConfig:
     parent_levels: tuple[float, float, float, float] = TINBERGEN["parent_levels"]
     associate: int = TINBERGEN["associate"]
     associate_threshold: float = TINBERGEN["associate_threshold"]
+    # 3, not the controller's 0 (what a rule set without the key was trained with): on the
+    # tuning seeds 0-4 three-tinbergen 0.998 against 0.983, four-tinbergen 0.980 against
+    # 0.955, novel-tinbergen 0.978 against 0.965 (README, "The complete model")
+    settle: int = 3
     unknown: str = ""
 
     def __post_init__(self):
@@ -108,6 +116,7 @@ class ArchConfig:
             check_range("arch", "parent_levels", v, -1, 1)
         check_range("arch", "associate", self.associate, 0, 10**6, whole="cycles")
         check_range("arch", "associate_threshold", self.associate_threshold, 0, 1)
+        check_range("arch", "settle", self.settle, 0, MAX_SETTLE, whole="rounds")
         parse_centers(self.centers)
         parse_motivations(self.motivations)
         if not isinstance(self.unknown, str):
@@ -239,6 +248,7 @@ def arch_params(cfg: RunConfig) -> dict[str, Any]:
         parent_levels=list(a.parent_levels),
         associate=a.associate,
         associate_threshold=a.associate_threshold,
+        settle=a.settle,
         candidates=[m.to_dict() for m in every if m.name in unknown],
     )
     return params
@@ -647,9 +657,9 @@ PRESETS: dict[str, Preset] = {
         Preset("four-tinbergen", "four",
                "Rob2: the complete model with heat too: survive over predator, heat and "
                "light, forage over food and light, drive over both",
-               # parent_gain 4: the centers' codes outweigh a leaf's stimulus and
-               # inhibition (tuning seeds 0-4: 0.955 against 0.934 with 2; README)
-               42000, dict(arch=ArchConfig(name="tinbergen", associate=500, parent_gain=4.0),
+               # parent_gain 2 (the default): with the competition settled within the
+               # cycle, tuning seeds 0-4 gave 0.980 against 0.974 with 4 (README)
+               42000, dict(arch=ArchConfig(name="tinbergen", associate=500),
                            training=TrainingConfig(rewards="modules"), lcs=_MODULES,
                            coordinator=_CENTERS, sensors=dict(hunger_bits=2))),
         Preset("novel-tinbergen", "three",

@@ -18,7 +18,11 @@ may have several parents (characteristic 11). Each cycle, from the top level dow
 3. **Inhibition** (competition, characteristic 6): ``I = inhibition * sum of max(A', 0)``
    over the same level's other centers that were *released* on the previous cycle and are
    still stimulated, ``A'`` their activation then (a center whose stimulus has gone stops
-   inhibiting at once). The **activational status** is ``A = E - I``.
+   inhibiting at once). The **activational status** is ``A = E - I``. With ``settle`` = T
+   > 0 the competition runs within the cycle instead: from ``A = E``, T rounds of ``A = E -
+   inhibition * sum of max(A, 0)`` over the same level's other *stimulated* centers, each
+   round from the previous round's values (a center whose stimulus has just appeared
+   inhibits its rivals on that very cycle, not one cycle later).
 4. **Release** (the innate releasing mechanism, characteristic 5): a stimulated center is
    released when ``A >= release_threshold``, and stays released while
    ``A >= release_threshold - release_hysteresis`` (hysteresis: once released, a center
@@ -94,7 +98,10 @@ DEFAULTS: dict[str, Any] = {
     "stay_below": 0.3,
     "associate": 0,
     "associate_threshold": 0.2,
+    "settle": 0,
 }
+#: The most rounds of competition within a cycle (``settle``).
+MAX_SETTLE = 20
 #: The keys of a tinbergen layout's ``params``.
 PARAM_KEYS = (*DEFAULTS, "centers", "motivations", "candidates")
 #: The most children a higher center may have (its answer is 2 bits per child).
@@ -203,6 +210,17 @@ class Tinbergen(Architecture):
         if not self.associate.is_integer():
             raise ValueError(f"layout.params.associate: takes whole cycles, got {p['associate']!r}")
         self.associate = int(self.associate)
+        settle = p.get("settle", 0)
+        if (
+            isinstance(settle, bool)
+            or not isinstance(settle, int | float)
+            or not (float(settle).is_integer() and 0 <= settle <= MAX_SETTLE)
+        ):
+            raise ValueError(
+                f"layout.params.settle: takes whole rounds of competition, 0 to {MAX_SETTLE} "
+                f"(0: the previous cycle's inhibition), got {settle!r}"
+            )
+        self.settle = int(settle)
         if self.threshold > 0 and self.hysteresis > self.threshold:
             raise ValueError(
                 f"layout.params.release_hysteresis: at most release_threshold "
@@ -375,13 +393,18 @@ class Tinbergen(Architecture):
         acted: list[str] = []
         for lv in range(self.top, 0, -1):
             names = self.by_level[lv]
+            if self.settle:
+                settled = self._settle(names, stim, motivation, signal)
             for n in names:
-                e = (self.stimulus_gain * stim[n] + self.motivation_gain * motivation.get(n, 0.0)
-                     + signal[n])  # fmt: skip
-                i = self.inhibition * sum(
-                    max(prev_a[o], 0.0) for o in names if o != n and prev_r[o] and stim[o]
-                )
-                a = e - i
+                if self.settle:
+                    a, i = settled[n]
+                else:
+                    e = (self.stimulus_gain * stim[n]
+                         + self.motivation_gain * motivation.get(n, 0.0) + signal[n])  # fmt: skip
+                    i = self.inhibition * sum(
+                        max(prev_a[o], 0.0) for o in names if o != n and prev_r[o] and stim[o]
+                    )
+                    a = e - i
                 act[n], inhib[n] = a, i
                 if not stim[n]:
                     rel[n] = False
@@ -431,6 +454,25 @@ class Tinbergen(Architecture):
         return Decision(motor, proposals, (*stepped, *acted), in_control=best,
                         excitation={n: act[n] for n in self.names},
                         overruled=overruled)  # fmt: skip
+
+    def _settle(self, names, stim, motivation, signal) -> dict[str, tuple[float, float]]:
+        """Competition within the cycle (``settle`` rounds): from ``A = E``, each round every
+        center of the level takes ``A = E - inhibition * sum of max(A, 0)`` of the level's
+        other stimulated centers, all at once from the previous round's values. Returns
+        ``{name: (A, I)}`` of the last round."""
+        exc = [self.stimulus_gain * stim[n] + self.motivation_gain * motivation.get(n, 0.0)
+               + signal[n] for n in names]  # fmt: skip
+        cur = list(exc)
+        inh = [0.0] * len(names)
+        for _ in range(self.settle):
+            inh = [
+                self.inhibition * sum(
+                    max(cur[j], 0.0) for j, o in enumerate(names) if j != k and stim[o]
+                )
+                for k in range(len(names))
+            ]  # fmt: skip
+            cur = [e - i for e, i in zip(exc, inh, strict=True)]
+        return {n: (cur[k], inh[k]) for k, n in enumerate(names)}
 
     def _average(self, leaves, proposals, act, rel) -> int:
         """The move of the released ones of ``leaves``: the nearest direction to their

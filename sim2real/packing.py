@@ -151,7 +151,8 @@ offset    bytes  field
 4         1      C, the centers above the leaves
 5         1      M, the motivations
 6         1      the top level (1 without centers)
-7         1      0
+7         1      settle: rounds of competition within a cycle (0 .. 20; 0: the
+                 previous cycle's inhibition)
 8         88     11 x f64: release_threshold, release_hysteresis, inhibition,
                  stimulus_gain, motivation_gain, parent_gain, parent_levels (4, codes
                  00 01 10 11), stay_below (as in the head)
@@ -1050,7 +1051,9 @@ def tinbergen_section(ctrl: Any, names: list[str]) -> bytes:
     )
     if len(centers) > 0xFF or len(mots) > 0xFF or len(leaves) + len(centers) > 0xFF:
         raise ValueError("tinbergen: more centers than the runtime block counts (255)")
-    out = bytearray(struct.pack("<IBBBB11d", 0, len(centers), len(mots), ctrl.top, 0, *nums))
+    out = bytearray(
+        struct.pack("<IBBBB11d", 0, len(centers), len(mots), ctrl.top, ctrl.settle, *nums)
+    )
     for c in centers:
         field = 0
         for leaf in ctrl.field[c.name]:

@@ -52,7 +52,7 @@ from sim2real.packing import (
 
 #: Short-trained tinbergen rule sets: preset, cycles, overrides. ``three-grown``'s
 #: hierarchy grew by association (a window of 50 cycles; three-tinbergen's own window of
-#: 500 grows none this early), to three levels: a center over all three leaves among them
+#: 500 grows none this early), to three levels: a center over all three leaves on top
 #: (``light+food+preda``: a grown name is cut to the binary's 16-character module names).
 TINBERGEN = {
     "three-grown": ("three-tinbergen", 400, ["arch.associate=50"]),
@@ -61,6 +61,10 @@ TINBERGEN = {
     "four-accuracy": ("four-tinbergen", 400, ["lcs.kind=accuracy", "coordinator.kind=accuracy"]),
     # a candidate module (the predator, to appear at cycle 20,000) still in the rule set
     "novel": ("novel-tinbergen", 300, []),
+    # both competitions whatever the presets choose: the previous cycle's inhibition, and
+    # three rounds within the cycle
+    "four-settle0": ("four-tinbergen", 400, ["arch.settle=0"]),
+    "four-settle3": ("four-tinbergen", 400, ["arch.settle=3"]),
 }
 
 
@@ -72,8 +76,9 @@ def tinbergen(system: str) -> bytes:
     preset, cycles, sets = TINBERGEN[system]
     res = run_episode(preset, cycles=cycles, seed=3, overrides=sets, progress=False)
     if system == "three-grown":
-        grown = [c["name"] for c in res.metrics["centers"] if c["created_at"] > 0]
-        assert len(grown) == 4 and grown[-1] == "light+food+preda", res.metrics["centers"]
+        grown = [c for c in res.metrics["centers"] if c["created_at"] > 0]
+        assert len(grown) >= 3 and grown[-1]["name"] == "light+food+preda", grown
+        assert grown[-1]["level"] == 3, grown
     return pack_ruleset(res.ruleset)
 
 
@@ -145,10 +150,10 @@ def test_tinbergen_decides_as_python_bit_for_bit(system):
 
 def test_a_grown_hierarchy_has_centers_on_two_levels_and_they_send_signals():
     """four-tinbergen's given hierarchy has a center on level 3 (``drive``), whose codes
-    excite or inhibit the level-2 centers; the grown one of three-tinbergen has three
-    centers of level 2 sharing leaves (a leaf with two parents) and one of level 3 over
-    them."""
-    for system, n in (("four", 3), ("three-grown", 4)):
+    excite or inhibit the level-2 centers; the grown one of three-tinbergen has two
+    centers of level 2 sharing a leaf (the predator, with two parents) and one of level 3
+    over them."""
+    for system, n in (("four", 3), ("three-grown", 3)):
         rs = unpack_ruleset(tinbergen(system))
         ctrl = onboard_controller(rs)
         assert ctrl.top == 3 and len(ctrl.centers) == n
@@ -191,7 +196,7 @@ def test_the_hunger_message_is_read_and_checked_as_python_reads_it():
 # ---- (e) lockstep, learning ------------------------------------------------------------
 
 
-@pytest.mark.parametrize("system", ["three-grown", "four"])
+@pytest.mark.parametrize("system", ["three-grown", "four", "four-settle0", "four-settle3"])
 def test_tinbergen_learns_as_python_bit_for_bit(system):
     """Learning on (the strength kind, the GA included): payoffs for all learners that
     acted, per learner (rewards="modules"), episode resets; motors, proposals and the
@@ -276,8 +281,9 @@ def test_tinbergen_block_round_trip_and_layout(system):
     assert block[4:7] == bytes([4, 0xFF, len(ctrl.specs)])
     assert struct.unpack_from("<4d", block, 16) == (0.0,) * 4
     s = _section_at(rs)
-    size, n_c, n_m, top = struct.unpack_from("<IBBB", block, s)
+    size, n_c, n_m, top, settle = struct.unpack_from("<IBBBB", block, s)
     assert (n_c, n_m, top) == (len(ctrl.centers), len(ctrl.motivations), ctrl.top)
+    assert settle == ctrl.settle == (3 if system == "four-settle3" else settle)
     assert size == TINBERGEN_HEAD + TINBERGEN_CENTER * n_c + 8 * n_m == len(block) - s
     params = struct.unpack_from("<11d", block, s + 8)
     assert params == (ctrl.threshold, ctrl.hysteresis, ctrl.inhibition, ctrl.stimulus_gain,
@@ -301,7 +307,8 @@ def test_a_block_that_disagrees_with_its_rule_set_is_refused_by_python_and_c():
     the block and refuses it (bad_layout). The runtime, which reads no JSON, refuses
     (bad_layout) every change of the section's structure: its size, counts, top level,
     the centers' records (table, level, children, field: each must follow from the
-    children) and a motivation's message code and padding; of the f64 parameters and of
+    children) and a motivation's message code and padding; of the f64 parameters, of the
+    rounds of competition (byte 7, at most 20) and of
     which leaf a motivation drives and its width it checks the ranges only, as of the
     parameter records (a change within them is Python's to catch)."""
     from test_firmware import Firmware
@@ -319,7 +326,9 @@ def test_a_block_that_disagrees_with_its_rule_set_is_refused_by_python_and_c():
         bad = _with_crc(b)
         assert _python_reason(bad) == "bad_layout", pos - s
         in_motivations = pos >= motivations and (pos - motivations) % 8 not in (0, 2)
-        if pos < s + 8 or s + TINBERGEN_HEAD <= pos < motivations or in_motivations:
+        if pos == s + 7:  # settle: a parameter, checked for its range (at most 20 rounds)
+            assert (Firmware(bad).reason == "bad_layout") == (b[pos] > 20), b[pos]
+        elif pos < s + 8 or s + TINBERGEN_HEAD <= pos < motivations or in_motivations:
             assert Firmware(bad).reason == "bad_layout", (pos - s, flip)
 
 

@@ -143,6 +143,51 @@ def test_inhibition_comes_from_last_cycles_released_neighbours():
     assert d.motor != STAY and set(arch.released[n] for n in ("light", "predator")) == {True}
 
 
+def test_settled_competition_inhibits_within_the_cycle():
+    """settle = T: from A = E, T rounds of A = E - inhibition * sum max(A, 0) over the level's
+    other stimulated centers. A stimulus that has just appeared inhibits its rival on its
+    first cycle (with settle 0 only the previous cycle's released centers inhibit)."""
+    m = msgs(light=0b0100, predator=0b1000)
+    arch = build(inhibition=0.5, parent_gain=0.0, motivation_gain=0.0, settle=1)
+    fix(arch, light=E, food=N, predator=S, survive=0, forage=0, drive=0)
+    arch.decide(m)  # first cycle: each inhibits the other by 0.5 * E = 0.5 at once
+    assert arch.inhibition_in["light"] == 0.5 and arch.activation["predator"] == 0.5
+    arch = build(inhibition=0.5, parent_gain=1.0, settle=2)
+    # survive answers 11 for predator (+1), 00 for light (-1): E light 0, E predator 2
+    fix(arch, light=E, food=N, predator=S, survive=0b1100, forage=0b1010, drive=0b1111)
+    arch.decide(m)
+    # round 1: light 0 - 0.5 * 2 = -1, predator 2 - 0.5 * 0 = 2;
+    # round 2: light 0 - 0.5 * 2 = -1, predator 2 - 0.5 * max(-1, 0) = 2
+    assert arch.activation["light"] == -1.0 and arch.activation["predator"] == 2.0
+    assert arch.inhibition_in["light"] == 1.0 and arch.inhibition_in["predator"] == 0.0
+    # food has no stimulus: its motivation excites it (E 1), light inhibits it (to 0.5), it
+    # inhibits nobody (light keeps 1) and is not released
+    arch = build(inhibition=0.5, parent_gain=0.0, settle=3, motivations={"food": ["hunger", 2]})
+    fix(arch, light=E, food=N, predator=S, survive=0, forage=0, drive=0)
+    arch.decide(msgs(light=0b0100, hunger=3))
+    assert arch.activation["light"] == 1.0 and arch.activation["food"] == 0.5
+    assert not arch.released["food"]
+
+
+def test_settle_rounds_follow_the_equations_and_the_default_is_the_previous_cycle():
+    arch = build(inhibition=0.4, parent_gain=0.0, settle=5)
+    fix(arch, light=E, food=N, predator=S, survive=0, forage=0, drive=0)
+    m = msgs(light=0b0100, food=0b0010, predator=0b1000)
+    arch.decide(m)
+    e = {"light": 1.0, "food": 1.0, "predator": 1.0}
+    cur = dict(e)
+    for _ in range(5):
+        cur = {n: e[n] - 0.4 * sum(max(cur[o], 0.0) for o in e if o != n) for n in e}
+    assert {n: arch.activation[n] for n in e} == cur
+    assert build().settle == 0 and build().params["settle"] == 0
+    for bad in (-1, 1.5, 21, "2", True):
+        with pytest.raises(ValueError, match="settle"):
+            build(settle=bad)
+    with pytest.raises(ConfigError, match="arch.settle"):
+        resolve_config("three-tinbergen", ["arch.settle=21"])
+    assert resolve_config("three-tinbergen", ["arch.settle=4"]).arch.settle == 4
+
+
 def test_release_threshold_with_hysteresis():
     specs = [ModuleSpec("light", (("light", 4),), "light"),
              ModuleSpec("food", (("food", 4),), "food")]  # fmt: skip

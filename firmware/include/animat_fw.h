@@ -192,6 +192,7 @@ extern "C" {
 #define AFW_N_INTERNAL 1
 #define AFW_INT_HUNGER 0
 #define AFW_TB_MAX_CHILDREN 8 /* children of a tinbergen center (2 action bits each) */
+#define AFW_TB_MAX_SETTLE 20  /* rounds of competition within a cycle (Python's MAX_SETTLE) */
 
 /* learner kinds (descriptor kind byte) */
 #define AFW_KIND_STRENGTH 0
@@ -222,6 +223,7 @@ typedef struct afw_tb_center {
  * AFW_MAX_MODULES nodes (leaves + centers: every table is one). */
 typedef struct afw_tinbergen {
     uint8_t n_centers, n_motivations, top;
+    uint8_t settle; /* rounds of competition within a cycle (0: the previous cycle's) */
     double threshold, hysteresis, inhibition, stimulus_gain, motivation_gain, parent_gain;
     double parent_levels[4];
     afw_tb_center centers[AFW_MAX_MODULES];

@@ -379,8 +379,8 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
     double v[11];
     if (afw_u32(s) != TB_HEAD + TB_CENTER * C + TB_MOTIVATION * M)
         FAIL(AFW_BAD_LAYOUT, "tinbergen section: its size does not fit its counts");
-    if (s[7] != 0)
-        FAIL(AFW_BAD_LAYOUT, "tinbergen section: reserved byte 7 is not 0");
+    if (s[7] > AFW_TB_MAX_SETTLE)
+        FAIL(AFW_BAD_LAYOUT, "tinbergen section: more rounds of competition than 20");
     if (L + C != n_mod)
         FAIL(AFW_BAD_LAYOUT, "tinbergen section: the leaves and centers are not the tables");
     if (M > L)
@@ -400,6 +400,7 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
     for (k = 0; k < 4u; k++)
         if (rt->levels[k] != 0.0)
             FAIL(AFW_BAD_LAYOUT, "runtime block: tinbergen has no excitation levels (0)");
+    tb->settle = s[7];
     tb->threshold = v[0];
     tb->hysteresis = v[1];
     tb->inhibition = v[2];

@@ -1,6 +1,7 @@
 /* The tinbergen architecture (controllers/tinbergen.py, Tinbergen._decide) for a loaded
  * rule set: the instinct centers' stimulus, excitation (stimulus, motivation, the parents'
- * signals), inhibition by the same level's released centers, release with hysteresis,
+ * signals), inhibition by the same level's released centers (or, with settle rounds, its
+ * stimulated ones within the cycle), release with hysteresis,
  * the higher centers' 2-bit codes to their children and the activation-weighted average
  * of the released leaves' moves (nearest_direction_exact). A loaded rule set does not grow
  * (no Growth: Tinbergen built by from_dict), so neither does this. The order of the
@@ -42,6 +43,45 @@ static uint8_t average(const afw_runtime *rt, uint32_t field, const double *act,
     return wsum <= 0.0 ? (uint8_t)STAY : afw_nearest(vx / wsum, vy / wsum, rt->stay_below);
 }
 
+/* Tinbergen._settle: the competition within the cycle on level `lv` (tb->settle rounds from
+ * A = E, each from the previous round's values; the inhibitors are the level's other
+ * stimulated nodes). Leaves each node's last A in set_a and I in set_i. */
+static void settle(const afw_tinbergen *tb, unsigned lv, unsigned N, const uint8_t *stim,
+                   const double *motiv, const double *signal, double *set_a, double *set_i)
+{
+    double exc[AFW_MAX_MODULES], cur[AFW_MAX_MODULES];
+    unsigned n, o, t;
+    for (n = 0; n < N; n++) {
+        if (tb->level[n] != lv)
+            continue;
+        exc[n] = tb->stimulus_gain * (double)stim[n] + tb->motivation_gain * motiv[n] +
+                 signal[n];
+        cur[n] = exc[n];
+        set_i[n] = 0.0;
+    }
+    for (t = 0; t < tb->settle; t++) {
+        for (n = 0; n < N; n++) {
+            double s = 0.0;
+            if (tb->level[n] != lv)
+                continue;
+            for (o = 0; o < N; o++) {
+                double p;
+                if (o == n || tb->level[o] != lv || !stim[o])
+                    continue;
+                p = cur[o];
+                s += p < 0.0 ? 0.0 : p; /* max(A, 0.0), as Python's keeps -0.0 */
+            }
+            set_i[n] = tb->inhibition * s;
+        }
+        for (n = 0; n < N; n++)
+            if (tb->level[n] == lv)
+                cur[n] = exc[n] - set_i[n];
+    }
+    for (n = 0; n < N; n++)
+        if (tb->level[n] == lv)
+            set_a[n] = cur[n];
+}
+
 int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *active,
                          const uint32_t *internal, uint32_t internal_present, uint8_t *motor)
 {
@@ -49,6 +89,7 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
     unsigned L = rt->n_layout, C = tb->n_centers, N = L + C, k, j, n, o, lv;
     uint8_t stim[AFW_MAX_MODULES], rel[AFW_MAX_MODULES], acted[AFW_MAX_MODULES];
     double motiv[AFW_MAX_MODULES], act[AFW_MAX_MODULES], signal[AFW_MAX_MODULES];
+    double set_a[AFW_MAX_MODULES], set_i[AFW_MAX_MODULES];
     uint32_t stim_mask = 0;
     unsigned n_acted = 0;
     double best_w = -1.0;
@@ -87,20 +128,28 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
         signal[k] = 0.0;
     }
     for (lv = tb->top; lv >= 1u; lv--) {
+        if (tb->settle)
+            settle(tb, lv, N, stim, motiv, signal, set_a, set_i);
         for (n = 0; n < N; n++) {
             double e, s = 0.0, i, a;
             if (tb->level[n] != lv)
                 continue;
-            e = tb->stimulus_gain * (double)stim[n] + tb->motivation_gain * motiv[n] + signal[n];
-            for (o = 0; o < N; o++) {
-                double p;
-                if (o == n || tb->level[o] != lv || !tb->rel[o] || !stim[o])
-                    continue;
-                p = tb->act[o];
-                s += p < 0.0 ? 0.0 : p; /* max(A', 0.0): Python's max keeps -0.0 */
+            if (tb->settle) {
+                a = set_a[n];
+                i = set_i[n];
+            } else {
+                e = tb->stimulus_gain * (double)stim[n] + tb->motivation_gain * motiv[n] +
+                    signal[n];
+                for (o = 0; o < N; o++) {
+                    double p;
+                    if (o == n || tb->level[o] != lv || !tb->rel[o] || !stim[o])
+                        continue;
+                    p = tb->act[o];
+                    s += p < 0.0 ? 0.0 : p; /* max(A', 0.0): Python's max keeps -0.0 */
+                }
+                i = tb->inhibition * s;
+                a = e - i;
             }
-            i = tb->inhibition * s;
-            a = e - i;
             act[n] = a;
             if (!stim[n])
                 rel[n] = 0;
