@@ -67,7 +67,7 @@ from dataclasses import dataclass, field, replace
 
 from contract import DIRECTION_VECTORS, N_MOTOR, decode_motor, motor_vector
 from controllers import Decision
-from robot.config import check_choice, check_range
+from robot.config import ConfigError, check_choice, check_range
 
 COS45 = math.cos(math.radians(45.0)) - 1e-9
 
@@ -101,6 +101,10 @@ class TaskConfig:
             radius that does not head for the target (staying, or moving sideways).
         two_lights: two-lights worlds: ``nearest`` (approach the nearer light) or ``sum``
             (move along the steepest descent of the summed distances to both).
+        center_pain: per-module rewards: a complete-model center whose subtree holds the
+            danger behaviour is paid its proposal's heat pain too (as a coordinator is for
+            the performed move); off by default, the centers are judged by their subtree's
+            behaviour alone.
     """
 
     capture_radius: float = 0.1
@@ -111,6 +115,7 @@ class TaskConfig:
     heat_pain: float = 2.0
     capture_reward: float = 0.0
     two_lights: str = "sum"
+    center_pain: bool = False
 
     def __post_init__(self):
         check_range("task", "capture_radius", self.capture_radius, 0, 5, lo_open=True)
@@ -121,6 +126,8 @@ class TaskConfig:
         check_range("task", "heat_pain", self.heat_pain, 0)
         check_range("task", "capture_reward", self.capture_reward)
         check_choice("task", "two_lights", self.two_lights, TWO_LIGHTS)
+        if not isinstance(self.center_pain, bool):
+            raise ConfigError(f"task.center_pain takes true or false, got {self.center_pain!r}")
 
 
 @dataclass(frozen=True)
@@ -518,6 +525,11 @@ class Task:
                 payoffs[name] = reward
                 continue
             modules[name], payoffs[name] = self.judge_proposal(p.behaviour, p.motor, scene)
+            if self.cfg.center_pain and "|" in p.behaviour:  # a center over the danger leaf
+                names = p.behaviour.split("|")
+                for d in self.painful:
+                    if d.name in names:
+                        payoffs[name] -= d.pain(p.motor, self.predicted(p.motor, scene), self.cfg)
         return Judgement(beh, ok, reward, payoffs, modules)
 
     def correct_moves(self, scene: Scene) -> int:

@@ -47,3 +47,15 @@ def test_the_light_presets_reach_their_ceiling_with_either_kind():
             ms = _runs(preset, [f"lcs.kind={kind}"], SEEDS[:3])
             ratio = [m["performance"] / m["ceiling"] for m in ms]
             assert statistics.mean(ratio) >= 0.95, (preset, kind, ratio)
+
+
+@pytest.mark.slow
+def test_heat_light_complete_model_reaches_its_ceiling_with_the_papers_danger_rate():
+    """The heat-light world's best architecture: the complete model with the heat pain paid
+    to its centers (task.center_pain, heat pain 1.25): 0.961 of the ceiling on these seeds,
+    every danger rate <= 0.037 (0.968 and 0.033 on the report's seeds 1000-1004)."""
+    sets = ["arch.name=tinbergen", "task.center_pain=true", "task.heat_pain=1.25"]
+    ms = _runs("heat-light", sets)
+    ratio = [m["performance"] / m["ceiling"] for m in ms]
+    assert statistics.mean(ratio) >= 0.95, ratio
+    assert all(m["danger_rate"] <= 0.05 for m in ms), [m["danger_rate"] for m in ms]

@@ -111,6 +111,27 @@ def test_heat_pain_changes_payoff_not_judgement():
     assert calm.judge_move(N, scene((0, 0), src))[2] == 1.0
 
 
+def test_center_pain_pays_a_center_over_the_danger_leaf_its_proposals_pain():
+    """task.center_pain: a complete-model center whose subtree holds the danger behaviour
+    (``light|heat``) is paid its proposal's heat pain as well; off (the default), only the
+    subtree's behaviour judges it. A center without danger below it, and the leaves, never
+    feel it."""
+    src = {"light": (0.0, 1.0), "heat": (0.0, 0.5)}  # heat perceived, not in danger
+    d = Decision(N, {"light": Proposal(N, "light"), "drive": Proposal(N, "light|heat"),
+                     "other": Proposal(N, "light|food")},
+                 ("light", "drive", "other"))  # fmt: skip
+    world = world_config("heat-light")
+    plain = make_task(world, CFG, per_module=True).judge(d, scene((0, 0), src))
+    assert plain.payoffs == {"light": 1.0, "drive": 1.0, "other": 1.0}
+    cfg = TaskConfig(center_pain=True)
+    felt = make_task(world, cfg, per_module=True).judge(d, scene((0, 0), src))
+    # straight at the heat source: the whole pain (its cosine is 1)
+    assert felt.payoffs == {"light": 1.0, "drive": 1.0 - cfg.heat_pain, "other": 1.0}
+    assert felt.reward == plain.reward == 1.0 - cfg.heat_pain  # the performed move's, as ever
+    with pytest.raises(ValueError, match="task.center_pain takes true or false"):
+        TaskConfig(center_pain="yes")
+
+
 def test_nearest_light_rule():
     b = NearestLight()
     sc = scene((0, 0), {"light": (1.0, 0.0), "light_b": (0.0, -0.5)})  # b is nearer
