@@ -148,13 +148,20 @@ def _systems(world: str, archs: Sequence[tuple[str, str, tuple[str, ...]]], mono
 
 
 _HEAT_MONO = ("arch.name=monolithic", "training.rewards=blackbox")
+#: The complete model on heat-light: its centers feel the heat pain (README, "Learners side
+#: by side").
+_HEAT_COMPLETE = ("arch.name=tinbergen", "task.center_pain=true", "task.heat_pain=1.25")
 
 #: The benchmark, world by world.
 SYSTEMS: tuple[System, ...] = (
     *_systems("light-circle", [("monolithic", "light-circle", ())], "light-circle"),
     *_systems(
         "heat-light",
-        [("hierarchical", "heat-light", ()), ("monolithic", "heat-light", _HEAT_MONO)],
+        [
+            ("hierarchical", "heat-light", ()),
+            ("monolithic", "heat-light", _HEAT_MONO),
+            ("complete model", "heat-light", _HEAT_COMPLETE),
+        ],
         "heat-light",
         _HEAT_MONO,
     ),
@@ -169,6 +176,7 @@ SYSTEMS: tuple[System, ...] = (
             ("monolithic", "three-monolithic", ()),
             ("switch", "three-switch", ()),
             ("two-phase", "three-switch-two-phase", ()),
+            ("complete model", "three-tinbergen", ()),
         ],
         "three-monolithic",
     ),  # fmt: skip
