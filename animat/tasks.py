@@ -475,22 +475,30 @@ class Task:
         over those modules, proposing its subtree's move): the first of them, in the task's
         priority order, that is active judges it (none active: correct, payoff 0); names
         that only judge modules (the two lights' ``light|light_b``) leave it to the
-        governing behaviour (``lights``).
+        governing behaviour (``lights``). With ``task.center_pain`` a center whose behaviours
+        include the danger behaviour is also paid its proposal's heat pain.
         """
-        if "|" in behaviour:  # a center's subtree: the first active of its behaviours
-            names = behaviour.split("|")
-            mine = [x for x in self.behaviours if x.name in names]
-            if not mine:  # behaviours that only judge modules (the two lights'): the task's
-                b = self.governing(scene)
-            else:
-                b = next((x for x in mine if x.active(scene, self.cfg)), None)
-            if b is None:
-                return True, 0.0
-        else:
-            b = self.judges[behaviour]
         predicted = self.predicted(motor, scene)
-        ok = b.correct(motor, predicted, self.cfg)
-        return ok, b.payoff(ok, motor, predicted, self.cfg)
+        if "|" not in behaviour:
+            b = self.judges[behaviour]
+            ok = b.correct(motor, predicted, self.cfg)
+            return ok, b.payoff(ok, motor, predicted, self.cfg)
+        # a center's subtree: the first active of its behaviours
+        names = behaviour.split("|")
+        mine = [x for x in self.behaviours if x.name in names]
+        if not mine:  # behaviours that only judge modules (the two lights'): the task's
+            b = self.governing(scene)
+        else:
+            b = next((x for x in mine if x.active(scene, self.cfg)), None)
+        ok, payoff = True, 0.0
+        if b is not None:
+            ok = b.correct(motor, predicted, self.cfg)
+            payoff = b.payoff(ok, motor, predicted, self.cfg)
+        if self.cfg.center_pain:  # a center over the danger leaf feels its proposal's pain
+            for d in self.painful:
+                if d.name in names:
+                    payoff -= d.pain(motor, predicted, self.cfg)
+        return ok, payoff
 
     def governing(self, scene: Scene) -> Behaviour | None:
         for b in self.behaviours:
@@ -525,11 +533,6 @@ class Task:
                 payoffs[name] = reward
                 continue
             modules[name], payoffs[name] = self.judge_proposal(p.behaviour, p.motor, scene)
-            if self.cfg.center_pain and "|" in p.behaviour:  # a center over the danger leaf
-                names = p.behaviour.split("|")
-                for d in self.painful:
-                    if d.name in names:
-                        payoffs[name] -= d.pain(p.motor, self.predicted(p.motor, scene), self.cfg)
         return Judgement(beh, ok, reward, payoffs, modules)
 
     def correct_moves(self, scene: Scene) -> int:

@@ -380,8 +380,9 @@ class SimRobot(RobotInterface):
         """The motor message the motor layer drives this cycle (diff body: and its aim, the
         angle of its direction, or None for "stay")."""
         self._motor = int(motor)
-        ux, uy = motor_vector(motor)
-        self._aim = None if ux == 0.0 and uy == 0.0 else math.atan2(uy, ux)
+        if self._diff:
+            ux, uy = motor_vector(motor)
+            self._aim = None if ux == 0.0 and uy == 0.0 else math.atan2(uy, ux)
 
     def _respawn(self) -> None:
         """Put the robot, at rest, at a uniformly random place 0.3 m or more from the walls."""
@@ -554,15 +555,13 @@ class SimRobot(RobotInterface):
         d = self.data
         if self._diff:
             gain, rate, thr, radius, track = self._ctrl_params
-            dof = self._dof
-            vx, vy = d.qvel[dof : dof + 2].tolist()
-            a = self._qx + 3
-            qw, qx, qy, qz = d.qpos[a : a + 4].tolist()
             aim = self._aim  # taken once a cycle (step); None: stay
             if aim is None:
                 v = w = 0.0
             else:
-                heading = yaw_of(qw, qx, qy, qz)
+                dof, a = self._dof, self._qx + 3
+                vx, vy = d.qvel[dof : dof + 2].tolist()
+                heading = yaw_of(*d.qpos[a : a + 4].tolist())
                 v, w = steer(aim, heading, self._speed, gain, rate, thr, math.hypot(vx, vy))
             half = 0.5 * track * w
             gl, gr = self._gains

@@ -278,6 +278,9 @@ def load_library(path: str | None = None):
         lib.afw_rules.restype = ctypes.c_long
         lib.afw_ga_runs.argtypes = [vp, ctypes.c_uint]
         lib.afw_ga_runs.restype = ctypes.c_long
+        if hasattr(lib, "afw_load_error"):  # the loader's failed check, in words
+            lib.afw_load_error.argtypes = [vp]
+            lib.afw_load_error.restype = ctypes.c_char_p
         if hasattr(lib, "afw_messages"):  # the strength kind's message list
             lib.afw_messages.argtypes = [vp, ctypes.c_uint, ctypes.POINTER(ctypes.c_uint64),
                                          ctypes.POINTER(ctypes.c_int32),
@@ -329,8 +332,6 @@ class FirmwareController(Controller):
             err = UnsupportedOnboard if reason == "unsupported_architecture" else ValueError
             why = ""
             if hasattr(lib, "afw_load_error"):  # the check that failed
-                lib.afw_load_error.restype = ctypes.c_char_p
-                lib.afw_load_error.argtypes = [ctypes.c_void_p]
                 why = ": " + (lib.afw_load_error(self._rt) or b"").decode()
             raise err(f"the firmware refuses the rule set: {reason} (detail {detail.value}){why}")
         lib.afw_seed(self._rt, int(seed))

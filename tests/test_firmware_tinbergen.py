@@ -283,7 +283,7 @@ def test_tinbergen_block_round_trip_and_layout(system):
     s = _section_at(rs)
     size, n_c, n_m, top, settle = struct.unpack_from("<IBBBB", block, s)
     assert (n_c, n_m, top) == (len(ctrl.centers), len(ctrl.motivations), ctrl.top)
-    assert settle == ctrl.settle == (3 if system == "four-settle3" else settle)
+    assert settle == ctrl.settle == (0 if system == "four-settle0" else 3)  # presets: 3
     assert size == TINBERGEN_HEAD + TINBERGEN_CENTER * n_c + 8 * n_m == len(block) - s
     params = struct.unpack_from("<11d", block, s + 8)
     assert params == (ctrl.threshold, ctrl.hysteresis, ctrl.inhibition, ctrl.stimulus_gain,
