@@ -245,7 +245,7 @@ class AnimatEnv(gym.Env):
         obs = robot.step(motor)
         r_before, before, hungry = self._before
         self._before = after = self._ground()
-        scene = Scene(r_before, after[0], before, after[1], hungry)
+        scene = Scene(r_before, after[0], before, after[1], hungry, turning=robot.turning)
         behaviour, correct, reward = self.task.judge_move(motor, scene)
         payoffs = {name: self._payoffs(b, scene) for name, b in self.judged.items()}
         self._t += 1

@@ -198,7 +198,7 @@ def episode_loop(
                 decision = ctrl.decide(seen)
                 obs = body.step(decision.motor)
                 r_after, after, hungry_after = ground.now()
-                scene = Scene(r_before, r_after, before, after, hungry)
+                scene = Scene(r_before, r_after, before, after, hungry, turning=robot.turning)
                 judgement = task.judge(decision, scene)
                 # per learner when the task judged each module, else one payoff for all
                 ctrl.reward(judgement.payoffs or judgement.reward)

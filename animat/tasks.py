@@ -39,14 +39,19 @@ correct even when the command was not, one away from it is wrong even when the c
 right. Two kinds of cycle are judged by the commanded direction instead
 (:meth:`Task.actual`):
 
-- a **turning cycle**, a displacement shorter than :data:`TURNING_FRACTION` (25 %) of a
-  full move (``robot.speed * sim.control_period``): the robot spent the cycle turning (in
-  place when the heading error is large) or was blocked by a wall. Its displacement says
-  nothing about where it is going; its command says where it will go, the turn being what
-  the command itself causes. Judging the turn's few millimetres (or a blocked robot's
-  jitter) would punish the learner for the very turn its command asked for, and reward or
-  punish at random. Judging by the command is also what the holonomic body does with a
-  robot pushing against a wall (a displacement of 0).
+- a **turning cycle**: the motor layer spent at least :data:`TURNING_SHARE` (half) of
+  the cycle braking or turning in place toward the command (:attr:`Scene.turning`, the
+  robot's :attr:`robot.sim.SimRobot.turning`), or the displacement is shorter than
+  :data:`TURNING_FRACTION` (25 %) of a full move (``robot.speed * sim.control_period``: the
+  robot turned or was blocked by a wall). Its displacement says nothing about where it is
+  going; its command says where it will go, the brake and the turn being what the command
+  itself causes. Judging the millimetres it coasts the old way while it brakes (4-7 mm of a
+  20 mm move after a change of direction at full speed), or a blocked robot's jitter, would
+  punish the learner for the very turn its command asked for, and reward or punish at
+  random: by displacement alone, a right command after a change of direction was punished
+  whenever the coasting passed 5 mm, which kept the hand-written oracle at 0.89 on
+  light-circle and the learners at 0.78-0.83. Judging by the command is also what the
+  holonomic body does with a robot pushing against a wall (a displacement of 0).
 - a displacement longer than :data:`PUT_FRACTION` (3) full moves: the robot did not move
   there, it was put there (``robot.respawn_every``, ``set_position``).
 
@@ -80,6 +85,9 @@ def nearest_direction_vector(ux: float, uy: float) -> tuple[float, float]:
 #: Diff body: a displacement shorter than this fraction of a full move is a turning cycle,
 #: judged by its commanded direction (module docstring).
 TURNING_FRACTION = 0.25
+#: Diff body: a cycle whose motor layer spent at least this share of it braking or turning
+#: in place (:attr:`Scene.turning`) is a turning cycle too.
+TURNING_SHARE = 0.5
 #: Diff body: a displacement longer than this many full moves was a placement (a respawn),
 #: not a move, and is judged by its commanded direction.
 PUT_FRACTION = 3.0
@@ -136,7 +144,8 @@ class Scene:
 
     ``heading`` is the unit vector of the move's direction when it is not the commanded
     one (the diff body's actual displacement, set by :meth:`Task.actual`); None: the
-    commanded direction.
+    commanded direction. ``turning`` is the share of the cycle the diff body's motor layer
+    spent braking or turning in place (:attr:`robot.sim.SimRobot.turning`; 0 otherwise).
     """
 
     robot: tuple[float, float]
@@ -145,6 +154,7 @@ class Scene:
     sources_after: Mapping[str, tuple[float, float]]
     hungry: bool = False
     heading: tuple[float, float] | None = None
+    turning: float = 0.0
 
 
 def _move_vector(motor: int, heading: tuple[float, float] | None) -> tuple[float, float] | None:
@@ -442,11 +452,12 @@ class Task:
         Holonomic body: ``scene`` itself (the commanded direction counts). Diff body: the
         one of the 8 directions nearest the robot's displacement over the cycle (the
         direction of the move it made, at the motor layer's resolution), except for a "stay"
-        command, a turning cycle (a displacement shorter than :data:`TURNING_FRACTION` of
-        a full move, :attr:`step`) and a placement (longer than :data:`PUT_FRACTION` full
-        moves), which keep the commanded direction.
+        command, a turning cycle (the motor layer braking or turning in place for at least
+        :data:`TURNING_SHARE` of it, or a displacement shorter than
+        :data:`TURNING_FRACTION` of a full move, :attr:`step`) and a placement (longer than
+        :data:`PUT_FRACTION` full moves), which keep the commanded direction.
         """
-        if self.body != "diff" or not decode_motor(motor)[1]:
+        if self.body != "diff" or not decode_motor(motor)[1] or scene.turning >= TURNING_SHARE:
             return scene
         dx = scene.robot_after[0] - scene.robot[0]
         dy = scene.robot_after[1] - scene.robot[1]

@@ -17,6 +17,8 @@ Two bodies (``robot.body``):
   brakes (both wheels held) until it has nearly stopped, then turns in place, else it
   drives at ``speed * cos(e)`` while turning. "Stay" stops the wheels. The sensor layer
   then makes the paper's absolute N/E/S/W messages from the heading (``sensors.frame``).
+  :attr:`SimRobot.turning` is the share of the last cycle the motor layer spent braking or
+  turning in place (the task judges a cycle spent mostly so by its command).
 
 Actuator realism (``motors.time_constant``, ``motors.accel_limit``, wheel gain errors, all
 off by default) shapes the velocity targets of either body inside the cycle; sensor delays
@@ -152,6 +154,12 @@ class SimRobot(RobotInterface):
         config: the world (see :mod:`robot.worlds`).
         seed: seeds every random choice of the world (random light walk, food respawn,
             predator wandering, sensor corruption).
+
+    Attributes:
+        turning: the share (0 to 1) of the last cycle's physics time that the diff body's
+            motor layer spent braking or turning in place toward the commanded direction
+            (its heading error above ``motors.turn_threshold``) rather than driving; 0 on
+            the holonomic body, for a "stay" and before the first step.
     """
 
     def __init__(self, config: WorldConfig, seed: int = 0):
@@ -335,6 +343,8 @@ class SimRobot(RobotInterface):
         self._set_motor(0)
         self._cmd = [0.0, 0.0]
         self._target = (0.0, 0.0)
+        self._turning_s = 0.0
+        self.turning = 0.0
         self._forward()
         self._restart_history()
         self._obs = self._sense()
@@ -366,7 +376,9 @@ class SimRobot(RobotInterface):
         if self._predator is not None and "predator" not in pinned:
             x, y = self._predator.step(dt, self.robot_position())
             self._put("predator", x, y)
+        self._turning_s = 0.0
         self._physics()
+        self.turning = min(1.0, self._turning_s / dt)
         self.cycle += 1
         if self.config.food.enabled:
             self._update_hunger()
@@ -563,6 +575,8 @@ class SimRobot(RobotInterface):
                 vx, vy = d.qvel[dof : dof + 2].tolist()
                 heading = yaw_of(*d.qpos[a : a + 4].tolist())
                 v, w = steer(aim, heading, self._speed, gain, rate, thr, math.hypot(vx, vy))
+                if v == 0.0:
+                    self._turning_s += dt
             half = 0.5 * track * w
             gl, gr = self._gains
             targets = ((v - half) * gl, (v + half) * gr)

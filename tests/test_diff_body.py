@@ -54,6 +54,34 @@ def test_turns_then_moves_the_commanded_way(diff, direction):
     assert abs(math.remainder(diff.heading() - aim, 2 * math.pi)) < math.radians(5)
 
 
+def test_turning_is_the_share_of_the_cycle_spent_braking_or_turning(diff):
+    """`SimRobot.turning`: 0 while it drives straight, nearly 1 on the cycle it brakes from
+    full speed to turn a quarter, 0 for a stay; the holonomic body never turns."""
+    diff.reset(1)
+    assert diff.turning == 0.0
+    east, north = motor_message(2), motor_message(0)
+    for _ in range(10):
+        diff.step(east)
+    assert diff.turning == 0.0  # driving: the heading error is within the threshold
+    p0 = diff.robot_position()
+    diff.step(north)  # brakes from 0.2 m/s, then turns in place
+    p1 = diff.robot_position()
+    assert diff.turning > 0.9
+    # it coasts on east while it brakes: the millimetres the task must not judge
+    assert p1[0] - p0[0] > 0.002
+    shares = []
+    for _ in range(8):
+        diff.step(north)
+        shares.append(diff.turning)
+    assert shares[-1] == 0.0 and 0.0 < sum(shares) < 3.0  # the turn ends, it drives north
+    diff.step(motor_message(0, move=False))
+    assert diff.turning == 0.0
+    with SimRobot(world_config("light-circle"), seed=1) as holo:
+        holo.step(east)
+        holo.step(north)
+        assert holo.turning == 0.0
+
+
 def test_stay_stops(diff):
     diff.reset(1)
     for _ in range(5):

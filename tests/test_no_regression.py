@@ -35,7 +35,8 @@ DIFF_HASHES = json.loads((Path(__file__).parent / "data" / "diff_episode_hashes.
 def test_diff_body_episode_is_unchanged(key, tmp_path):
     """The differential-drive body's episodes (nominal, with lag, acceleration limit and a
     gain error, with a sensor delay; Rob1 and Rob2) are those of the code that measured the
-    README's diff-body figures (``tests/data/diff_episode_hashes.json``): the motor layer's
+    README's diff-body figures (``tests/data/diff_episode_hashes.json``, made again when a
+    cycle spent braking to turn came to be judged by its command): the motor layer's
     once-a-cycle aim and the disabled constraint islands changed the time, not a bit."""
     spec = DIFF_HASHES[key]
     run_episode(key.split("/")[0], cycles=spec["cycles"], seed=5, overrides=spec["overrides"],

@@ -1,6 +1,7 @@
 """Judging moves on the differential-drive body (animat/tasks.py, ``robot.body=diff``): the
-performed move's direction is its actual displacement's, a turning cycle (a displacement
-under TURNING_FRACTION of a full move) and a stay are judged by the command, the
+performed move's direction is its actual displacement's, a turning cycle (the motor layer
+braking or turning in place for TURNING_SHARE of it, or a displacement under
+TURNING_FRACTION of a full move) and a stay are judged by the command, the
 counterfactual ceiling and module proposals stay on commanded moves, and the holonomic
 body judges exactly as before."""
 
@@ -14,6 +15,7 @@ from animat.runner import resolve_config
 from animat.tasks import (
     PUT_FRACTION,
     TURNING_FRACTION,
+    TURNING_SHARE,
     Danger,
     Scene,
     Task,
@@ -98,6 +100,25 @@ def test_a_turning_cycle_is_judged_by_its_command():
     # just over the fraction the displacement counts again
     just = TURNING_FRACTION * STEP * 1.1
     assert not t.judge_move(E, moved((0.0, 0.0), (-just, 0.0), light))[1]
+
+
+def test_a_cycle_spent_braking_to_turn_is_judged_by_its_command():
+    """After a change of direction at full speed the robot coasts some millimetres the old
+    way while it brakes to turn: with the motor layer braking or turning for at least
+    TURNING_SHARE of the cycle the command is judged, below it the displacement."""
+    t = task("light-circle")
+    light = {"light": (0.0, 1.0)}  # north; the robot was driving east, now commanded N
+    coast = moved((0.0, 0.0), (0.3 * STEP, -0.05 * STEP), light)  # longer than a turn's
+    assert TURNING_FRACTION * STEP < math.hypot(0.3 * STEP, 0.05 * STEP)
+    assert not t.judge_move(N, coast)[1]  # judged by its ESE displacement
+    assert t.judge_move(N, replace(coast, turning=TURNING_SHARE))[1]
+    assert not t.judge_move(N, replace(coast, turning=TURNING_SHARE - 0.01))[1]
+    # a wrong command stays wrong while it turns, whatever the coasting does
+    toward = moved((0.0, 0.0), (0.0, 0.4 * STEP), light)
+    assert t.judge_move(S, toward)[1] and not t.judge_move(S, replace(toward, turning=1.0))[1]
+    # the holonomic body judges the command anyway
+    h = task("light-circle", "holonomic")
+    assert h.judge_move(N, coast)[1] == h.judge_move(N, replace(coast, turning=1.0))[1]
 
 
 def test_a_placement_is_judged_by_its_command():
@@ -259,3 +280,14 @@ def test_danger_pain_is_payoff_only_on_diff():
     sc = replace(moved((0.0, 0.0), (0.0, 0.02), heat), heading=(0.0, 1.0))
     assert b.pain(E, sc, TaskConfig()) == pytest.approx(2.0)  # moved north, toward it
     assert b.pain(E, replace(sc, heading=None), TaskConfig()) == 0.0  # commanded sideways
+
+
+def test_the_oracle_follows_the_light_on_the_diff_body(tmp_path):
+    """End to end: with a cycle spent braking to turn judged by its command, the hand-written
+    oracle's light-circle is right nearly every cycle on the diff body (0.995; judged by the
+    coasting displacement, 0.89)."""
+    from animat.runner import run_episode
+
+    m = run_episode("light-circle", cycles=1000, seed=1, overrides=["robot.body=diff"],
+                    controller="oracle", out_dir=str(tmp_path), progress=False).metrics  # fmt: skip
+    assert m["performance"] >= 0.97, m["performance"]
