@@ -3,7 +3,7 @@
 # sets of the strength LCS (lc-*, hl-*) and of the accuracy learner (lcx-*, hlx-*) trained in the nominal world and
 # with domain randomisation, each evaluated frozen over
 # the default perturbation grid on both bodies (seeds 0-4, not used for training or tuning).
-# Run from the repository root: bash docs/results/transfer/run.sh   (about 35 min on 2 cores)
+# Run from the repository root: bash docs/results/transfer/run.sh   (about 12 min on 2 cores)
 set -euo pipefail
 OUT=docs/results/transfer
 # The randomisation: every 50 cycles, sensor noise, flipped bits, a cycle of latency,
