@@ -240,7 +240,7 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_transfer(args) -> int:
-    from animat.transfer import load_grid, summary_line, transfer
+    from animat.transfer import against_line, load_grid, summary_line, transfer
 
     if args.show_grid:
         print(json.dumps(load_grid(args.grid), indent=1))
@@ -250,9 +250,11 @@ def cmd_transfer(args) -> int:
     res = transfer(
         args.ruleset, args.preset, args.grid, args.seeds, args.out, first_seed=args.first_seed,
         cycles=args.cycles, overrides=args.set, jobs=args.jobs, executor=args.executor,
-        address=args.address, heartbeat_s=args.heartbeat,
+        address=args.address, heartbeat_s=args.heartbeat, against=args.against,
     )  # fmt: skip
     print(summary_line(res))
+    if "against" in res:
+        print(against_line(res))
     print(f"wrote {args.out}/report.md, {args.out}/results.json and {args.out}/transfer.png")
     return 0
 
@@ -480,6 +482,11 @@ def build_parser() -> argparse.ArgumentParser:
     )  # fmt: skip
     p.add_argument("--jobs", type=int, default=None, help="workers (default: cores)")
     p.add_argument("--out", default="transfer", help="output folder (default transfer/)")
+    p.add_argument(
+        "--against", default=None, metavar="RESULTS",
+        help="another rule set's results.json (or its folder) over the same grid, seeds and "
+        "cycles: count the points where this one scores at least as well",
+    )  # fmt: skip
     add_executor_args(p)
     p.set_defaults(func=cmd_transfer)
 

@@ -14,6 +14,13 @@ command writes to ``--out``:
 - ``transfer.png``: per axis the performance against the perturbation's strength, one line
   per body, the nominal performance as a horizontal line.
 
+``--against OTHER`` (another rule set's ``results.json``, or its folder, over the same grid,
+preset, seeds and cycles) compares the two point by point: ``results.json`` gains
+``against`` (the points where this rule set scores at least as well, of those both judged,
+the mean difference and the points where it is lower), ``report.md`` a line and a column,
+and the command prints the line (:func:`against_line`): how a randomisation-trained rule set
+fares against the nominal-trained one.
+
 The default grid (:data:`DEFAULT_AXES`, :data:`DEFAULT_COMBINATIONS`, on both bodies) is
 listed by ``animat transfer --show-grid``; ``--grid FILE.json`` takes another one:
 ``{"axes": {"KEY": [V1, V2, ...]}, "combinations": [{"KEY": V, ...}], "bodies": ["holonomic",
@@ -171,6 +178,94 @@ def nominal_values(cfg: Any, grid: Mapping[str, Any]) -> dict[str, Any]:
     return out
 
 
+#: ``--against``: means closer than this are a tie (the same performances averaged in
+#: another order differ in the last bits).
+TIE = 1e-9
+
+
+def point_key(point: Mapping[str, Any]) -> str:
+    """A grid point's identity across two results: its body, axis, level and settings."""
+    return json.dumps([point["body"], point["axis"], point["level"], point["settings"]],
+                      sort_keys=True)  # fmt: skip
+
+
+def load_against(path: str | os.PathLike, preset: str, points: Sequence[Mapping[str, Any]],
+                 seeds: Sequence[int], cycles: int) -> dict[str, Any]:  # fmt: skip
+    """The other rule set's transfer results to compare with (``--against``), checked to be
+    over the same preset, grid points, seeds and cycles.
+
+    Raises:
+        ValueError: no such file, not a transfer's ``results.json``, or another grid.
+    """
+    name = os.fspath(path)
+    if os.path.isdir(name):
+        name = os.path.join(name, "results.json")
+    fix = "give --against the results.json of a transfer over the same grid"
+    bad = f"--against {name}: not the results.json of animat transfer; {fix}"
+    try:
+        with open(name, encoding="utf-8") as f:
+            other = json.load(f)
+    except FileNotFoundError:
+        raise ValueError(f"--against {name}: no such file; {fix}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"--against {name}: cannot read it ({exc}); {fix}") from None
+    if (not isinstance(other, dict) or not isinstance(other.get("points"), list)
+            or not isinstance(other.get("meta"), dict)):  # fmt: skip
+        raise ValueError(bad)
+    meta = other["meta"]
+    if meta.get("preset") != preset:
+        raise ValueError(f"--against {name}: made on {meta.get('preset')!r}, not {preset!r}")
+    if meta.get("seeds") != list(seeds) or meta.get("cycles") != cycles:
+        raise ValueError(
+            f"--against {name}: made with seeds {meta.get('seeds')} and {meta.get('cycles')} "
+            f"cycles a run, not seeds {list(seeds)} and {cycles}; give the same --seeds, "
+            "--first-seed and --cycles"
+        )
+    try:
+        theirs = {point_key(q) for q in other["points"]}
+    except (KeyError, TypeError):
+        raise ValueError(bad) from None
+    ours = [point_key(q) for q in points]
+    missing = [point_label(q) for q, k in zip(points, ours, strict=True) if k not in theirs]
+    if missing or len(theirs) != len(ours):
+        what = f"point {missing[0]} is not in it" if missing else "it has other points too"
+        raise ValueError(f"--against {name}: made over another grid ({what}); {fix}")
+    return other
+
+
+def compare(
+    points: Sequence[dict[str, Any]], other: Mapping[str, Any], path: str
+) -> dict[str, Any]:
+    """``results.json``'s ``against``: this rule set's points against ``other``'s; each
+    point gains ``against``, the other rule set's mean there."""
+    theirs = {point_key(q): q["mean"] for q in other["points"]}
+    for q in points:
+        q["against"] = theirs[point_key(q)]
+    both = [(q, q["against"]) for q in points]
+    both = [(q, t) for q, t in both if q["mean"] is not None and t is not None]
+    lower = [{"point": point_label(q), "mean": q["mean"], "against": t}
+             for q, t in both if q["mean"] < t - TIE]  # fmt: skip
+    diffs = [q["mean"] - t for q, t in both]
+    return {
+        "results": path,
+        "ruleset": other["meta"].get("ruleset"),
+        "points": len(both),
+        "at_least": len(both) - len(lower),
+        "mean_difference": sum(diffs) / len(diffs) if diffs else None,
+        "lower": lower,
+    }
+
+
+def against_line(result: Mapping[str, Any]) -> str:
+    """``against R: at least as good at 37 of 52 points (71 %); mean difference -0.002``."""
+    a = result["against"]
+    n, k = a["points"], a["at_least"]
+    share = f" ({100 * k / n:.0f} %)" if n else ""
+    diff = "n/a" if a["mean_difference"] is None else f"{a['mean_difference']:+.3f}"
+    return (f"against {a['ruleset']}: at least as good at {k} of {n} points{share}; "
+            f"mean difference {diff}")  # fmt: skip
+
+
 def transfer_one(preset: str, ruleset: dict, sets: list[str], seed: int, cycles: int | None):
     """One frozen evaluation (in a worker): the run's performance and what it drew."""
     from animat.runner import run_episode
@@ -197,9 +292,12 @@ def transfer(
     address: str | None = None,
     heartbeat_s: float = 30.0,
     log: Any = "stderr",
+    against: str | os.PathLike | None = None,
 ) -> dict[str, Any]:
     """Evaluate a frozen rule set over a perturbation grid; write ``results.json``,
     ``report.md`` and ``transfer.png`` to ``out_dir``; returns what ``results.json`` holds.
+    ``against``: another rule set's ``results.json`` (or its folder) over the same grid,
+    seeds and cycles, compared point by point (the result's ``against``).
 
     Interrupted, or when a run fails, it stops the runs still going, writes its files over
     the runs finished (``meta.interrupted`` or ``meta.error``, ``meta.runs_done``) and raises
@@ -244,10 +342,12 @@ def transfer(
         except ValueError as exc:
             raise ValueError(f"grid point {point_label(point)}: {exc}") from None
         point["sets"] = sets
+    seed_list = list(range(first_seed, first_seed + seeds))
+    other = (None if against is None else
+             load_against(against, preset, points, seed_list, cycles or p.cycles))  # fmt: skip
     folder = check_folder(out_dir, "give --out a folder the command may write")
     make_executor(executor, jobs, address, heartbeat_s)
     os.makedirs(folder, exist_ok=True)
-    seed_list = list(range(first_seed, first_seed + seeds))
     tasks = [
         Task(transfer_one, (preset, rs, pt["sets"], s, cycles), f"{point_label(pt)} seed {s}")
         for pt in points
@@ -304,6 +404,8 @@ def transfer(
                  "wall_s": round(time.perf_counter() - t0, 2)},
         "summary": summary, "nominal": nominal, "points": out_points,
     }  # fmt: skip
+    if other is not None:
+        result["against"] = compare(out_points, other, os.fspath(against))
     if isinstance(stopped, KeyboardInterrupt):
         result["meta"]["interrupted"] = type(stopped).__name__
     elif stopped is not None:
@@ -337,8 +439,10 @@ def _num(v: float | None) -> str:
 
 
 def report(result: Mapping[str, Any]) -> str:
-    """``report.md``: the summary and one row per grid point."""
+    """``report.md``: the summary and one row per grid point (with ``against``: the other
+    rule set's mean too)."""
     m = result["meta"]
+    vs = "against" in result
     lines = [
         f"# Transfer of {m['ruleset']} on {m['preset']}",
         "",
@@ -357,8 +461,9 @@ def report(result: Mapping[str, Any]) -> str:
         ),
         summary_line(result),
         "",
-        "| body | axis | level | performance | ratio to nominal |",
-        "| --- | --- | --- | --- | --- |",
+        *([against_line(result), ""] if "against" in result else []),
+        "| body | axis | level | performance | ratio to nominal |" + (" against |" if vs else ""),
+        "| --- | --- | --- | --- | --- |" + (" --- |" if vs else ""),
     ]
     for pt in result["points"]:
         level = "" if pt["level"] is None else value_text(pt["axis"], pt["level"])
@@ -369,7 +474,10 @@ def report(result: Mapping[str, Any]) -> str:
             )
         half = "" if pt["ci95"] is None else f" ± {pt['ci95']:.3f}"
         ratio = "" if pt["ratio"] is None else f"{pt['ratio']:.3f}"
-        lines.append(f"| {pt['body']} | {axis} | {level} | {_num(pt['mean'])}{half} | {ratio} |")
+        row = f"| {pt['body']} | {axis} | {level} | {_num(pt['mean'])}{half} | {ratio} |"
+        if vs:
+            row += f" {_num(pt.get('against'))} |"
+        lines.append(row)
     return "\n".join(lines) + "\n"
 
 

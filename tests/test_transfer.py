@@ -221,6 +221,70 @@ def test_transfer_cli_and_mistakes(trained, tmp_path, capsys):
     assert not (tmp_path / "o").exists()
 
 
+def test_against_compares_two_rule_sets_point_by_point(trained, tmp_path, capsys):
+    """`--against`: per point the other rule set's mean, the points where this one is at
+    least as good (of those both judged), the mean difference; refused for another grid,
+    preset, seeds or cycles, or a file that is no transfer's results, before anything runs."""
+    kw = dict(seeds=2, cycles=300, jobs=1, log=None)
+    a = transfer(trained, "light-circle", GRID, out_dir=str(tmp_path / "a"), **kw)
+    # the same rule set against itself: a tie everywhere
+    same = transfer(trained, "light-circle", GRID, out_dir=str(tmp_path / "s"),
+                    against=tmp_path / "a", **kw)  # fmt: skip
+    assert same["against"]["at_least"] == same["against"]["points"] == 5
+    assert same["against"]["mean_difference"] == 0 and same["against"]["lower"] == []
+    # a rule set that learned for 60 cycles only, against the trained one
+    young = tmp_path / "young"
+    run_episode("light-circle", cycles=60, seed=3, out_dir=str(young), progress=False)
+    b = transfer(young / "ruleset.json", "light-circle", GRID, out_dir=str(tmp_path / "b"),
+                 against=tmp_path / "a" / "results.json", **kw)  # fmt: skip
+    theirs = [p["mean"] for p in a["points"]]
+    ours = [p["mean"] for p in b["points"]]
+    assert [p["against"] for p in b["points"]] == theirs
+    lower = [k for k in range(5) if ours[k] < theirs[k]]
+    assert lower, (ours, theirs)  # 60 cycles teach less than a whole run
+    vs = b["against"]
+    assert vs["points"] == 5 and vs["at_least"] == 5 - len(lower)
+    assert [x["mean"] for x in vs["lower"]] == [ours[k] for k in lower]
+    assert vs["mean_difference"] == pytest.approx(sum(ours) / 5 - sum(theirs) / 5)
+    assert vs["ruleset"] == str(trained)
+    on_disk = json.loads((tmp_path / "b" / "results.json").read_text())
+    assert on_disk["against"]["at_least"] == vs["at_least"]
+    report = (tmp_path / "b" / "report.md").read_text()
+    assert f"at least as good at {vs['at_least']} of 5 points" in report
+    assert "| against |" in report
+    # the CLI prints the line
+    grid = tmp_path / "g.json"
+    grid.write_text(json.dumps(GRID))
+    base = ["transfer", young / "ruleset.json", "--preset", "light-circle", "--grid", grid,
+            "--jobs", 1, "--heartbeat", 0]  # fmt: skip
+    code, out, err = _run(capsys, *base, "--seeds", 2, "--cycles", 300, "--against",
+                          tmp_path / "a", "--out", tmp_path / "c")  # fmt: skip
+    assert code == 0, err
+    assert f"at least as good at {vs['at_least']} of 5 points" in out.splitlines()[1]
+    # mistakes: one line on stderr, nothing run or written
+    other_grid = tmp_path / "g2.json"
+    other_grid.write_text(json.dumps({**GRID, "axes": {"sensors.flip_prob": [0.05]}}))
+    junk = tmp_path / "junk.json"
+    junk.write_text('{"runs": []}')
+    for argv, says in [
+        (["--seeds", 1, "--cycles", 300], "not seeds [0]"),
+        (["--seeds", 2, "--cycles", 200], "and 200"),
+        (["--seeds", 2, "--cycles", 300, "--grid", other_grid], "another grid"),
+        (["--seeds", 2, "--cycles", 300, "--against", junk], "not the results.json"),
+        (["--seeds", 2, "--cycles", 300, "--against", tmp_path / "nope"], "no such file"),
+    ]:
+        extra = [] if "--against" in argv else ["--against", tmp_path / "a"]
+        code, _, err = _run(capsys, *base, *argv, *extra, "--out", tmp_path / "o")
+        assert code == 2 and len(err.splitlines()) == 1 and says in err, (argv, err)
+    elsewhere = json.loads((tmp_path / "a" / "results.json").read_text())
+    elsewhere["meta"]["preset"] = "heat-light"
+    (tmp_path / "hl.json").write_text(json.dumps(elsewhere))
+    with pytest.raises(ValueError, match="made on 'heat-light', not 'light-circle'"):
+        transfer(trained, "light-circle", GRID, out_dir=str(tmp_path / "o"),
+                 against=tmp_path / "hl.json", **kw)  # fmt: skip
+    assert not (tmp_path / "o").exists()
+
+
 def test_randomize_every_draws_again_and_the_world_takes_it(tmp_path):
     """`randomize.every=N` draws again every N cycles and the running world takes the new
     value: moving east, the robot covers speed x period a cycle, segment by segment."""

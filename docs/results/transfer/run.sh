@@ -26,11 +26,17 @@ animat run heat-light --seed 3000 --no-record -q --out "$T/hl-random" "${RAND[@]
 XCS=(--set lcs.kind=accuracy --set coordinator.kind=accuracy)
 animat run heat-light --seed 3000 --no-record -q --out "$T/hlx-nominal" "${XCS[@]}"
 animat run heat-light --seed 3000 --no-record -q --out "$T/hlx-random" "${XCS[@]}" "${RAND[@]}"
+# Each randomised rule set is compared point by point with its nominal-trained one
+# (--against: the points where it scores at least as well).
 for k in lc-nominal lc-random lcx-nominal lcx-random; do
   cp "$T/$k/ruleset.json" "$OUT/$k.ruleset.json"
-  animat transfer "$OUT/$k.ruleset.json" --preset light-circle --seeds 5 --heartbeat 0 --out "$OUT/$k"
+  vs=()
+  [[ $k == *-random ]] && vs=(--against "$OUT/${k%-random}-nominal")
+  animat transfer "$OUT/$k.ruleset.json" --preset light-circle --seeds 5 --heartbeat 0 --out "$OUT/$k" "${vs[@]}"
 done
 for k in hl-nominal hl-random hlx-nominal hlx-random; do
   cp "$T/$k/ruleset.json" "$OUT/$k.ruleset.json"
-  animat transfer "$OUT/$k.ruleset.json" --preset heat-light --cycles 2000 --seeds 5 --heartbeat 0 --out "$OUT/$k"
+  vs=()
+  [[ $k == *-random ]] && vs=(--against "$OUT/${k%-random}-nominal")
+  animat transfer "$OUT/$k.ruleset.json" --preset heat-light --cycles 2000 --seeds 5 --heartbeat 0 --out "$OUT/$k" "${vs[@]}"
 done
