@@ -22,6 +22,8 @@ One step is one control cycle of :func:`animat.runner.episode_loop` without a co
   the ``reward`` of the runner's :class:`animat.tasks.Judgement`, heat pain included).
 - **info**: ``correct`` (the task's verdict), ``behaviour`` (the governing behaviour, ``""``
   when none governs), ``positions`` (``{"robot": (x, y), source: (x, y)}`` after the move),
+  ``turning`` (the diff body's share of the cycle spent braking or turning in place, which
+  the verdict uses: :attr:`robot.sim.SimRobot.turning`; 0 on the holonomic body),
   ``cycle``, and ``payoffs``: under per-module rewards (``training.rewards=modules``) for
   every module of the preset's architecture that a behaviour judges, the payoff of each of
   the 16 motor messages as that module's proposal (an array of 16), empty otherwise.
@@ -253,6 +255,7 @@ class AnimatEnv(gym.Env):
             "correct": bool(correct),
             "behaviour": behaviour,
             "positions": self._positions(after[0], after[1]),
+            "turning": robot.turning,
             "cycle": self._t,
             "payoffs": payoffs,
         }

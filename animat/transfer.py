@@ -29,6 +29,7 @@ listed by ``animat transfer --show-grid``; ``--grid FILE.json`` takes another on
 
 from __future__ import annotations
 
+import collections
 import json
 import math
 import os
@@ -189,30 +190,59 @@ def point_key(point: Mapping[str, Any]) -> str:
                       sort_keys=True)  # fmt: skip
 
 
-def load_against(path: str | os.PathLike, preset: str, points: Sequence[Mapping[str, Any]],
-                 seeds: Sequence[int], cycles: int) -> dict[str, Any]:  # fmt: skip
+def _a_mean(v: Any) -> bool:
+    """A point's mean as ``results.json`` holds it: a finite number, or None (no cycle
+    judged)."""
+    if v is None:
+        return True
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def load_against(
+    path: str | os.PathLike,
+    preset: str,
+    points: Sequence[Mapping[str, Any]],
+    seeds: Sequence[int],
+    cycles: int,
+    overrides: Sequence[str] = (),
+    out_dir: str | os.PathLike | None = None,
+) -> dict[str, Any]:
     """The other rule set's transfer results to compare with (``--against``), checked to be
-    over the same preset, grid points, seeds and cycles.
+    a complete transfer over the same preset, ``--set`` overrides, grid points, seeds and
+    cycles, and not in the folder this transfer writes.
 
     Raises:
-        ValueError: no such file, not a transfer's ``results.json``, or another grid.
+        ValueError: no such file; not a transfer's ``results.json`` (or a point's mean that
+            is not a number); one that stopped early; another preset, overrides, seeds,
+            cycles or grid; the ``--out`` folder's own results.
     """
     name = os.fspath(path)
     if os.path.isdir(name):
         name = os.path.join(name, "results.json")
     fix = "give --against the results.json of a transfer over the same grid"
     bad = f"--against {name}: not the results.json of animat transfer; {fix}"
+    here = os.path.realpath(os.path.dirname(name) or ".")
+    if out_dir is not None and here == os.path.realpath(out_dir):
+        raise ValueError(
+            f"--against {name}: that is the --out folder, which this transfer overwrites; "
+            "give --out another folder"
+        )
     try:
         with open(name, encoding="utf-8") as f:
             other = json.load(f)
     except FileNotFoundError:
         raise ValueError(f"--against {name}: no such file; {fix}") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
         raise ValueError(f"--against {name}: cannot read it ({exc}); {fix}") from None
     if (not isinstance(other, dict) or not isinstance(other.get("points"), list)
             or not isinstance(other.get("meta"), dict)):  # fmt: skip
         raise ValueError(bad)
     meta = other["meta"]
+    if "interrupted" in meta or "error" in meta or "runs_done" in meta:
+        raise ValueError(
+            f"--against {name}: that transfer stopped early ({meta.get('runs_done')} runs "
+            "done); run it again to the end"
+        )
     if meta.get("preset") != preset:
         raise ValueError(f"--against {name}: made on {meta.get('preset')!r}, not {preset!r}")
     if meta.get("seeds") != list(seeds) or meta.get("cycles") != cycles:
@@ -221,14 +251,22 @@ def load_against(path: str | os.PathLike, preset: str, points: Sequence[Mapping[
             f"cycles a run, not seeds {list(seeds)} and {cycles}; give the same --seeds, "
             "--first-seed and --cycles"
         )
+    if meta.get("overrides", []) != list(overrides):
+        raise ValueError(
+            f"--against {name}: made with --set {meta.get('overrides')}, not {list(overrides)}; "
+            "give the same --set"
+        )
     try:
-        theirs = {point_key(q) for q in other["points"]}
-    except (KeyError, TypeError):
+        theirs = collections.Counter(point_key(q) for q in other["points"])
+        means_ok = all(_a_mean(q["mean"]) for q in other["points"])
+    except (KeyError, TypeError, ValueError):
         raise ValueError(bad) from None
-    ours = [point_key(q) for q in points]
-    missing = [point_label(q) for q, k in zip(points, ours, strict=True) if k not in theirs]
-    if missing or len(theirs) != len(ours):
-        what = f"point {missing[0]} is not in it" if missing else "it has other points too"
+    if not means_ok:
+        raise ValueError(f"{bad} (a point's mean is not a number)")
+    ours = collections.Counter(point_key(q) for q in points)
+    missing = [point_label(q) for q in points if point_key(q) not in theirs]
+    if missing or theirs != ours:
+        what = f"point {missing[0]} is not in it" if missing else "its points differ"
         raise ValueError(f"--against {name}: made over another grid ({what}); {fix}")
     return other
 
@@ -304,7 +342,8 @@ def transfer(
     it again.
 
     Raises:
-        ValueError: a rule set that does not fit the preset, a bad grid, a bad value.
+        ValueError: a rule set that does not fit the preset, a bad grid, a bad value, an
+            ``against`` that :func:`load_against` refuses.
     """
     from animat.presets import get_preset
     from animat.runner import (
@@ -343,9 +382,10 @@ def transfer(
             raise ValueError(f"grid point {point_label(point)}: {exc}") from None
         point["sets"] = sets
     seed_list = list(range(first_seed, first_seed + seeds))
-    other = (None if against is None else
-             load_against(against, preset, points, seed_list, cycles or p.cycles))  # fmt: skip
     folder = check_folder(out_dir, "give --out a folder the command may write")
+    other = (None if against is None else
+             load_against(against, preset, points, seed_list, cycles or p.cycles, base,
+                          folder))  # fmt: skip
     make_executor(executor, jobs, address, heartbeat_s)
     os.makedirs(folder, exist_ok=True)
     tasks = [

@@ -18,7 +18,7 @@ Two bodies (``robot.body``):
   drives at ``speed * cos(e)`` while turning. "Stay" stops the wheels. The sensor layer
   then makes the paper's absolute N/E/S/W messages from the heading (``sensors.frame``).
   :attr:`SimRobot.turning` is the share of the last cycle the motor layer spent braking or
-  turning in place (the task judges a cycle spent mostly so by its command).
+  turning in place (the task judges a cycle spent so for at least half by its command).
 
 Actuator realism (``motors.time_constant``, ``motors.accel_limit``, wheel gain errors, all
 off by default) shapes the velocity targets of either body inside the cycle; sensor delays
@@ -343,7 +343,7 @@ class SimRobot(RobotInterface):
         self._set_motor(0)
         self._cmd = [0.0, 0.0]
         self._target = (0.0, 0.0)
-        self._turning_s = 0.0
+        self._turn_now = False
         self.turning = 0.0
         self._forward()
         self._restart_history()
@@ -376,9 +376,7 @@ class SimRobot(RobotInterface):
         if self._predator is not None and "predator" not in pinned:
             x, y = self._predator.step(dt, self.robot_position())
             self._put("predator", x, y)
-        self._turning_s = 0.0
         self._physics()
-        self.turning = min(1.0, self._turning_s / dt)
         self.cycle += 1
         if self.config.food.enabled:
             self._update_hunger()
@@ -542,10 +540,12 @@ class SimRobot(RobotInterface):
             history = self._history
             if history is not None:
                 mocap = d.mocap_pos.copy()  # sources move once a cycle, before the physics
-            done = 0
+            done = turned = 0
             while done < n:
                 c = min(k, n - done)
                 self._drive(c * ts)
+                if self._turn_now:  # physics steps counted whole: no rounding at a half
+                    turned += c
                 if history is None:
                     mujoco.mj_step(m, d, c)
                 else:
@@ -553,8 +553,10 @@ class SimRobot(RobotInterface):
                         mujoco.mj_step(m, d)
                         history.append((d.qpos.copy(), d.qvel.copy(), mocap))
                 done += c
+            self.turning = turned / n
         else:
             mujoco.mj_step(m, d, self.substeps)
+            self.turning = 0.0
         m.opt.disableflags = self._flags
         mujoco.mj_forward(m, d)
         if self.profile:
@@ -575,8 +577,7 @@ class SimRobot(RobotInterface):
                 vx, vy = d.qvel[dof : dof + 2].tolist()
                 heading = yaw_of(*d.qpos[a : a + 4].tolist())
                 v, w = steer(aim, heading, self._speed, gain, rate, thr, math.hypot(vx, vy))
-                if v == 0.0:
-                    self._turning_s += dt
+            self._turn_now = aim is not None and v == 0.0  # braking or turning in place
             half = 0.5 * track * w
             gl, gr = self._gains
             targets = ((v - half) * gl, (v + half) * gr)

@@ -76,10 +76,11 @@ def test_turning_is_the_share_of_the_cycle_spent_braking_or_turning(diff):
     assert shares[-1] == 0.0 and 0.0 < sum(shares) < 3.0  # the turn ends, it drives north
     diff.step(motor_message(0, move=False))
     assert diff.turning == 0.0
-    with SimRobot(world_config("light-circle"), seed=1) as holo:
-        holo.step(east)
-        holo.step(north)
-        assert holo.turning == 0.0
+    for sets in ([], ["motors.time_constant=0.03"]):  # the plain and the lagged physics
+        with SimRobot(override(world_config("light-circle"), sets), seed=1) as holo:
+            holo.step(east)
+            holo.step(north)
+            assert holo.turning == 0.0
 
 
 def test_stay_stops(diff):

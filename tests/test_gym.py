@@ -228,20 +228,26 @@ def test_reward_is_the_tasks_payoff_for_the_move():
     env.close()
 
 
-def test_rewards_and_infos_agree_with_the_task_judging_the_positions():
-    env = ag.AnimatEnv("heat-light")
+@pytest.mark.parametrize("body", ["holonomic", "diff"])
+def test_rewards_and_infos_agree_with_the_task_judging_the_positions(body):
+    """The info is enough to judge the move again: positions, and on the diff body the share
+    of the cycle spent braking or turning in place."""
+    env = ag.AnimatEnv("heat-light", overrides=[f"robot.body={body}"])
     task = make_task(env.config)
     actions = np.random.default_rng(2).integers(16, size=300).tolist()
     steps = drive(env, 0, actions)
+    turned = 0
     for (_, _, before), (_, reward, info), a in zip(steps[:-1], steps[1:], actions, strict=True):
         pb, pa = before["positions"], info["positions"]
         scene = Scene(pb["robot"], pa["robot"], {s: pb[s] for s in ("light", "heat")},
-                      {s: pa[s] for s in ("light", "heat")})  # fmt: skip
+                      {s: pa[s] for s in ("light", "heat")}, turning=info["turning"])  # fmt: skip
+        turned += info["turning"] >= 0.5
         assert task.judge_move(a, scene) == (info["behaviour"], info["correct"], reward)
         for name, behaviour in (("light", "light"), ("danger", "heat")):
             table = [task.judge_proposal(behaviour, m, scene)[1] for m in range(16)]
             assert info["payoffs"][name].tolist() == table
     assert {i["behaviour"] for _, _, i in steps[1:]} == {"light"}
+    assert (turned > 0) == (body == "diff")  # random moves keep the diff body turning
     env.close()
 
 
@@ -291,18 +297,21 @@ def test_the_readme_examples_run_and_the_lcs_learns(capsys):
 
 
 @pytest.mark.parametrize(
-    "preset, cycles",
-    [("heat-light", 600), ("three-switch", 400), ("two-lights-hierarchical", 300),
-     ("light-random", 300)],
+    "preset, cycles, sets",
+    [("heat-light", 600, []), ("three-switch", 400, []), ("two-lights-hierarchical", 300, []),
+     ("light-random", 300, []), ("light-circle", 600, ["robot.body=diff"])],
 )  # fmt: skip
-def test_an_lcs_in_the_env_is_animat_run_cycle_for_cycle(preset, cycles):
+def test_an_lcs_in_the_env_is_animat_run_cycle_for_cycle(preset, cycles, sets):
     """Same preset, seed and controller: the environment's verdicts are the runner's, so the
-    world's seeding, the messages, the rewards and per-module payoffs are the same."""
+    world's seeding, the messages, the rewards and per-module payoffs are the same (on the
+    diff body too, where a cycle spent braking to turn is judged by its command)."""
     seed = 3
-    env = gymnasium.make(ag.env_id(PRESETS[preset].world), preset=preset, cycles=cycles)
+    env = gymnasium.make(ag.env_id(PRESETS[preset].world), preset=preset, cycles=cycles,
+                         overrides=sets)  # fmt: skip
     cfg = env.unwrapped.config
     twin = build_controller(cfg, np.random.default_rng([seed, 1]))
-    res = run_episode(preset, cycles=cycles, seed=seed, controller=twin, progress=False)
+    res = run_episode(preset, cycles=cycles, seed=seed, controller=twin, progress=False,
+                      overrides=sets)  # fmt: skip
     ctrl = build_controller(cfg, np.random.default_rng([seed, 1]))
     obs, info = env.reset(seed=seed)
     correct, behaviour, truncated = [], [], False

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 from pathlib import Path
 
 import numpy as np
@@ -276,13 +277,44 @@ def test_against_compares_two_rule_sets_point_by_point(trained, tmp_path, capsys
         extra = [] if "--against" in argv else ["--against", tmp_path / "a"]
         code, _, err = _run(capsys, *base, *argv, *extra, "--out", tmp_path / "o")
         assert code == 2 and len(err.splitlines()) == 1 and says in err, (argv, err)
-    elsewhere = json.loads((tmp_path / "a" / "results.json").read_text())
-    elsewhere["meta"]["preset"] = "heat-light"
-    (tmp_path / "hl.json").write_text(json.dumps(elsewhere))
-    with pytest.raises(ValueError, match="made on 'heat-light', not 'light-circle'"):
-        transfer(trained, "light-circle", GRID, out_dir=str(tmp_path / "o"),
-                 against=tmp_path / "hl.json", **kw)  # fmt: skip
+    good = (tmp_path / "a" / "results.json").read_text()
+
+    def spoilt(name, change):
+        d = json.loads(good)
+        change(d)
+        (tmp_path / name).write_text(json.dumps(d))
+        return tmp_path / name
+
+    def mean(v):
+        return lambda d: d["points"][1].__setitem__("mean", v)
+
+    for against, says in [
+        (spoilt("hl.json", lambda d: d["meta"].__setitem__("preset", "heat-light")),
+         "made on 'heat-light', not 'light-circle'"),
+        (spoilt("stopped.json", lambda d: d["meta"].update(interrupted="KeyboardInterrupt",
+                                                           runs_done="3 of 10")),
+         "stopped early (3 of 10 runs done)"),
+        (spoilt("set.json", lambda d: d["meta"].__setitem__("overrides", ["task.reward=2"])),
+         "made with --set ['task.reward=2'], not []"),
+        (spoilt("text.json", mean("0.9")), "a point's mean is not a number"),
+        (spoilt("nan.json", mean(float("nan"))), "a point's mean is not a number"),
+        (spoilt("bool.json", mean(True)), "a point's mean is not a number"),
+        (spoilt("nomean.json", lambda d: d["points"][1].pop("mean")), "not the results.json"),
+        (spoilt("nodict.json", lambda d: d["points"].__setitem__(1, 7)), "not the results.json"),
+        (tmp_path / "a", "that is the --out folder"),
+    ]:  # fmt: skip
+        out = tmp_path / "a" if "out folder" in says else tmp_path / "o"
+        with pytest.raises(ValueError, match=re.escape(says)):
+            transfer(trained, "light-circle", GRID, out_dir=str(out), against=against, **kw)
     assert not (tmp_path / "o").exists()
+    assert (tmp_path / "a" / "results.json").read_text() == good  # never overwritten
+    # a grid that names a level twice is compared with its own results
+    twice = {**GRID, "axes": {"sensors.flip_prob": [0.05, 0.05]}, "combinations": []}
+    kw1 = dict(kw, seeds=1, cycles=100)
+    transfer(trained, "light-circle", twice, out_dir=str(tmp_path / "t1"), **kw1)
+    t2 = transfer(trained, "light-circle", twice, out_dir=str(tmp_path / "t2"),
+                  against=tmp_path / "t1", **kw1)  # fmt: skip
+    assert t2["against"]["points"] == 3 and t2["against"]["at_least"] == 3
 
 
 def test_randomize_every_draws_again_and_the_world_takes_it(tmp_path):

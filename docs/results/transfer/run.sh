@@ -32,11 +32,11 @@ for k in lc-nominal lc-random lcx-nominal lcx-random; do
   cp "$T/$k/ruleset.json" "$OUT/$k.ruleset.json"
   vs=()
   [[ $k == *-random ]] && vs=(--against "$OUT/${k%-random}-nominal")
-  animat transfer "$OUT/$k.ruleset.json" --preset light-circle --seeds 5 --heartbeat 0 --out "$OUT/$k" "${vs[@]}"
+  animat transfer "$OUT/$k.ruleset.json" --preset light-circle --seeds 5 --heartbeat 0 --out "$OUT/$k" ${vs[@]+"${vs[@]}"}
 done
 for k in hl-nominal hl-random hlx-nominal hlx-random; do
   cp "$T/$k/ruleset.json" "$OUT/$k.ruleset.json"
   vs=()
   [[ $k == *-random ]] && vs=(--against "$OUT/${k%-random}-nominal")
-  animat transfer "$OUT/$k.ruleset.json" --preset heat-light --cycles 2000 --seeds 5 --heartbeat 0 --out "$OUT/$k" "${vs[@]}"
+  animat transfer "$OUT/$k.ruleset.json" --preset heat-light --cycles 2000 --seeds 5 --heartbeat 0 --out "$OUT/$k" ${vs[@]+"${vs[@]}"}
 done
