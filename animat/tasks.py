@@ -490,22 +490,19 @@ class Task:
         include the danger behaviour is also paid its proposal's heat pain.
         """
         predicted = self.predicted(motor, scene)
-        if "|" not in behaviour:
+        center = "|" in behaviour  # a center's subtree: the first active of its behaviours
+        names = behaviour.split("|") if center else ()
+        if not center:
             b = self.judges[behaviour]
-            ok = b.correct(motor, predicted, self.cfg)
-            return ok, b.payoff(ok, motor, predicted, self.cfg)
-        # a center's subtree: the first active of its behaviours
-        names = behaviour.split("|")
-        mine = [x for x in self.behaviours if x.name in names]
-        if not mine:  # behaviours that only judge modules (the two lights'): the task's
-            b = self.governing(scene)
+        elif not (mine := [x for x in self.behaviours if x.name in names]):
+            b = self.governing(scene)  # behaviours that only judge modules: the task's
         else:
             b = next((x for x in mine if x.active(scene, self.cfg)), None)
         ok, payoff = True, 0.0
         if b is not None:
             ok = b.correct(motor, predicted, self.cfg)
             payoff = b.payoff(ok, motor, predicted, self.cfg)
-        if self.cfg.center_pain:  # a center over the danger leaf feels its proposal's pain
+        if center and self.cfg.center_pain:  # a center over the danger leaf: its pain too
             for d in self.painful:
                 if d.name in names:
                     payoff -= d.pain(motor, predicted, self.cfg)

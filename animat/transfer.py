@@ -279,8 +279,7 @@ def compare(
     theirs = {point_key(q): q["mean"] for q in other["points"]}
     for q in points:
         q["against"] = theirs[point_key(q)]
-    both = [(q, q["against"]) for q in points]
-    both = [(q, t) for q, t in both if q["mean"] is not None and t is not None]
+    both = [(q, q["against"]) for q in points if q["mean"] is not None and q["against"] is not None]
     lower = [{"point": point_label(q), "mean": q["mean"], "against": t}
              for q, t in both if q["mean"] < t - TIE]  # fmt: skip
     diffs = [q["mean"] - t for q, t in both]

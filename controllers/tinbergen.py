@@ -399,8 +399,7 @@ class Tinbergen(Architecture):
                 if self.settle:
                     a, i = settled[n]
                 else:
-                    e = (self.stimulus_gain * stim[n]
-                         + self.motivation_gain * motivation.get(n, 0.0) + signal[n])  # fmt: skip
+                    e = self._excitation(n, stim, motivation, signal)
                     i = self.inhibition * sum(
                         max(prev_a[o], 0.0) for o in names if o != n and prev_r[o] and stim[o]
                     )
@@ -455,13 +454,17 @@ class Tinbergen(Architecture):
                         excitation={n: act[n] for n in self.names},
                         overruled=overruled)  # fmt: skip
 
+    def _excitation(self, n, stim, motivation, signal) -> float:
+        """``E`` of center ``n``: its stimulus, its motivation and its parents' signals."""
+        return (self.stimulus_gain * stim[n] + self.motivation_gain * motivation.get(n, 0.0)
+                + signal[n])  # fmt: skip
+
     def _settle(self, names, stim, motivation, signal) -> dict[str, tuple[float, float]]:
         """Competition within the cycle (``settle`` rounds): from ``A = E``, each round every
         center of the level takes ``A = E - inhibition * sum of max(A, 0)`` of the level's
         other stimulated centers, all at once from the previous round's values. Returns
         ``{name: (A, I)}`` of the last round."""
-        exc = [self.stimulus_gain * stim[n] + self.motivation_gain * motivation.get(n, 0.0)
-               + signal[n] for n in names]  # fmt: skip
+        exc = [self._excitation(n, stim, motivation, signal) for n in names]
         cur = list(exc)
         inh = [0.0] * len(names)
         for _ in range(self.settle):

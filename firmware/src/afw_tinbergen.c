@@ -43,6 +43,13 @@ static uint8_t average(const afw_runtime *rt, uint32_t field, const double *act,
     return wsum <= 0.0 ? (uint8_t)STAY : afw_nearest(vx / wsum, vy / wsum, rt->stay_below);
 }
 
+/* Tinbergen._excitation: E of node n, from its stimulus, motivation and parents' signals. */
+static double excitation(const afw_tinbergen *tb, unsigned n, const uint8_t *stim,
+                         const double *motiv, const double *signal)
+{
+    return tb->stimulus_gain * (double)stim[n] + tb->motivation_gain * motiv[n] + signal[n];
+}
+
 /* Tinbergen._settle: the competition within the cycle on level `lv` (tb->settle rounds from
  * A = E, each from the previous round's values; the inhibitors are the level's other
  * stimulated nodes). Leaves each node's last A in set_a and I in set_i. */
@@ -54,8 +61,7 @@ static void settle(const afw_tinbergen *tb, unsigned lv, unsigned N, const uint8
     for (n = 0; n < N; n++) {
         if (tb->level[n] != lv)
             continue;
-        exc[n] = tb->stimulus_gain * (double)stim[n] + tb->motivation_gain * motiv[n] +
-                 signal[n];
+        exc[n] = excitation(tb, n, stim, motiv, signal);
         cur[n] = exc[n];
         set_i[n] = 0.0;
     }
@@ -138,8 +144,7 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
                 a = set_a[n];
                 i = set_i[n];
             } else {
-                e = tb->stimulus_gain * (double)stim[n] + tb->motivation_gain * motiv[n] +
-                    signal[n];
+                e = excitation(tb, n, stim, motiv, signal);
                 for (o = 0; o < N; o++) {
                     double p;
                     if (o == n || tb->level[o] != lv || !tb->rel[o] || !stim[o])
