@@ -4,6 +4,7 @@ inside the timing (as ``--executor ray`` without ``--address`` pays for it) and 
 already running (as a cluster is); interleaved, repeated; medians.
 
     python -m animat.bench_executors [--scale 0.1] [--seeds 2] [--repeats 3] [--json FILE]
+                                     [--overhead-only]
 
 It prints each repeat, then the medians, the speed-up of two local workers over one, and
 the Ray executor's overheads against the local pool (``ray / local - 1`` at equal workers).
@@ -27,20 +28,31 @@ def _results(res: dict) -> dict:
             for k, runs in res["runs"].items()}  # fmt: skip
 
 
-def bench(scale: float = 0.1, seeds: int = 2, repeats: int = 3, log=sys.stderr) -> dict:
+def bench(
+    scale: float = 0.1,
+    seeds: int = 2,
+    repeats: int = 3,
+    log=sys.stderr,
+    overhead_only: bool = False,
+) -> dict:
     """Time ``reproduce`` on each executor ``repeats`` times; returns every time and the
     medians (seconds), the speed-up and Ray's overheads.
 
     Two rounds. First, cold: one local worker, two local workers, and Ray with two workers
     started and shut down inside the timing. Then, with a local Ray already running in this
     process (as a cluster is, once started): two local workers and two Ray workers, so
-    that both pay the same running Ray's daemons.
+    that both pay the same running Ray's daemons. ``overhead_only``: two local workers and
+    the cold Ray alone, in turn (the overhead target's pair, in less than half the time).
     """
     from animat.executors import wait_for_ray_shutdown
     from animat.reproduce import reproduce
 
     has_ray = importlib.util.find_spec("ray") is not None
     cold = [("local, 1 worker", "local", 1), ("local, 2 workers", "local", 2)]
+    if overhead_only:
+        if not has_ray:
+            raise ValueError('--overhead-only measures Ray: pip install -e ".[ray]"')
+        cold = cold[1:]
     if has_ray:
         cold.append(("ray, 2 workers, started and stopped", "ray", 2))
     warm = [("local, 2 workers, Ray running", "local", 2),
@@ -71,7 +83,7 @@ def bench(scale: float = 0.1, seeds: int = 2, repeats: int = 3, log=sys.stderr) 
                     log.flush()
 
     one_round(cold)
-    if has_ray:
+    if has_ray and not overhead_only:
         import ray
 
         ray.init(address="local", num_cpus=2, include_dashboard=False, configure_logging=False)
@@ -88,10 +100,15 @@ def bench(scale: float = 0.1, seeds: int = 2, repeats: int = 3, log=sys.stderr) 
         return statistics.median(x / y for x, y in zip(times[a], times[b], strict=True))
 
     out = {"scale": scale, "seeds": seeds, "repeats": repeats, "times_s": times,
-           "median_s": med, "identical_results": same,
-           "speedup_2_over_1": paired("local, 1 worker", "local, 2 workers")}  # fmt: skip
+           "median_s": med, "identical_results": same}  # fmt: skip
+    if not overhead_only:
+        out["speedup_2_over_1"] = paired("local, 1 worker", "local, 2 workers")
     if has_ray:
-        out["ray_overhead_cold"] = paired(cold[2][0], "local, 2 workers") - 1
+        out["ray_overhead_cold"] = paired(cold[-1][0], "local, 2 workers") - 1
+        out["ray_overhead_cold_each"] = [
+            x / y - 1 for x, y in zip(times[cold[-1][0]], times["local, 2 workers"], strict=True)
+        ]
+    if has_ray and not overhead_only:
         out["ray_overhead_running"] = paired(warm[1][0], warm[0][0]) - 1
     return out
 
@@ -102,20 +119,33 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, default=2, help="reproduce's --seeds (2)")
     ap.add_argument("--repeats", type=int, default=3, help="repeats; medians reported (3)")
     ap.add_argument("--json", default=None, metavar="FILE", help="write every number here")
+    ap.add_argument(
+        "--overhead-only", action="store_true",
+        help="only 2 local workers against a Ray started and stopped, in turn",
+    )  # fmt: skip
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats takes a whole number >= 1")
-    res = bench(args.scale, args.seeds, args.repeats)
+    try:
+        res = bench(args.scale, args.seeds, args.repeats, overhead_only=args.overhead_only)
+    except ValueError as exc:
+        print(f"animat bench executors: error: {exc}", file=sys.stderr)
+        return 2
     print(f"animat reproduce --scale {args.scale:g} --seeds {args.seeds}, median of "
           f"{args.repeats}:")  # fmt: skip
     for name, t in res["median_s"].items():
         print(f"  {name:<36} {t:7.1f} s")
-    print(f"  speed-up, 2 local workers over 1 (median of paired ratios): "
-          f"{res['speedup_2_over_1']:.2f}x")  # fmt: skip
+    if "speedup_2_over_1" in res:
+        print(f"  speed-up, 2 local workers over 1 (median of paired ratios): "
+              f"{res['speedup_2_over_1']:.2f}x")  # fmt: skip
     if "ray_overhead_cold" in res:
-        print("  Ray's overhead against the local pool (2 workers, median of paired ratios): "
-              f"{res['ray_overhead_cold']:+.1%} starting and stopping a local Ray, "
-              f"{res['ray_overhead_running']:+.1%} on a running one")  # fmt: skip
+        each = ", ".join(f"{x:+.1%}" for x in res["ray_overhead_cold_each"])
+        running = res.get("ray_overhead_running")
+        print(
+            "  Ray's overhead against the local pool (2 workers, median of paired ratios): "
+            f"{res['ray_overhead_cold']:+.1%} starting and stopping a local Ray ({each})"
+            + (f", {running:+.1%} on a running one" if running is not None else "")
+        )
     else:
         print('  Ray is not installed (pip install -e ".[ray]"): no Ray figure')
     print(f"  identical results on every executor: {'yes' if res['identical_results'] else 'NO'}")

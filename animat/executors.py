@@ -24,6 +24,7 @@ the executor gathers the reports and calls ``on_heartbeat`` with what is running
 from __future__ import annotations
 
 import contextlib
+import gc
 import math
 import os
 import queue as queue_mod
@@ -323,6 +324,57 @@ def _import_ray():
     return ray
 
 
+def _no_api_server(self, **kw) -> None:
+    """Stands in for ``ray._private.node.Node.start_api_server`` (see _lean_local_start)."""
+
+
+@contextlib.contextmanager
+def _lean_local_start(ray, enabled: bool = True):
+    """Around ``ray.init`` for a local Ray that this process starts (never for a cluster):
+    two trims to Ray's own start-up, each left out where this Ray lacks what it changes.
+
+    - No API server: with ``include_dashboard=False`` Ray still starts a dashboard
+      process for its job and state APIs (``ray job``, ``ray list``), which the executor
+      never calls; ``ray.init`` waited about half a second for it, and its start took the
+      CPU from the workers' warm-up.
+    - No autoscaler monitor (``ray start --no-monitor``; ``ray.init`` has no such
+      argument): a one-machine Ray of fixed size has nothing to scale, and the monitor, a
+      Python process, costs about a second at every shutdown (which the command waits for
+      before it exits).
+
+    Each replaces an attribute of ``ray._private`` for the duration of the call; all are put
+    back afterwards.
+    """
+    try:
+        from ray._private import parameter
+    except ImportError:  # another Ray: start it as it is
+        enabled = False
+    patches = []
+    if enabled and hasattr(parameter, "RayParams"):
+        base_params = parameter.RayParams
+
+        class _Params(base_params):
+            def __init__(self, *args, **kw):
+                super().__init__(*args, **kw)
+                if hasattr(self, "no_monitor"):
+                    self.no_monitor = True
+
+        patches = [(parameter, "RayParams", _Params)]
+        with contextlib.suppress(ImportError):
+            from ray._private.node import Node
+
+            if hasattr(Node, "start_api_server"):
+                patches.append((Node, "start_api_server", _no_api_server))
+    saved = [(module, name, getattr(module, name)) for module, name, _ in patches]
+    for module, name, value in patches:
+        setattr(module, name, value)
+    try:
+        yield
+    finally:
+        for module, name, value in saved:
+            setattr(module, name, value)
+
+
 class RayExecutor(Executor):
     """Ray actors, one per worker, each warmed up once; tasks go to whichever is free.
 
@@ -368,7 +420,8 @@ class RayExecutor(Executor):
                 k: v for k, v in LOCAL_RAY_ENV.items() if k not in os.environ}  # fmt: skip
             os.environ.update(ours)
             try:
-                ray.init(**kw)
+                with _lean_local_start(ray, enabled=not self.address):
+                    ray.init(**kw)
             except (ConnectionError, RuntimeError, ValueError) as exc:
                 where = self.address or "a local Ray"
                 raise ValueError(f"cannot start or join {where}: {exc}") from None
@@ -405,10 +458,11 @@ class RayExecutor(Executor):
         self._actors = []
         todo = list(enumerate(tasks))[::-1]
         busy: dict[Any, Any] = {}
+        warming: dict[Any, Any] = {}
+        free: list[Any] = []
         try:
             self._actors = [actor_cls.remote() for _ in range(n)]
-            warming = {a.ready.remote(): a for a in self._actors}
-            free: list[Any] = []
+            warming.update((a.ready.remote(), a) for a in self._actors)
             while warming:  # each warms up once, before its first task
                 ready, _ = ray.wait(list(warming), num_returns=1, timeout=0.5)
                 for ref in ready:
@@ -435,7 +489,12 @@ class RayExecutor(Executor):
             for actor in self._actors:  # the runs still going stop with their actors
                 with contextlib.suppress(Exception):
                     ray.kill(actor)
+            # No Ray object outlives the map, even in a traceback that holds this frame:
+            # one released after the background shutdown has begun ends the process.
             self._actors = []
+            busy.clear()
+            warming.clear()
+            free.clear()
 
     @staticmethod
     def _get(ray, ref):
@@ -462,6 +521,7 @@ class RayExecutor(Executor):
                     ray.shutdown()
 
             wait_for_ray_shutdown()
+            gc.collect()  # Ray objects in cycles go now, before Ray does (see _map)
             _shutdown = threading.Thread(target=stop, name="ray-shutdown")  # not a daemon:
             _shutdown.start()  # the interpreter waits for it before it exits
         self._ray, self._started = None, False

@@ -115,6 +115,38 @@ def test_ray_heartbeat_reports_what_a_running_task_has_done():
     assert ex.running == {}  # once finished, nothing runs
 
 
+@pytest.mark.skipif(not HAS_RAY, reason="Ray is not installed (pip install -e '.[ray]')")
+def test_a_local_ray_starts_lean_and_ray_is_left_as_it_was():
+    """A local Ray that the executor starts has no autoscaler monitor (nothing to scale on
+    one machine; it cost a second at every shutdown) and no API server (the executor calls
+    none of its APIs), and still runs tasks; the start-up trims are undone once
+    ``ray.init`` has returned: Ray's own classes and functions are back."""
+    import exec_tasks
+    import ray
+    import ray.cloudpickle
+    from ray._private import parameter, ray_constants
+    from ray._private.node import Node
+
+    ray.cloudpickle.register_pickle_by_value(exec_tasks)
+    ours = (parameter.RayParams, Node.start_api_server)
+    ex = executors.make_executor("ray", jobs=1, heartbeat_s=0)
+    try:
+        ex.describe()  # starts the local Ray
+        assert (parameter.RayParams, Node.start_api_server) == ours
+        processes = ray._private.worker._global_node.all_processes
+        assert ray_constants.PROCESS_TYPE_RAYLET in processes
+        assert ray_constants.PROCESS_TYPE_MONITOR not in processes
+        assert ray_constants.PROCESS_TYPE_DASHBOARD not in processes
+        tasks = [executors.Task(exec_tasks.report_task, (0.1,), "reporter")]
+        assert [i for i, _ in ex.map(tasks)] == [0]
+    finally:
+        ex.close()
+        executors.wait_for_ray_shutdown(60)
+    assert not ray.is_initialized()
+    with executors._lean_local_start(ray, enabled=False):  # a cluster's join: untouched
+        assert (parameter.RayParams, Node.start_api_server) == ours
+
+
 def test_grid_points_are_the_product_and_are_checked():
     pts = grid_points("light-circle", "lcs.population_size=200,300;task.punishment=1,2")
     assert pts == [
