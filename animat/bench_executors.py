@@ -93,11 +93,15 @@ def bench(
             ray.shutdown()
     med = {name: statistics.median(t) for name, t in times.items()}
 
+    def ratios(a: str, b: str) -> list[float]:
+        """``a / b`` of each repeat, the two timed back to back."""
+        return [x / y for x, y in zip(times[a], times[b], strict=True)]
+
     def paired(a: str, b: str) -> float:
-        """The median over the repeats of ``a / b``, each pair timed back to back (this
-        shared machine's speed drifts by 10-20 % over minutes: a ratio of medians mixes
-        those drifts in, a median of paired ratios mostly cancels them)."""
-        return statistics.median(x / y for x, y in zip(times[a], times[b], strict=True))
+        """The median of :func:`ratios` (this shared machine's speed drifts by 10-20 % over
+        minutes: a ratio of medians mixes those drifts in, a median of paired ratios mostly
+        cancels them)."""
+        return statistics.median(ratios(a, b))
 
     out = {"scale": scale, "seeds": seeds, "repeats": repeats, "times_s": times,
            "median_s": med, "identical_results": same}  # fmt: skip
@@ -105,9 +109,7 @@ def bench(
         out["speedup_2_over_1"] = paired("local, 1 worker", "local, 2 workers")
     if has_ray:
         out["ray_overhead_cold"] = paired(cold[-1][0], "local, 2 workers") - 1
-        out["ray_overhead_cold_each"] = [
-            x / y - 1 for x, y in zip(times[cold[-1][0]], times["local, 2 workers"], strict=True)
-        ]
+        out["ray_overhead_cold_each"] = [r - 1 for r in ratios(cold[-1][0], "local, 2 workers")]
     if has_ray and not overhead_only:
         out["ray_overhead_running"] = paired(warm[1][0], warm[0][0]) - 1
     return out

@@ -500,7 +500,7 @@ def report(result: Mapping[str, Any]) -> str:
         ),
         summary_line(result),
         "",
-        *([against_line(result), ""] if "against" in result else []),
+        *([against_line(result), ""] if vs else []),
         "| body | axis | level | performance | ratio to nominal |" + (" against |" if vs else ""),
         "| --- | --- | --- | --- | --- |" + (" --- |" if vs else ""),
     ]
