@@ -640,13 +640,15 @@ def _release(runs: Runs) -> Outcome:
     on, off = "three-tinbergen", "three-tinbergen-norelease"
     s_on, s_off = runs.values(on, "switches_per_100"), runs.values(off, "switches_per_100")
     p_on, p_off = runs.values(on, "performance"), runs.values(off, "performance")
-    cut = 1 - _means(runs, on, "switches_per_100") / _means(runs, off, "switches_per_100")
+    without = _means(runs, off, "switches_per_100")
+    # without a switch to cut (a short run at a small --scale) there is no cut to claim
+    cut = None if without == 0 else 1 - _means(runs, on, "switches_per_100") / without
     loss = _means(runs, off) - _means(runs, on)
+    cut_text = "no switch without them to cut" if cut is None else f"cut {100 * cut:.0f} %"
     return Outcome(
         f"switches per 100 cycles: with the releasing mechanisms {_fmt(s_on, 2)}, without "
-        f"{_fmt(s_off, 2)} (cut {100 * cut:.0f} %); performance {_fmt(p_on)} against "
-        f"{_fmt(p_off)}",
-        "yes" if cut >= 0.5 and loss <= 0.01 else "no",
+        f"{_fmt(s_off, 2)} ({cut_text}); performance {_fmt(p_on)} against {_fmt(p_off)}",
+        "yes" if cut is not None and cut >= 0.5 and loss <= 0.01 else "no",
     )
 
 

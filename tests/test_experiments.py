@@ -149,6 +149,24 @@ def test_verdicts_need_evidence_not_a_tie():
     assert equivalent(np.array([0.2, 0.21, 0.19, 0.2, 0.2])) == "no"
 
 
+def test_release_claim_without_a_switch_to_cut():
+    """The releasing mechanisms' claim: a cut of the switches from the model without them;
+    when that model never switched (a short run at a small ``--scale``) there is no cut,
+    and no verdict of yes (it used to divide by zero)."""
+    from animat.reproduce import Runs, _release
+
+    def runs(on, off):
+        return Runs({"three-tinbergen": [{"switches_per_100": v, "performance": 1.0} for v in on],
+                     "three-tinbergen-norelease": [{"switches_per_100": v, "performance": 1.0}
+                                                   for v in off]})  # fmt: skip
+
+    none = _release(runs([0.0, 0.0], [0.0, 0.0]))
+    assert none.verdict == "no" and "no switch without them to cut" in none.ours
+    halved = _release(runs([2.0, 2.0], [5.0, 5.0]))
+    assert halved.verdict == "yes" and "cut 60 %" in halved.ours
+    assert _release(runs([4.0, 4.0], [5.0, 5.0])).verdict == "no"
+
+
 def test_only_adds_the_companions_a_claim_needs():
     keys, added = with_companions(["light-circle", "three-switch-two-phase"])
     assert {"light-random", "three-switch", "three-switch-two-phase-short"} <= set(keys)
