@@ -228,7 +228,7 @@ def cmd_sweep(args) -> int:
     from animat.sweep import sweep
 
     res = sweep(
-        args.preset, args.grid, args.seeds, args.out, first_seed=args.first_seed,
+        args.preset, ";".join(args.grid), args.seeds, args.out, first_seed=args.first_seed,
         cycles=args.cycles, overrides=args.set, executor=args.executor, address=args.address,
         jobs=args.jobs, heartbeat_s=args.heartbeat,
     )  # fmt: skip
@@ -448,9 +448,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--grid",
         required=True,
+        action="append",
         metavar="GRID",
         help='KEY=V1,V2;KEY=V1,V2: every combination runs, e.g. "lcs.population_size=200,300" '
-        "(a list value in brackets: arch.excitation_levels=[0,0.3,0.6,1],[0,0.5,0.8,1])",
+        "(a list value in brackets: arch.excitation_levels=[0,0.3,0.6,1],[0,0.5,0.8,1]); "
+        "repeatable: the axes of every --grid are combined",
     )
     p.add_argument("--seeds", type=int, default=2, help="seeds per grid point (default 2)")
     p.add_argument("--first-seed", type=int, default=0, help="the first seed (default 0)")

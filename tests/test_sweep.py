@@ -276,6 +276,10 @@ def test_ray_missing_is_a_clear_error(monkeypatch):
         (["--grid", GRID, "--address", "ray://x:1"], "--address is the Ray cluster"),
         (["--grid", GRID, "--jobs", "0"], "--jobs takes a whole number >= 1"),
         (["--grid", GRID, "--heartbeat", "-1"], "--heartbeat takes seconds >= 0"),
+        (
+            ["--grid", "task.punishment=1", "--grid", "task.punishment=2"],
+            "names task.punishment twice",
+        ),
     ],
 )
 def test_sweep_mistakes_are_one_line(tmp_path, capsys, argv, says):
@@ -293,6 +297,18 @@ def test_sweep_cli(tmp_path, capsys):
     assert code == 0, err
     assert stdout.startswith("2 runs in ") and "table.md" in stdout
     assert len(json.loads((out / "results.json").read_text())["runs"]) == 2
+
+
+def test_sweep_cli_combines_every_grid_it_is_given(tmp_path, capsys):
+    out = tmp_path / "two"
+    code = main(["sweep", "light-circle", "--grid", "task.punishment=1,2",
+                 "--grid", "lcs.population_size=100,200", "--seeds", "1", "--cycles", "20",
+                 "--jobs", "1", "--heartbeat", "0", "--out", str(out)])  # fmt: skip
+    _, err = capsys.readouterr()
+    assert code == 0, err
+    points = [r["settings"] for r in json.loads((out / "results.json").read_text())["runs"]]
+    assert sorted((p["task.punishment"], p["lcs.population_size"]) for p in points) == [
+        ("1", "100"), ("1", "200"), ("2", "100"), ("2", "200")]  # fmt: skip
 
 
 @pytest.mark.skipif(not HAS_RAY, reason="Ray is not installed (pip install -e '.[ray]')")
