@@ -304,14 +304,23 @@ def add_executor_args(p) -> None:
     )
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse's parser, its mistakes one line on stderr (what is wrong, and where the
+    help is) and exit status 2, like every other user's mistake; ``--help`` is unchanged."""
+
+    def error(self, message: str):
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="animat",
         description="Learning classifier systems on a simulated MuJoCo robot "
         "(Dorigo & Schnepf 1993), with a CAN path to hardware.",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
+    parser.commands = sub.choices  # name -> the command's parser
 
     p = sub.add_parser("experiments", help="list the presets")
     p.set_defaults(func=cmd_experiments)
@@ -572,7 +581,9 @@ def _command(argv: Sequence[str] | None, guard) -> int:
     command that ``hold_signals`` (``run``) keeps them waiting for its own safe points, the
     others take them at once."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extra = parser.parse_known_args(argv)
+    if extra:  # named by the command's parser, whose help lists what it takes
+        parser.commands[args.command].error(f"unrecognized arguments: {' '.join(extra)}")
     if not getattr(args, "hold_signals", False):
         guard.depth -= 1
         guard.check()

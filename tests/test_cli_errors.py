@@ -374,3 +374,33 @@ def test_the_binary_export_keeps_what_the_rule_set_was_made_for(tmp_path, capsys
     line = one_line(capsys, "hil", "light-fast", "--ruleset", blob, "-q", "--out", tmp_path / "o")
     assert "made for the world 'light-circle'" in line
     shutil.rmtree(tmp_path / "o", ignore_errors=True)
+
+
+@pytest.mark.parametrize(
+    "argv, says",
+    [
+        (
+            ["run", "light-circle", "--bogus", "1"],
+            "animat run: error: unrecognized arguments: --bogus 1",
+        ),
+        (
+            ["run", "light-circle", "--cycles", "x"],
+            "animat run: error: argument --cycles: invalid int",
+        ),
+        (
+            ["sweep", "light-circle"],
+            "animat sweep: error: the following arguments are required: --grid",
+        ),
+        (["bench", "nope"], "animat bench: error: argument what: invalid choice: 'nope'"),
+        (["nope"], "animat: error: argument COMMAND: invalid choice: 'nope'"),
+        ([], "animat: error: the following arguments are required: COMMAND"),
+    ],
+)
+def test_argument_mistakes_are_one_line_naming_the_command_and_its_help(capsys, argv, says):
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    _, err = capsys.readouterr()
+    assert exc.value.code == 2
+    assert len(err.splitlines()) == 1 and err.startswith(says), err
+    command = says.split(":")[0]
+    assert err.rstrip().endswith(f"(see {command} --help)"), err
