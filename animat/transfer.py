@@ -8,11 +8,13 @@ command writes to ``--out``:
 
 - ``results.json``: ``meta``, ``nominal`` and ``points``, each with its ``body``, ``axis``
   (a key, ``"body"`` for the body alone, or ``"combination"``), ``level``, ``settings``
-  (every ``--set``), the per-seed performances, their mean and 95 % interval, and the mean's
-  ratio to the nominal mean;
-- ``report.md``: the table, the worst point and the grid's mean;
+  (every ``--set``), the per-seed performances, their mean and 95 % interval, the mean's
+  ratio to the nominal mean, and the point's ``ceiling`` and ``of_ceiling``
+  (:func:`ceiling_of`: how much of what the perturbed messages allow the rules reach);
+- ``report.md``: the table, the worst point, the grid's mean and the point farthest from
+  its ceiling;
 - ``transfer.png``: per axis the performance against the perturbation's strength, one line
-  per body, the nominal performance as a horizontal line.
+  per body with its ceiling dotted, the nominal performance as a horizontal line.
 
 ``--against OTHER`` (another rule set's ``results.json``, or its folder, over the same grid,
 preset, seeds and cycles) compares the two point by point: ``results.json`` gains
@@ -314,6 +316,20 @@ def transfer_one(preset: str, ruleset: dict, sets: list[str], seed: int, cycles:
     return {"performance": res.metrics["performance"], "ceiling": res.metrics["ceiling"]}
 
 
+def ceiling_of(runs: Sequence[Mapping[str, Any]]) -> dict[str, float | None]:
+    """A grid point's ``ceiling`` (the mean over its seeds of each run's ceiling: what a
+    policy that sees only the messages could score on that run's trajectory, README "Tasks
+    and performance") and ``of_ceiling`` (the mean performance over the mean ceiling, both
+    over the seeds where cycles were judged); None where no run judged a cycle."""
+    both = [(r["performance"], r["ceiling"]) for r in runs
+            if r["performance"] is not None and r.get("ceiling") is not None]  # fmt: skip
+    if not both:
+        return {"ceiling": None, "of_ceiling": None}
+    perf = sum(p for p, _ in both) / len(both)
+    ceil = sum(c for _, c in both) / len(both)
+    return {"ceiling": ceil, "of_ceiling": perf / ceil if ceil > 0 else None}
+
+
 def transfer(
     ruleset: str | os.PathLike,
     preset: str,
@@ -423,19 +439,25 @@ def transfer(
         out_points.append({k: pt[k] for k in ("body", "axis", "level", "settings")}
                           | {"performance": perf, "seeds_run": len(perf), "seeds_judged": valid,
                              "mean": None if math.isnan(mean) else mean,
-                             "ci95": None if math.isnan(half) else half})  # fmt: skip
+                             "ci95": None if math.isnan(half) else half}
+                          | ceiling_of([got[x] for x in idx if x in got]))  # fmt: skip
     nominal = out_points[0]
     nm = nominal["mean"]
     for pt in out_points:
         pt["ratio"] = pt["mean"] / nm if nm and pt["mean"] is not None else None
     others = [q for q in out_points[1:] if q["mean"] is not None]
     worst = min(others, key=lambda q: q["mean"]) if others else nominal
+    judged = [q for q in out_points if q["of_ceiling"] is not None]
+    farthest = min(judged, key=lambda q: q["of_ceiling"]) if judged else None
     summary = {
         "nominal": nm,
         "worst": {"point": point_label(worst), "mean": worst["mean"], "ratio": worst["ratio"]},
         "grid_mean": sum(q["mean"] for q in others) / len(others) if others else nm,
         "points_without_judged_cycles": len(out_points) - 1 - len(others),
-    }
+        "farthest_from_ceiling": None if farthest is None else {
+            "point": point_label(farthest), "mean": farthest["mean"],
+            "ceiling": farthest["ceiling"], "of_ceiling": farthest["of_ceiling"]},
+    }  # fmt: skip
     result = {
         "meta": {"ruleset": os.fspath(ruleset), "preset": preset, "seeds": seed_list,
                  "cycles": cycles or p.cycles, "overrides": base, "grid": g,
@@ -472,6 +494,14 @@ def summary_line(result: Mapping[str, Any]) -> str:
             f"mean over the grid {_num(gm)}{mean_ratio}")  # fmt: skip
 
 
+def ceiling_line(result: Mapping[str, Any]) -> str:
+    """``farthest from the ceiling: diff: sensors.latency=2, 0.850 of a ceiling of 0.940
+    (0.904)``: where the frozen rules leave most of what their messages allow."""
+    f = result["summary"]["farthest_from_ceiling"]
+    return (f"farthest from the ceiling: {f['point']}, {_num(f['mean'])} of a ceiling of "
+            f"{_num(f['ceiling'])} ({f['of_ceiling']:.3f})")  # fmt: skip
+
+
 def _num(v: float | None) -> str:
     """A performance, or ``n/a`` where no cycle was judged."""
     return "n/a" if v is None else f"{v:.3f}"
@@ -500,9 +530,11 @@ def report(result: Mapping[str, Any]) -> str:
         ),
         summary_line(result),
         "",
+        *([ceiling_line(result), ""] if result["summary"].get("farthest_from_ceiling") else []),
         *([against_line(result), ""] if vs else []),
-        "| body | axis | level | performance | ratio to nominal |" + (" against |" if vs else ""),
-        "| --- | --- | --- | --- | --- |" + (" --- |" if vs else ""),
+        "| body | axis | level | performance | ratio to nominal | ceiling | of ceiling |"
+        + (" against |" if vs else ""),
+        "| --- | --- | --- | --- | --- | --- | --- |" + (" --- |" if vs else ""),
     ]
     for pt in result["points"]:
         level = "" if pt["level"] is None else value_text(pt["axis"], pt["level"])
@@ -513,7 +545,9 @@ def report(result: Mapping[str, Any]) -> str:
             )
         half = "" if pt["ci95"] is None else f" ± {pt['ci95']:.3f}"
         ratio = "" if pt["ratio"] is None else f"{pt['ratio']:.3f}"
-        row = f"| {pt['body']} | {axis} | {level} | {_num(pt['mean'])}{half} | {ratio} |"
+        of = "" if pt.get("of_ceiling") is None else f"{pt['of_ceiling']:.3f}"
+        row = (f"| {pt['body']} | {axis} | {level} | {_num(pt['mean'])}{half} | {ratio} | "
+               f"{_num(pt.get('ceiling'))} | {of} |")  # fmt: skip
         if vs:
             row += f" {_num(pt.get('against'))} |"
         lines.append(row)
@@ -562,6 +596,11 @@ def figure(result: Mapping[str, Any], path: str) -> None:
                         yerr=[es[i] for i in order], marker="o", capsize=3, color=f"C{k}",
                         label=body)  # fmt: skip
             ax.plot([x0], [ys[0]], marker="s", ms=8, mfc="none", color=f"C{k}")
+            cs = [base[body].get("ceiling"), *(p.get("ceiling") for p in mine)]
+            if any(c is not None for c in cs):  # what the messages allow, on those runs
+                cs = [math.nan if c is None else c for c in cs]
+                ax.plot([xs[i] for i in order], [cs[i] for i in order], ls=":", lw=1,
+                        color=f"C{k}", label=f"{body}: ceiling")  # fmt: skip
         ax.axhline(nominal, color="0.4", ls="--", lw=1, label="nominal")
         ax.set_title(key, fontsize=9)
         ax.set_ylim(-0.02, 1.05)

@@ -170,10 +170,19 @@ def test_transfer_evaluates_the_frozen_rule_set_on_every_point(trained, tmp_path
     rs = json.loads(trained.read_text())
     for p in (pts[0], pts[2]):
         sets = [f"{k}={v}" for k, v in p["settings"].items()]
+        ceilings = []
         for i, seed in enumerate((0, 1)):
             r = run_episode("light-circle", cycles=300, seed=seed, overrides=sets, ruleset=rs,
                             frozen=True, progress=False)  # fmt: skip
             assert p["performance"][i] == r.metrics["performance"]
+            ceilings.append(r.metrics["ceiling"])
+        # the point's ceiling: what its runs' messages allow, and how much of it was reached
+        assert p["ceiling"] == pytest.approx(sum(ceilings) / 2)
+        assert p["of_ceiling"] == pytest.approx(p["mean"] / p["ceiling"])
+    # flipped bits cost the rules more than they cost the ceiling on the same trajectory
+    assert pts[2]["of_ceiling"] < pts[0]["of_ceiling"]
+    far = min(pts, key=lambda p: p["of_ceiling"])
+    assert res["summary"]["farthest_from_ceiling"]["of_ceiling"] == far["of_ceiling"]
     assert pts[0]["mean"] >= 0.85  # the trained rule set in its own world
     assert pts[2]["mean"] < pts[0]["mean"]  # one bit in five flipped hurts
     for p in pts:
@@ -182,6 +191,7 @@ def test_transfer_evaluates_the_frozen_rule_set_on_every_point(trained, tmp_path
     assert res["summary"]["worst"]["mean"] == worst["mean"]
     report = (tmp_path / "report.md").read_text()
     assert report.count("\n| holonomic |") == 5 and "robustness: nominal" in report
+    assert "| ceiling | of ceiling |" in report and "farthest from the ceiling: " in report
     assert (tmp_path / "transfer.png").read_bytes()[:4] == b"\x89PNG"
     assert res["meta"]["nominal_values"] == {"sensors.flip_prob": 0.0, "sensors.latency": 0}
     from animat.transfer import nominal_values
