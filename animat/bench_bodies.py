@@ -8,9 +8,10 @@ interleaved over repeats, medians; with the preset's LCS and with the random con
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
+
+from animat.cliparse import OneLineParser
 
 
 def bench(preset: str = "light-circle", cycles: int = 3000, repeats: int = 5) -> dict:
@@ -32,7 +33,7 @@ def bench(preset: str = "light-circle", cycles: int = 3000, repeats: int = 5) ->
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m animat.bench_bodies", description=__doc__)
+    ap = OneLineParser(prog="python -m animat.bench_bodies", description=__doc__)
     ap.add_argument("--preset", default="light-circle")
     ap.add_argument("--cycles", type=int, default=3000)
     ap.add_argument("--repeats", type=int, default=5)

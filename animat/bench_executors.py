@@ -14,12 +14,13 @@ repeat. It checks that every executor gave the same results.
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import statistics
 import sys
 import tempfile
 import time
+
+from animat.cliparse import OneLineParser
 
 
 def _results(res: dict) -> dict:
@@ -116,7 +117,7 @@ def bench(
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m animat.bench_executors", description=__doc__)
+    ap = OneLineParser(prog="python -m animat.bench_executors", description=__doc__)
     ap.add_argument("--scale", type=float, default=0.1, help="reproduce's --scale (0.1)")
     ap.add_argument("--seeds", type=int, default=2, help="reproduce's --seeds (2)")
     ap.add_argument("--repeats", type=int, default=3, help="repeats; medians reported (3)")

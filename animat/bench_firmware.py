@@ -21,7 +21,6 @@ against the simulator's on the same rule sets.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import shutil
@@ -33,6 +32,8 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from animat.cliparse import OneLineParser
 
 ROOT = Path(__file__).resolve().parents[1]
 FW = ROOT / "firmware"
@@ -156,7 +157,7 @@ def semantics(seeds: list[int], log, quick: bool = False) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = OneLineParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=5, help="seeds of the semantics comparison")
     ap.add_argument("--repeats", type=int, default=5, help="repeats of the speed runs")
     ap.add_argument("--json", metavar="FILE", help="write every number here")

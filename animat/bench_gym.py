@@ -8,12 +8,13 @@ Needs gymnasium (``pip install -e ".[gym]"``).
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 import time
 
 import numpy as np
+
+from animat.cliparse import OneLineParser
 
 
 def _env_steps(eid: str, n: int, wrapped: bool) -> float:
@@ -79,7 +80,7 @@ def _line(name: str, rate: float) -> str:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m animat.bench_gym", description=__doc__)
+    ap = OneLineParser(prog="python -m animat.bench_gym", description=__doc__)
     ap.add_argument("--cycles", type=int, default=3000, help="cycles per repeat (3000)")
     ap.add_argument("--repeats", type=int, default=5, help="repeats; medians reported (5)")
     args = ap.parse_args(argv)

@@ -49,7 +49,6 @@ result, ``--curve`` / ``--xcs-curve`` for the learning curves).
 
 from __future__ import annotations
 
-import argparse
 import importlib.metadata
 import statistics
 import time
@@ -58,6 +57,7 @@ from typing import Any
 
 import numpy as np
 
+from animat.cliparse import OneLineParser
 from animat.files import write_json
 from controllers import _kernels, _xcs_kernels
 from controllers.lcs import ClassifierSystem
@@ -480,7 +480,7 @@ def main(argv: list[str] | None = None, *, quick: bool | None = None) -> int:
         quick: When given (the ``animat bench lcs`` CLI), run with this setting and parse no
             command line.
     """
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer, shorter repeats")
     ap.add_argument("--json", default=None, metavar="FILE", help="also write the result here")
     ap.add_argument("--no-xcs", action="store_true", help="skip (c), XCS beside xcsf")

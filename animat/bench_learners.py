@@ -30,6 +30,7 @@ from typing import Any
 
 import numpy as np
 
+from animat.cliparse import OneLineParser
 from animat.files import write_json
 from animat.reproduce import _reach as _reach_level
 from animat.reproduce import _say
@@ -370,7 +371,7 @@ def table(result: Mapping[str, Any]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``animat bench learners`` / ``python -m animat.bench_learners``."""
-    ap = argparse.ArgumentParser(prog="animat bench learners", description=__doc__.split("\n")[0])
+    ap = OneLineParser(prog="animat bench learners", description=__doc__.split("\n")[0])
     add_arguments(ap)
     return run_cli(ap.parse_args(argv))
 

@@ -15,7 +15,6 @@ cost, not the recorder's)::
 
 from __future__ import annotations
 
-import argparse
 import os
 import statistics
 import tempfile
@@ -23,6 +22,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from animat.cliparse import OneLineParser
 from animat.recording import Recorder
 from animat.runner import run_episode
 
@@ -173,7 +173,7 @@ def print_record(r: dict[str, Any]) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``python -m animat.bench_record [--preset P] [--cycles N] ...``."""
-    parser = argparse.ArgumentParser(prog="python -m animat.bench_record", description=__doc__)
+    parser = OneLineParser(prog="python -m animat.bench_record", description=__doc__)
     parser.add_argument("--preset", default="light-circle")
     parser.add_argument("--cycles", type=int, default=10_000)
     parser.add_argument("--repeats", type=int, default=7)

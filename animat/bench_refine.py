@@ -16,7 +16,6 @@ gives deployed vs pulled (mean over seeds, 95% t interval) and their paired diff
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -26,6 +25,8 @@ import tempfile
 import time
 from collections.abc import Sequence
 from typing import Any
+
+from animat.cliparse import OneLineParser
 
 #: The changed world of the refinement (the issue's example).
 CHANGED = ("sensors.flip_prob=0.05", "robot.speed=0.15")
@@ -201,9 +202,7 @@ def print_table(r: dict[str, Any], file: Any = None) -> None:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m animat.bench_refine", description=__doc__.split("\n")[0]
-    )
+    p = OneLineParser(prog="python -m animat.bench_refine", description=__doc__.split("\n")[0])
     p.add_argument("--preset", default="light-circle")
     p.add_argument(
         "--kind", choices=KINDS, default="strength",

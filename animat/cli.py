@@ -14,7 +14,7 @@ import re
 import sys
 from collections.abc import Sequence
 
-EXIT_USAGE = 2
+from animat.cliparse import EXIT_USAGE, OneLineParser
 
 
 class UserError(Exception):
@@ -304,16 +304,8 @@ def add_executor_args(p) -> None:
     )
 
 
-class _Parser(argparse.ArgumentParser):
-    """argparse's parser, its mistakes one line on stderr (what is wrong, and where the
-    help is) and exit status 2, like every other user's mistake; ``--help`` is unchanged."""
-
-    def error(self, message: str):
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
-
-
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(
+    parser = OneLineParser(
         prog="animat",
         description="Learning classifier systems on a simulated MuJoCo robot "
         "(Dorigo & Schnepf 1993), with a CAN path to hardware.",

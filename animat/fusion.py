@@ -16,12 +16,12 @@ read after each cycle's payoff). Compare it with
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
+from animat.cliparse import OneLineParser
 from animat.episode import CycleRecord, EpisodeInfo, Hook
 from animat.metrics import eval_start
 from contract import STAY
@@ -96,7 +96,7 @@ def fusion_ceiling(
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``python -m animat.fusion PRESET [--seed S] [--cycles N] [--set K=V ...]``."""
-    ap = argparse.ArgumentParser(prog="python -m animat.fusion", description=__doc__.split("\n")[0])
+    ap = OneLineParser(prog="python -m animat.fusion", description=__doc__.split("\n")[0])
     ap.add_argument("preset", help="a hierarchical preset, e.g. two-lights-hierarchical")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--cycles", type=int, default=None)

@@ -404,3 +404,13 @@ def test_argument_mistakes_are_one_line_naming_the_command_and_its_help(capsys, 
     assert len(err.splitlines()) == 1 and err.startswith(says), err
     command = says.split(":")[0]
     assert err.rstrip().endswith(f"(see {command} --help)"), err
+
+
+def test_the_benchmark_scripts_argument_mistakes_are_one_line_too(capsys):
+    from animat import bench_refine
+
+    with pytest.raises(SystemExit) as exc:
+        bench_refine.main(["--kind", "xcs"])
+    _, err = capsys.readouterr()
+    assert exc.value.code == 2 and len(err.splitlines()) == 1, err
+    assert err.startswith("python -m animat.bench_refine: error: argument --kind: invalid choice")
