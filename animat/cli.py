@@ -227,6 +227,8 @@ def cmd_reproduce(args) -> int:
 def cmd_sweep(args) -> int:
     from animat.sweep import sweep
 
+    if any(not g.strip() for g in args.grid):
+        raise UserError('an empty --grid: give it "KEY=V1,V2", e.g. "lcs.population_size=200,300"')
     res = sweep(
         args.preset, ";".join(args.grid), args.seeds, args.out, first_seed=args.first_seed,
         cycles=args.cycles, overrides=args.set, executor=args.executor, address=args.address,

@@ -280,6 +280,7 @@ def test_ray_missing_is_a_clear_error(monkeypatch):
             ["--grid", "task.punishment=1", "--grid", "task.punishment=2"],
             "names task.punishment twice",
         ),
+        (["--grid", "task.punishment=1,2", "--grid", " "], "an empty --grid"),
     ],
 )
 def test_sweep_mistakes_are_one_line(tmp_path, capsys, argv, says):
