@@ -132,7 +132,7 @@ def main(argv=None) -> int:
     try:
         res = bench(args.scale, args.seeds, args.repeats, overhead_only=args.overhead_only)
     except ValueError as exc:
-        print(f"animat bench executors: error: {exc}", file=sys.stderr)
+        print(f"{ap.prog}: error: {exc}", file=sys.stderr)
         return 2
     print(f"animat reproduce --scale {args.scale:g} --seeds {args.seeds}, median of "
           f"{args.repeats}:")  # fmt: skip
