@@ -17,8 +17,7 @@ now and on the CAN robot later. Every module and the coordinator is a
   module's excitation). The performed move is the weighted average of the proposed
   direction vectors, weight = the proposing learner's :meth:`~controllers.learner.Learner.weight`
   (the strength of the proposing classifier, for the paper's LCS) x the excitation of its
-  module, mapped back to the nearest direction (stay when shorter than ``stay_below``);
-  when no proposer backs its proposal (every weight 0), the excitation alone weighs them.
+  module, mapped back to the nearest direction (stay when shorter than ``stay_below``).
 - **switch** (Fig. 19a): each module sends 5 bits, its 4-bit proposal plus an "active" bit
   (its stimulus is present). When more than one module is active, the switch reads the
   3-bit activity message and answers with 3 bits naming the modules it lets act; of those
@@ -362,21 +361,12 @@ class Hierarchical(Architecture):
              levels_per_module: Sequence[float]) -> int:  # fmt: skip
         """The move of the modules' proposals (module order; None: no proposal): the nearest
         direction to their average, each weighted by weight x excitation level (STAY when
-        no weight is left).
-
-        When no proposing learner backs its proposal (every weight 0: an accuracy learner
-        whose chosen action predicts a payoff of at most 0), the proposals count alike
-        (weight 1 each) and the excitation alone weighs them: otherwise the robot would
-        stay whatever the coordinator answered, and a learner that predicts nothing good
-        of staying could never move it again (black-box rewards locked two lights there).
-        The strength learner's weight is at least ``min_strength`` > 0, so its moves are
-        never affected."""
-        backed = any(w > 0.0 for m, w in zip(motors, weights, strict=True) if m is not None)
+        no weight is left)."""
         vx = vy = wsum = 0.0
         for motor, weight, level in zip(motors, weights, levels_per_module, strict=True):
             if motor is None:
                 continue
-            w = (weight if backed else 1.0) * level
+            w = weight * level
             ux, uy = motor_vector(motor)
             vx += w * ux
             vy += w * uy

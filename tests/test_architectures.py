@@ -80,22 +80,20 @@ def test_hierarchical_weights_by_strength_and_excitation():
     assert "coordinator" in arch.last.acted
 
 
-def test_hierarchical_proposals_nobody_backs_are_weighed_by_the_excitation_alone():
+def test_hierarchical_proposals_nobody_backs_make_a_stay():
     """An accuracy learner's weight is 0 when its chosen action predicts no gain; with every
-    proposer at 0 the coordinator's excitation decides the move (it used to be "stay"
-    whatever the coordinator said); one backed proposal still outweighs unbacked ones."""
+    proposer at 0 the move is "stay" whatever the coordinator answers (the README's
+    measurements: weighing such proposals by the excitation alone cost heat-light 0.08, the
+    stay being right near the heat); one backed proposal decides alone."""
     arch = build("hierarchical", params={"stay_below": 0.3})
     fixed(arch, "a", N, strength=0.0)
     fixed(arch, "b", E, strength=0.0)
-    fixed(arch, "coordinator", 0b1100)  # a fully excited, b at the lowest level
+    for code in (0b1100, 0b0011, 0b1111):
+        fixed(arch, "coordinator", code)
+        assert arch.act({"la": 8, "lb": 4}) == STAY
+    fixed(arch, "a", N, strength=0.2)
+    fixed(arch, "coordinator", 0b0011)  # b fully excited, but it backs nothing
     assert arch.act({"la": 8, "lb": 4}) == N
-    fixed(arch, "coordinator", 0b0011)
-    assert arch.act({"la": 8, "lb": 4}) == E
-    fixed(arch, "coordinator", 0b1111)
-    assert arch.act({"la": 8, "lb": 4}) == NE
-    fixed(arch, "a", N, strength=0.2)  # a backs its proposal, b does not: a's move
-    assert arch.act({"la": 8, "lb": 4}) == N
-    assert arch.fuse([N, E], [0.0, 0.0], [0.0, 0.0]) == STAY  # the coordinator excites none
 
 
 def test_hierarchical_single_proposal_skips_the_coordinator():

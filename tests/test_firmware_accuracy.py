@@ -302,23 +302,23 @@ def test_tinbergen_with_accuracy_learners_learns_as_python():
         assert sum(ga for _, ga in ls.events().values()) > 0, ls.events()
 
 
-def test_hierarchical_proposals_nobody_backs_move_as_in_python():
+def test_hierarchical_proposals_nobody_backs_stay_as_in_python():
     """Every payoff a punishment: the accuracy modules' predictions fall to 0 and below, so
-    on many cycles no proposer backs its proposal (weight 0); then the excitation alone
-    weighs the proposals, in C as in Python (``Hierarchical.fuse``), and the robot moves."""
+    on many cycles no proposer backs its proposal (weight 0); the move is then "stay", in C
+    as in Python (``Hierarchical.fuse``), and the learners stay equal bit for bit."""
     blob = trained("hierarchical-accuracy")
     ls = XLockstep(blob, 3)
-    unbacked = moved = 0
+    unbacked = 0
     for k, m in enumerate(random_stream(np.random.default_rng(9), 800, sparse=0.1)):
         d = ls.py.decide(m)
         assert ls.fw.decide(m).motor == d.motor, k
         if len(d.proposals) >= 2 and all(ls.py.learners[n].weight() == 0 for n in d.proposals):
             unbacked += 1
-            moved += d.motor != 0
+            assert d.motor == 0, k
         ls.py.reward(-0.5)
         ls.fw.reward(-0.5)
     ls.check("the end")
-    assert unbacked > 100 and moved > unbacked // 2, (unbacked, moved)
+    assert unbacked > 100, unbacked
 
 
 def test_frozen_and_switched_off_learning_and_a_fresh_seed():

@@ -194,7 +194,6 @@ int afw_decide_ext(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uin
     case AFW_ARCH_HIERARCHICAL: {
         uint64_t cmsg = 0;
         uint32_t code;
-        int backed = 0;
         double vx = 0.0, vy = 0.0, wsum = 0.0;
         if (n_prop < 2) {
             *motor = STAY;
@@ -208,18 +207,12 @@ int afw_decide_ext(afw_runtime *rt, const uint32_t values[AFW_N_MODALITIES], uin
             cmsg = cmsg << 4 | (mm == AFW_NO_PROPOSAL ? 0u : mm);
         }
         code = afw_step(rt, rt->coordinator, cmsg);
-        /* no proposer backs its proposal (every weight 0): the excitation alone weighs
-           them, as controllers.architectures.Hierarchical.fuse does */
-        for (k = 0; k < L; k++)
-            if (rt->last_motor[k] != AFW_NO_PROPOSAL &&
-                rt->modules[rt->layout[k].table].weight > 0.0)
-                backed = 1;
         for (k = 0; k < L; k++) {
             uint8_t mm = rt->last_motor[k];
             double level = rt->levels[(code >> (2u * (L - 1u - k))) & 3u], w;
             if (mm == AFW_NO_PROPOSAL)
                 continue;
-            w = (backed ? rt->modules[rt->layout[k].table].weight : 1.0) * level;
+            w = rt->modules[rt->layout[k].table].weight * level;
             vx += w * afw_vec_x(mm);
             vy += w * afw_vec_y(mm);
             wsum += w;
