@@ -8,8 +8,11 @@ coordinator's answers (every excitation code) on every cycle against the task's
 counterfactual judgement of all 16 moves; the best single answer per tuple of proposals
 (what the coordinator sees), summed over the window and divided by its cycles, is the best
 any coordinator policy could reach on that trajectory with those modules (their weights
-read after each cycle's payoff). Compare it with
-``metrics.json``'s ``ceiling`` (the best message-only policy)::
+read after each cycle's payoff). ``fusion_any_input`` counts the cycles on which *some*
+code makes a correct move: the bound of a coordinator that saw anything at all (the lights'
+distances, the ground truth) and answered each cycle apart, what the modules' proposals
+themselves allow. Compare both with ``metrics.json``'s ``ceiling`` (the best message-only
+policy)::
 
     python -m animat.fusion two-lights-hierarchical --seed 0 --set lcs.kind=accuracy
 """
@@ -67,8 +70,9 @@ def _fused(ctrl: Hierarchical, props, weights, code: int) -> int:
 def fusion_ceiling(
     preset: str, seed: int = 0, overrides: Sequence[str] = (), cycles: int | None = None
 ) -> dict[str, Any]:
-    """Run one episode; returns its ``performance`` and ``ceiling`` and the ``fusion``
-    ceiling (the best coordinator policy over the same window)."""
+    """Run one episode; returns its ``performance`` and ``ceiling``, the ``fusion``
+    ceiling (the best coordinator policy over the same window) and ``fusion_any_input``
+    (the share of the window's cycles on which some coordinator answer is right)."""
     from animat.runner import run_episode
 
     probe = _FusionProbe()
@@ -77,10 +81,12 @@ def fusion_ceiling(
     ctrl = probe.ctrl
     n = len(ctrl.specs)
     counts: dict[tuple, np.ndarray] = {}
+    any_code = 0  # cycles on which some code makes a correct move
     for props, weights, mask in probe.rows:
         row = counts.setdefault(props, np.zeros(4**n))
-        for code in range(4**n):
-            row[code] += (mask >> _fused(ctrl, props, weights, code)) & 1
+        right = [(mask >> _fused(ctrl, props, weights, code)) & 1 for code in range(4**n)]
+        row += right
+        any_code += max(right)
     best = sum(row.max() for row in counts.values())
     m = res.metrics
     return {
@@ -90,6 +96,7 @@ def fusion_ceiling(
         "ceiling": m["ceiling"],
         "ceiling_without_distance": m.get("ceiling_without_distance"),
         "fusion": round(best / len(probe.rows), 6) if probe.rows else None,
+        "fusion_any_input": round(any_code / len(probe.rows), 6) if probe.rows else None,
         "proposal_tuples": len(counts),
     }
 

@@ -59,6 +59,8 @@ def test_the_fusion_ceiling_bounds_the_coordinator_it_replaces():
     assert r["proposal_tuples"] > 1
     # the coordinator's own answers are among those tried
     assert r["performance"] - 0.05 <= r["fusion"] <= 1.0
+    # a coordinator answering each cycle apart does at least as well as one per tuple
+    assert r["fusion"] <= r["fusion_any_input"] <= 1.0
     with pytest.raises(ValueError, match="hierarchical"):
         fusion_ceiling("light-circle", cycles=20)
 
