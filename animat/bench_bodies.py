@@ -11,7 +11,7 @@ from __future__ import annotations
 import statistics
 import sys
 
-from animat.cliparse import OneLineParser
+from animat.cliparse import OneLineParser, user_errors
 
 
 def bench(preset: str = "light-circle", cycles: int = 3000, repeats: int = 5) -> dict:
@@ -40,12 +40,16 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.cycles < 1 or args.repeats < 1:
         ap.error("--cycles and --repeats take whole numbers >= 1")
-    res = bench(args.preset, args.cycles, args.repeats)
-    print(f"{res['preset']}: {res['cycles']} cycles x {res['repeats']} repeats, one process, "
-          "recording off (medians, cycles/s)")  # fmt: skip
-    for k, v in res["cycles_per_s"].items():
-        print(f"  {k:<20} {v:8,.0f}")
-    return 0
+
+    def run() -> int:
+        res = bench(args.preset, args.cycles, args.repeats)
+        print(f"{res['preset']}: {res['cycles']} cycles x {res['repeats']} repeats, one "
+              "process, recording off (medians, cycles/s)")  # fmt: skip
+        for k, v in res["cycles_per_s"].items():
+            print(f"  {k:<20} {v:8,.0f}")
+        return 0
+
+    return user_errors(ap.prog, run)
 
 
 if __name__ == "__main__":

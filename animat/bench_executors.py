@@ -129,6 +129,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     if args.repeats < 1:
         ap.error("--repeats takes a whole number >= 1")
+    ap.check_output(args.json)  # before the runs, not after them
     try:
         res = bench(args.scale, args.seeds, args.repeats, overhead_only=args.overhead_only)
     except ValueError as exc:

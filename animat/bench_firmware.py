@@ -157,15 +157,16 @@ def semantics(seeds: list[int], log, quick: bool = False) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = OneLineParser(description=__doc__.split("\n\n")[0])
+    ap = OneLineParser(prog="python -m animat.bench_firmware", description=__doc__.split("\n\n")[0])
     ap.add_argument("--seeds", type=int, default=5, help="seeds of the semantics comparison")
     ap.add_argument("--repeats", type=int, default=5, help="repeats of the speed runs")
     ap.add_argument("--json", metavar="FILE", help="write every number here")
     ap.add_argument("--quick", action="store_true", help="shorter runs")
     args = ap.parse_args(argv)
+    ap.check_output(args.json)  # before the runs, not after them
     if shutil.which("cc") is None or shutil.which("make") is None:
-        print("bench_firmware: needs a C compiler and make (apt-get install build-essential)",
-              file=sys.stderr)  # fmt: skip
+        print(f"{ap.prog}: error: needs a C compiler and make (apt-get install "
+              "build-essential)", file=sys.stderr)  # fmt: skip
         return 2
 
     def log(text: str) -> None:

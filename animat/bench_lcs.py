@@ -58,7 +58,7 @@ from typing import Any
 import numpy as np
 
 from animat.cliparse import OneLineParser
-from animat.files import write_json
+from animat.files import save_figure, write_json
 from controllers import _kernels, _xcs_kernels
 from controllers.lcs import ClassifierSystem
 from controllers.lcs_config import LCSConfig
@@ -480,7 +480,7 @@ def main(argv: list[str] | None = None, *, quick: bool | None = None) -> int:
         quick: When given (the ``animat bench lcs`` CLI), run with this setting and parse no
             command line.
     """
-    ap = OneLineParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(prog="python -m animat.bench_lcs", description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="fewer, shorter repeats")
     ap.add_argument("--json", default=None, metavar="FILE", help="also write the result here")
     ap.add_argument("--no-xcs", action="store_true", help="skip (c), XCS beside xcsf")
@@ -492,6 +492,8 @@ def main(argv: list[str] | None = None, *, quick: bool | None = None) -> int:
     args = ap.parse_args([] if argv is None and quick is not None else argv)
     if quick is not None:
         args.quick = quick
+    ap.check_output(args.json)  # before the runs, not after them
+    ap.check_output(args.png, "--png")
     res = bench_lcs(quick=args.quick, xcs=not args.no_xcs)
     print(f"LCS speed (medians of {res['settings']['repeats']} repeats)")
     print(f"{'backend':8s} {'(a) mux steps/s':>16s} {'mux acc':>8s} {'(b) cycles/s':>13s}"
@@ -530,7 +532,7 @@ def main(argv: list[str] | None = None, *, quick: bool | None = None) -> int:
             ax.set_ylim(0.4, 1.01)
             ax.legend(fontsize=7)
             fig.tight_layout()
-            fig.savefig(args.png, dpi=120)
+            save_figure(fig, args.png, dpi=120)
             print(f"wrote {args.png}")
     if args.json:
         write_json(args.json, res, indent=1)

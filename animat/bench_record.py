@@ -22,7 +22,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from animat.cliparse import OneLineParser
+from animat.cliparse import OneLineParser, user_errors
 from animat.recording import Recorder
 from animat.runner import run_episode
 
@@ -183,16 +183,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--no-telemetry", action="store_true", help="do not record the controller's telemetry"
     )
     args = parser.parse_args(argv)
-    r = bench_record(
-        args.preset,
-        args.cycles,
-        args.repeats,
-        args.controller,
-        args.seed,
-        telemetry=not args.no_telemetry,
-    )
-    print_record(r)
-    return 0
+
+    def run() -> int:
+        r = bench_record(
+            args.preset,
+            args.cycles,
+            args.repeats,
+            args.controller,
+            args.seed,
+            telemetry=not args.no_telemetry,
+        )
+        print_record(r)
+        return 0
+
+    return user_errors(parser.prog, run)
 
 
 if __name__ == "__main__":

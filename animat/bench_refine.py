@@ -232,6 +232,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         parse_learner_sets(args.learner_set)
     except ValueError as exc:
         p.error(str(exc))
+    p.check_output(args.json)  # before the runs, not after them
     try:
         r = refine_loop(
             args.preset, args.seeds, args.cycles, train_cycles=args.train_cycles,

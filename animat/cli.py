@@ -14,11 +14,7 @@ import re
 import sys
 from collections.abc import Sequence
 
-from animat.cliparse import EXIT_USAGE, OneLineParser
-
-
-class UserError(Exception):
-    """A mistake in what the user asked for; printed as one line."""
+from animat.cliparse import OneLineParser, UserError, user_errors
 
 
 def _parse_place(items: Sequence[str]) -> list[tuple[str, float, float]]:
@@ -262,18 +258,28 @@ def cmd_transfer(args) -> int:
 
 
 def cmd_bench(args) -> int:
+    if args.json:  # before the runs, not after them
+        from animat.files import check_writable
+
+        check_writable(args.json, "give --json a file in a folder that takes files")
     if args.what == "sim":
         from animat.bench import bench_sim, print_sim
 
-        print_sim(bench_sim(cycles=args.cycles, repeats=args.repeats))
+        res = bench_sim(cycles=args.cycles, repeats=args.repeats)
+        print_sim(res)
+        if args.json:
+            from animat.files import write_json
+
+            write_json(args.json, res)
+            print(f"wrote {args.json}")
         return 0
     if args.what == "lcs":
         try:
             from animat.bench_lcs import main as lcs_main
         except ImportError:
             raise UserError("the LCS benchmark is not available in this build") from None
-        lcs_main(quick=args.quick)
-        return 0
+        return lcs_main([*(["--quick"] if args.quick else []),
+                         *(["--json", args.json] if args.json else [])])  # fmt: skip
     if args.what == "learners":
         from animat.bench_learners import run_cli
 
@@ -581,18 +587,15 @@ def _command(argv: Sequence[str] | None, guard) -> int:
     if not getattr(args, "hold_signals", False):
         guard.depth -= 1
         guard.check()
-    try:
+
+    def run() -> int:
         if getattr(args, "config", None) is not None:  # a config file's keys, then --set's
             from animat.configfile import config_file_assignments
 
             args.set = [*config_file_assignments(args.config), *args.set]
         return int(args.func(args) or 0)
-    except (UserError, ValueError, TypeError, FileNotFoundError, PermissionError) as exc:
-        if os.environ.get("ANIMAT_DEBUG"):
-            raise
-        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        print(f"animat: error: {msg}", file=sys.stderr)
-        return EXIT_USAGE
+
+    return user_errors("animat", run)
 
 
 if __name__ == "__main__":

@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from animat.cliparse import OneLineParser
+from animat.cliparse import OneLineParser, user_errors
 from animat.episode import CycleRecord, EpisodeInfo, Hook
 from animat.metrics import eval_start
 from contract import STAY
@@ -109,10 +109,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--cycles", type=int, default=None)
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     args = ap.parse_args(argv)
-    r = fusion_ceiling(args.preset, args.seed, args.set, args.cycles)
-    for key, value in r.items():
-        print(f"{key:26s} {value}")
-    return 0
+
+    def run() -> int:
+        r = fusion_ceiling(args.preset, args.seed, args.set, args.cycles)
+        for key, value in r.items():
+            print(f"{key:26s} {value}")
+        return 0
+
+    return user_errors(ap.prog, run)
 
 
 if __name__ == "__main__":

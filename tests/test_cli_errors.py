@@ -414,3 +414,62 @@ def test_the_benchmark_scripts_argument_mistakes_are_one_line_too(capsys):
     _, err = capsys.readouterr()
     assert exc.value.code == 2 and len(err.splitlines()) == 1, err
     assert err.startswith("python -m animat.bench_refine: error: argument --kind: invalid choice")
+
+
+@pytest.mark.parametrize(
+    "module, argv, says",
+    [
+        ("fusion", ["nope"], "unknown preset 'nope'"),
+        ("fusion", ["light-circle", "--cycles", "20"], "needs a hierarchical preset"),
+        ("fusion", ["two-lights-hierarchical", "--set", "lcs.bogus=1"], "unknown config key"),
+        ("bench_bodies", ["--preset", "nope", "--repeats", "1"], "unknown preset 'nope'"),
+        ("bench_record", ["--controller", "bogus", "--repeats", "1"], "unknown controller"),
+        ("bench_learners", ["--worlds", "nope"], "unknown world(s) ['nope']"),
+    ],
+)
+def test_the_scripts_mistakes_found_while_running_are_one_line(capsys, module, argv, says):
+    """What a script finds wrong once it runs (not its parser): one line and 2, no
+    traceback, the script named as its parser names it."""
+    import importlib
+
+    code = importlib.import_module(f"animat.{module}").main(argv)
+    _, err = capsys.readouterr()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert says in err and ": error: " in err, err
+
+
+@pytest.mark.parametrize(
+    "module",
+    ["bench_lcs", "bench_learners", "bench_firmware", "bench_executors", "bench_refine"],
+)
+def test_a_json_file_that_cannot_be_written_is_refused_before_the_runs(
+    tmp_path, capsys, monkeypatch, module
+):
+    """--json into a file as if it were a folder: refused at once (the runs never start),
+    not after minutes of benchmark."""
+    import importlib
+
+    mod = importlib.import_module(f"animat.{module}")
+    for name in ("bench", "bench_lcs", "bench_learners", "refine_loop", "speed"):
+        if hasattr(mod, name):  # any run would fail the test
+            monkeypatch.setattr(mod, name, lambda *a, **k: pytest.fail("the runs started"))
+    (tmp_path / "file").write_text("")
+    bad = str(tmp_path / "file" / "out.json")
+    try:
+        code = mod.main(["--json", bad])
+    except SystemExit as exc:
+        code = exc.code
+    _, err = capsys.readouterr()
+    assert code == 2, err
+    assert len(err.splitlines()) == 1 and "is a file, not a folder" in err, err
+
+
+def test_animat_bench_sim_writes_its_json(tmp_path, capsys):
+    out = tmp_path / "sim.json"
+    assert main(["bench", "sim", "--cycles", "30", "--repeats", "1", "--json", str(out)]) == 0
+    res = json.loads(out.read_text())
+    assert res["cycles"] == 30 and res["repeats"] == 1 and res["cycles_per_s"] > 0
+    assert capsys.readouterr().out.rstrip().endswith(f"wrote {out}")
+    line = one_line(capsys, "bench", "sim", "--json", tmp_path / "sim.json" / "x.json")
+    assert "give --json a file" in line

@@ -120,3 +120,13 @@ def test_bench_main_writes_json(tmp_path, monkeypatch, capsys):
     assert json.loads(path.read_text()) == _fake(True)
     assert bench_lcs.main(["--quick", "--no-xcs"]) == 0
     assert "XCS vs xcsf" not in capsys.readouterr().out.split("wrote")[-1]
+
+
+def test_animat_bench_lcs_writes_its_json(tmp_path, monkeypatch, capsys):
+    """``animat bench lcs --json FILE`` hands the file on (it used to be dropped)."""
+    from animat.cli import main
+
+    monkeypatch.setattr(bench_lcs, "bench_lcs", _fake)
+    path = tmp_path / "lcs.json"
+    assert main(["bench", "lcs", "--quick", "--json", str(path)]) == 0
+    assert json.loads(path.read_text()) == _fake(True)
