@@ -20,7 +20,7 @@ import sys
 import tempfile
 import time
 
-from animat.cliparse import OneLineParser
+from animat.cliparse import OneLineParser, user_errors
 
 
 def _results(res: dict) -> dict:
@@ -130,34 +130,36 @@ def main(argv=None) -> int:
     if args.repeats < 1:
         ap.error("--repeats takes a whole number >= 1")
     ap.check_output(args.json)  # before the runs, not after them
-    try:
-        res = bench(args.scale, args.seeds, args.repeats, overhead_only=args.overhead_only)
-    except ValueError as exc:
-        print(f"{ap.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    print(f"animat reproduce --scale {args.scale:g} --seeds {args.seeds}, median of "
-          f"{args.repeats}:")  # fmt: skip
-    for name, t in res["median_s"].items():
-        print(f"  {name:<36} {t:7.1f} s")
-    if "speedup_2_over_1" in res:
-        print(f"  speed-up, 2 local workers over 1 (median of paired ratios): "
-              f"{res['speedup_2_over_1']:.2f}x")  # fmt: skip
-    if "ray_overhead_cold" in res:
-        each = ", ".join(f"{x:+.1%}" for x in res["ray_overhead_cold_each"])
-        running = res.get("ray_overhead_running")
-        print(
-            "  Ray's overhead against the local pool (2 workers, median of paired ratios): "
-            f"{res['ray_overhead_cold']:+.1%} starting and stopping a local Ray ({each})"
-            + (f", {running:+.1%} on a running one" if running is not None else "")
-        )
-    else:
-        print('  Ray is not installed (pip install -e ".[ray]"): no Ray figure')
-    print(f"  identical results on every executor: {'yes' if res['identical_results'] else 'NO'}")
-    if args.json:
-        from animat.files import write_json
 
-        write_json(args.json, res)
-    return 0 if res["identical_results"] else 1
+    def run() -> int:
+        res = bench(args.scale, args.seeds, args.repeats, overhead_only=args.overhead_only)
+        print(f"animat reproduce --scale {args.scale:g} --seeds {args.seeds}, median of "
+              f"{args.repeats}:")  # fmt: skip
+        for name, t in res["median_s"].items():
+            print(f"  {name:<36} {t:7.1f} s")
+        if "speedup_2_over_1" in res:
+            print(f"  speed-up, 2 local workers over 1 (median of paired ratios): "
+                  f"{res['speedup_2_over_1']:.2f}x")  # fmt: skip
+        if "ray_overhead_cold" in res:
+            each = ", ".join(f"{x:+.1%}" for x in res["ray_overhead_cold_each"])
+            running = res.get("ray_overhead_running")
+            print(
+                "  Ray's overhead against the local pool (2 workers, median of paired ratios): "
+                f"{res['ray_overhead_cold']:+.1%} starting and stopping a local Ray ({each})"
+                + (f", {running:+.1%} on a running one" if running is not None else "")
+            )
+        else:
+            print('  Ray is not installed (pip install -e ".[ray]"): no Ray figure')
+        print(
+            f"  identical results on every executor: {'yes' if res['identical_results'] else 'NO'}"
+        )
+        if args.json:
+            from animat.files import write_json
+
+            write_json(args.json, res)
+        return 0 if res["identical_results"] else 1
+
+    return user_errors(ap.prog, run)
 
 
 if __name__ == "__main__":

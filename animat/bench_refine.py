@@ -26,7 +26,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from animat.cliparse import OneLineParser
+from animat.cliparse import OneLineParser, user_errors
 
 #: The changed world of the refinement (the issue's example).
 CHANGED = ("sensors.flip_prob=0.05", "robot.speed=0.15")
@@ -233,23 +233,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         p.error(str(exc))
     p.check_output(args.json)  # before the runs, not after them
-    try:
+
+    def run() -> int:
+        # a setting no learner has, or one its config refuses: one line (user_errors)
         r = refine_loop(
             args.preset, args.seeds, args.cycles, train_cycles=args.train_cycles,
             eval_seeds=args.eval_seeds, eval_cycles=args.eval_cycles,
             overrides=tuple(args.set) if args.set else CHANGED, firmware=args.firmware,
             kind=args.kind, learner_sets=args.learner_set,
         )  # fmt: skip
-    except ValueError as exc:  # a setting no learner has, or one its config refuses
-        print(f"{p.prog}: error: {exc}", file=sys.stderr)
-        return 2
-    print_table(r)
-    if args.json:
-        from animat.files import write_json
+        print_table(r)
+        if args.json:
+            from animat.files import write_json
 
-        write_json(args.json, r)
-        print(f"wrote {args.json}")
-    return 0
+            write_json(args.json, r)
+            print(f"wrote {args.json}")
+        return 0
+
+    return user_errors(p.prog, run)
 
 
 if __name__ == "__main__":

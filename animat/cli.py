@@ -258,13 +258,12 @@ def cmd_transfer(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    if args.json:  # before the runs, not after them
-        from animat.files import check_writable
-
-        check_writable(args.json, "give --json a file in a folder that takes files")
     if args.what == "sim":
         from animat.bench import bench_sim, print_sim
+        from animat.files import check_writable
 
+        if args.json:  # before the runs, not after them (lcs and learners check their own)
+            check_writable(args.json, "give --json a file in a folder that takes files")
         res = bench_sim(cycles=args.cycles, repeats=args.repeats)
         print_sim(res)
         if args.json:
