@@ -11,7 +11,7 @@ Two kinds implement :class:`Learner`:
 An architecture (:mod:`controllers.architectures`) holds one learner per module and one
 for its coordinator, of either kind, and talks to them only through this contract:
 ``step(messages) -> action``, ``reward(payoff)``, ``reset()``, ``learning``,
-``action_set``, :meth:`Learner.weight`, :meth:`Learner.telemetry`,
+``action_set``, ``n_covered``, :meth:`Learner.weight`, :meth:`Learner.telemetry`,
 ``to_dict()`` / ``from_dict()``. The registry :data:`KINDS` maps a kind's name to its
 class; :func:`learner_from_dict` reads a module of a rule set whichever its kind.
 """
@@ -34,6 +34,9 @@ class Learner(ABC):
         config: the frozen, validated config (``LCSConfig`` or ``XCSConfig``); it has at
             least ``condition_bits``, ``action_bits`` and ``population_size``.
         rng: the learner's only source of randomness.
+        n_covered: how many times it has covered (made classifiers for a message its rules
+            did not match) since it was made; the complete model's extendibility on
+            messages reads it (``controllers.tinbergen``).
     """
 
     kind: ClassVar[str] = ""

@@ -7,8 +7,10 @@ may have several parents (characteristic 11). Each cycle, from the top level dow
 (``docs/architecture.md``, "The complete model"):
 
 1. **Stimulus.** A leaf's stimulus ``s`` is 1 when its stimulus field is not ``0000``
-   (the other architectures' "active"), else 0; a higher center's is 1 when any leaf below
-   it is stimulated.
+   (the other architectures' "active") and, for a leaf with a *domain*
+   (``layout.params.domains``, made by extendibility on messages below), is one of the
+   domain's values; else 0. A higher center's is 1 when any leaf below it is stimulated
+   (a leaf split off one of them included).
 2. **Excitation** ``E = stimulus_gain * s + motivation_gain * M + sum of the parents'
    signals``. ``M`` in [0, 1] is the center's motivation, read from the robot's internal
    state as a message (Rob2's ``hunger`` level, ``M = value / (2**bits - 1)``; 0 for a
@@ -60,6 +62,19 @@ may have several parents (characteristic 11). Each cycle, from the top level dow
   the first cycle a candidate's stimulus is present, it becomes a new leaf with a fresh
   learner, under a new center over it and the hierarchy's top centers (or lone leaves),
   named after the leaves below it; the others keep what they learned.
+- **Extendibility on messages** (``novelty`` = N cycles, 0: off): a leaf watches the
+  values of its stimulus field (at most :data:`DOMAIN_BITS` bits) it meets. A value it has
+  not met is its own (it learns it) unless the leaf has gone N stimulated cycles without
+  meeting a new value *and* its learner covers the value on that cycle (its rules do not
+  match it: no rule for the strength kind's ZCS-style covering, fewer than ``theta_mna``
+  actions for the accuracy kind). Then, after the cycle, the leaf *splits*: it keeps the
+  values it has met as its domain (and what it learned: it is no longer stimulated by the
+  others, so it is not retrained on them), and a new leaf (``light'``: same inputs,
+  behaviour and motivation, a fresh learner) takes every other value. The new leaf stands
+  in its source's place (``split_from``): the centers above the source read "the source
+  or the new leaf is stimulated" in the source's bit, send the new leaf what they send
+  the source, and count it among their subtree's leaves; association counts it as its
+  source. A leaf splits once (a leaf with a domain never does).
 
 Each center's ``created_at`` is the controller's cycle it was created in (0: given).
 
@@ -69,7 +84,9 @@ released, on its first cycle).
 
 The centers above the leaves travel in the rule set's ``layout.params.centers`` (``[{"name",
 "children"}]``, children before parents), the motivations in ``layout.params.motivations``
-(``{leaf: [modality, bits]}``).
+(``{leaf: [modality, bits]}``), the domains in ``layout.params.domains`` (``{leaf: [value,
+...]}``) and the split leaves in ``layout.params.split_from`` (``{leaf: source}``; a source
+comes before its split leaf, both have disjoint domains and the same inputs).
 """
 
 from __future__ import annotations
@@ -99,16 +116,20 @@ DEFAULTS: dict[str, Any] = {
     "associate": 0,
     "associate_threshold": 0.2,
     "settle": 0,
+    "novelty": 0,
 }
 #: The most rounds of competition within a cycle (``settle``).
 MAX_SETTLE = 20
 #: The keys of a tinbergen layout's ``params``.
-PARAM_KEYS = (*DEFAULTS, "centers", "motivations", "candidates")
+PARAM_KEYS = (*DEFAULTS, "centers", "motivations", "candidates", "domains", "split_from")
 #: The most children a higher center may have (its answer is 2 bits per child).
 MAX_CHILDREN = 8
 #: The longest name a grown center gets: a module name in the rule-set binary holds 16 ASCII
 #: characters (``sim2real.packing``), so a grown hierarchy exports like a given one.
 NAME_MAX = 16
+#: The widest stimulus field a leaf's domain may restrict (its values fit a 32-bit mask in the
+#: rule-set binary: ``sim2real.packing``); a wider leaf never splits (``novelty``).
+DOMAIN_BITS = 5
 
 
 @dataclass(frozen=True)
@@ -210,6 +231,10 @@ class Tinbergen(Architecture):
         if not self.associate.is_integer():
             raise ValueError(f"layout.params.associate: takes whole cycles, got {p['associate']!r}")
         self.associate = int(self.associate)
+        self.novelty = _number(p, "novelty", 0, 10**6)
+        if not self.novelty.is_integer():
+            raise ValueError(f"layout.params.novelty: takes whole cycles, got {p['novelty']!r}")
+        self.novelty = int(self.novelty)
         settle = p.get("settle", 0)
         if (
             isinstance(settle, bool)
@@ -246,6 +271,8 @@ class Tinbergen(Architecture):
             p[key] = list(value) if isinstance(value, tuple) else value
         self.motivations = self._motivations(p.get("motivations") or {}, leaves)
         p["motivations"] = {k: [m, b] for k, (m, b) in self.motivations.items()}
+        self.domains = self._domains(p.get("domains") or {}, specs)
+        self.split_from = self._split_from(p.get("split_from") or {}, specs, self.domains)
         cands = p.get("candidates") or []
         if not isinstance(cands, list | tuple):
             raise ValueError("layout.params.candidates: takes a list of modules")
@@ -270,6 +297,9 @@ class Tinbergen(Architecture):
         self.cycle = 0
         self._together: collections.deque[tuple[str, ...]] = collections.deque()
         self._pairs: collections.Counter[tuple[str, str]] = collections.Counter()
+        #: ``novelty``: the stimulus values each leaf has met, and its stimulated cycles
+        self._known: dict[str, set[int]] = {n: set() for n in leaves}
+        self._met: collections.Counter[str] = collections.Counter()
         self._rebuild()
         self.reset_state()
 
@@ -290,6 +320,13 @@ class Tinbergen(Architecture):
         self.params["centers"] = [{"name": c.name, "children": list(c.children)}
                                   for c in self.centers]  # fmt: skip
         self.params["candidates"] = [c.to_dict() for c in self.candidates]
+        self.params["domains"] = {n: list(v) for n, v in self.domains.items()}
+        self.params["split_from"] = dict(self.split_from)
+        #: per leaf, the mask of the stimulus values it is stimulated by (None: every one)
+        self._domain_mask = tuple(
+            sum(1 << v for v in self.domains[s.name]) if s.name in self.domains else None
+            for s in self.specs
+        )
         self._stimulus_shift = tuple(s.bits - s.inputs[0][1] for s in self.specs)
         self._names = tuple(leaves)
         # the evaluation order: levels from the top down, each in layout order
@@ -300,8 +337,19 @@ class Tinbergen(Architecture):
         for c in self.centers:
             for k, ch in enumerate(c.children):
                 self.parents[ch].append((c.name, k))
+        for new, source in self.split_from.items():  # a split leaf has its source's parents
+            self.parents[new] = list(self.parents[source])
         self.field = {c.name: self.receptive_field(c.name, leaves, self.centers)
                       for c in self.centers}  # fmt: skip
+        #: per source leaf, the leaves split off it (they stand in its place above)
+        self._twins: dict[str, list[str]] = {}
+        for new, source in self.split_from.items():
+            self._twins.setdefault(source, []).append(new)
+        #: per center, every leaf below it: its field's and the leaves split off them
+        self._below = {
+            c: [n for n in leaves if n in f or self.split_from.get(n) in f]
+            for c, f in ((c, set(f)) for c, f in self.field.items())
+        }
         self.by_level = {lv: [n for n in self.names if self.level[n] == lv]
                          for lv in range(1, self.top + 1)}  # fmt: skip
         self._field_sets = [set(f) for f in self.field.values()]  # for _covered, every cycle
@@ -350,6 +398,65 @@ class Tinbergen(Architecture):
             out[leaf] = (spec[0], spec[1])
         return out
 
+    @staticmethod
+    def _split_from(
+        value: Any, specs: Sequence[ModuleSpec], domains: Mapping[str, tuple[int, ...]]
+    ) -> dict[str, str]:
+        """Read ``layout.params.split_from``: ``{leaf: source leaf}``, the leaves made by
+        extendibility on messages, each standing in its source's place above it."""
+        if not isinstance(value, Mapping):
+            raise ValueError("layout.params.split_from: takes {leaf: source leaf}")
+        inputs = {s.name: s.inputs for s in specs}
+        for new, source in value.items():
+            where = f"layout.params.split_from.{new}"
+            if new not in inputs or source not in inputs or new == source:
+                raise ValueError(f"{where}: takes another leaf (leaves: {list(inputs)}), "
+                                 f"got {source!r}")  # fmt: skip
+            if source in value:
+                raise ValueError(f"{where}: {source!r} was split off a leaf itself")
+            if list(inputs).index(source) > list(inputs).index(new):
+                raise ValueError(f"{where}: a split leaf comes after its source in the layout")
+            if inputs[new] != inputs[source]:
+                raise ValueError(f"{where}: a split leaf reads its source's inputs")
+            if (
+                new not in domains
+                or source not in domains
+                or set(domains[new]) & set(domains[source])
+            ):
+                raise ValueError(
+                    f"{where}: a split leaf and its source need disjoint domains "
+                    "(layout.params.domains): one of them is stimulated at a time"
+                )
+        return {str(k): str(v) for k, v in value.items()}
+
+    @staticmethod
+    def _domains(value: Any, specs: Sequence[ModuleSpec]) -> dict[str, tuple[int, ...]]:
+        """Read ``layout.params.domains``: ``{leaf: [value, ...]}``, the stimulus values
+        (the leaf's first input, not 0) a leaf is stimulated by; a leaf not named is
+        stimulated by every value but 0."""
+        if not isinstance(value, Mapping):
+            raise ValueError("layout.params.domains: takes {leaf: [stimulus value, ...]}")
+        width = {s.name: s.inputs[0][1] for s in specs}
+        out = {}
+        for leaf, vals in value.items():
+            if leaf not in width:
+                raise ValueError(
+                    f"layout.params.domains: {leaf!r} is not a leaf (leaves: {list(width)})"
+                )
+            w = width[leaf]
+            top = (1 << w) - 1
+            ok = (w <= DOMAIN_BITS and isinstance(vals, list | tuple) and len(vals) > 0
+                  and all(isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= top
+                          for v in vals)
+                  and len(set(vals)) == len(vals))  # fmt: skip
+            if not ok:
+                raise ValueError(
+                    f"layout.params.domains.{leaf}: takes distinct stimulus values 1 to {top} "
+                    f"(its first input's {w} bits; at most {DOMAIN_BITS} bits), got {vals!r}"
+                )
+            out[leaf] = tuple(sorted(vals))
+        return out
+
     # -- state -------------------------------------------------------------------------------
 
     def reset_state(self) -> None:
@@ -376,12 +483,14 @@ class Tinbergen(Architecture):
             self._extend(messages)
         leaf_msgs: dict[str, int] = {}
         stim = dict.fromkeys(self.names, 0)
-        for s, shift in zip(self.specs, self._stimulus_shift, strict=True):
+        for s, shift, mask in zip(self.specs, self._stimulus_shift, self._domain_mask,
+                                  strict=True):  # fmt: skip
             msg = _message(messages, s.inputs)
             leaf_msgs[s.name] = msg
-            stim[s.name] = int((msg >> shift) != 0)
+            value = msg >> shift
+            stim[s.name] = int(value != 0 and (mask is None or (mask >> value) & 1))
         for c in self.centers:  # children first: a center's stimulus is any leaf below it
-            stim[c.name] = int(any(stim[leaf] for leaf in self.field[c.name]))
+            stim[c.name] = int(any(stim[leaf] for leaf in self._below[c.name]))
         motivation = {}
         for leaf, (modality, bits) in self.motivations.items():
             motivation[leaf] = _message(messages, ((modality, bits),)) / ((1 << bits) - 1)
@@ -393,6 +502,9 @@ class Tinbergen(Architecture):
         acted: list[str] = []
         for lv in range(self.top, 0, -1):
             names = self.by_level[lv]
+            if lv == 1:  # a split leaf gets what its parents send its source
+                for new, source in self.split_from.items():
+                    signal[new] = signal[source]
             if self.settle:
                 settled = self._settle(names, stim, motivation, signal)
             for n in names:
@@ -414,11 +526,12 @@ class Tinbergen(Architecture):
                     rel[n] = a >= low
             for n in names:
                 c = self._center.get(n)
-                if c is None or not rel[n] or sum(stim[leaf] for leaf in self.field[n]) < 2:
+                if c is None or not rel[n] or sum(stim[leaf] for leaf in self._below[n]) < 2:
                     continue  # released, and a conflict below it: two stimulated leaves
                 msg = 0
-                for leaf in self.field[n]:
-                    msg = (msg << 1) | stim[leaf]
+                for leaf in self.field[n]:  # a leaf's bit: it, or a leaf split off it
+                    bit = stim[leaf] or any(stim[t] for t in self._twins.get(leaf, ()))
+                    msg = (msg << 1) | bit
                 code = self.learners[n].step([msg])
                 k = len(c.children)
                 levels = tuple(
@@ -431,23 +544,42 @@ class Tinbergen(Architecture):
                 acted.append(n)
         proposals: dict[str, Proposal] = {}
         best, best_w = None, -1.0
-        for s in self.specs:
+        watch = self.novelty and self.growth is not None
+        novel: list[tuple[str, int]] = []
+        for s, shift in zip(self.specs, self._stimulus_shift, strict=True):
             n = s.name
             if not stim[n]:
                 continue
-            proposals[n] = Proposal(self.learners[n].step([leaf_msgs[n]]), s.behaviour)
+            learner = self.learners[n]
+            if watch and n not in self.domains and s.inputs[0][1] <= DOMAIN_BITS:
+                covered = learner.n_covered
+                proposals[n] = Proposal(learner.step([leaf_msgs[n]]), s.behaviour)
+                value = leaf_msgs[n] >> shift
+                known = self._known[n]
+                self._met[n] += 1
+                if value not in known:
+                    if self._met[n] > self.novelty and learner.n_covered > covered:
+                        novel.append((n, value))  # its rules did not match it: a new leaf
+                    else:
+                        known.add(value)  # its own: the repertoire settles again from here
+                        self._met[n] = 0
+            else:
+                proposals[n] = Proposal(learner.step([leaf_msgs[n]]), s.behaviour)
             if rel[n] and act[n] > best_w:
                 best, best_w = n, act[n]
         motor = self._average(self._names, proposals, act, rel)
         for n in acted:  # a center proposes its subtree's move: its released leaves' average
-            leaves = self.field[n]
+            leaves = self._below[n]
             proposals[n] = Proposal(self._average(leaves, proposals, act, rel),
                                     self._subtree_behaviour[n])  # fmt: skip
         self.activation, self.released = act, rel
         self.excitation_in, self.inhibition_in, self.stimulus = signal, inhib, stim
         self.signals = signals
-        if self.associate and self.growth is not None:
-            self._associate([n for n in self.names if rel[n]])
+        if self.associate and self.growth is not None:  # a split leaf counts as its source
+            together = dict.fromkeys(self.split_from.get(n, n) for n in self.names if rel[n])
+            self._associate(list(together))
+        for n, _ in novel:
+            self._split(n)
         overruled = tuple(n for n in proposals if n in self._leaf_index and not rel[n])
         stepped = tuple(n for n in proposals if n in self._leaf_index)
         return Decision(motor, proposals, (*stepped, *acted), in_control=best,
@@ -511,16 +643,19 @@ class Tinbergen(Architecture):
 
     def describe_centers(self) -> list[dict[str, Any]]:
         """Every center: ``name``, ``level``, ``parents`` and ``created_at`` (the
-        controller's cycle it was created in; 0: given)."""
-        return [
-            {
-                "name": n,
-                "level": self.level[n],
-                "parents": [p for p, _ in self.parents[n]],
-                "created_at": self.created_at.get(n, 0),
-            }  # fmt: skip
-            for n in self.names
-        ]
+        controller's cycle it was created in; 0: given); a leaf split off another also its
+        ``split_from`` and both their ``domain``."""
+        out = []
+        for n in self.names:
+            row = {"name": n, "level": self.level[n],
+                   "parents": [p for p, _ in self.parents[n]],
+                   "created_at": self.created_at.get(n, 0)}  # fmt: skip
+            if n in self.split_from:
+                row["split_from"] = self.split_from[n]
+            if n in self.domains:
+                row["domain"] = list(self.domains[n])
+            out.append(row)
+        return out
 
     # -- growth --------------------------------------------------------------------------------
 
@@ -559,6 +694,31 @@ class Tinbergen(Architecture):
             self.created_at[spec.name] = self.cycle
             self._grown()
             self._add_center([*tops, spec.name])
+
+    def _split(self, source: str) -> None:
+        """Extendibility on messages: a new leaf for the stimulus values that ``source``
+        has not met (``novelty``). ``source`` keeps the values it has met (its domain
+        from now on) and what it learned; the new leaf, same inputs and behaviour (and
+        motivation), a fresh learner, takes every other value and stands in the source's
+        place above it (``split_from``): its parents read "the source or the new leaf is
+        stimulated" in the source's bit and send both the same signal, so what they learned
+        about the source holds for the new leaf too."""
+        spec = self.specs[self._leaf_index[source]]
+        known = self._known[source]
+        rest = [v for v in range(1, 1 << spec.inputs[0][1]) if v not in known]
+        name = self._name([source])
+        new = ModuleSpec(name, spec.inputs, spec.behaviour)
+        self.domains[source] = tuple(sorted(known))
+        self.domains[name] = tuple(rest)
+        self.split_from[name] = source
+        if source in self.motivations:
+            self.motivations[name] = self.motivations[source]
+            self.params["motivations"][name] = list(self.motivations[source])
+        self.specs = (*self.specs, new)
+        self._known[name] = set()
+        self.learners[name] = self.growth.leaf(new)
+        self.created_at[name] = self.cycle
+        self._grown()
 
     def _associate(self, released: Sequence[str]) -> None:
         """Association: count, over the last ``associate`` cycles, the cycles in which each

@@ -142,7 +142,9 @@ offset    bytes  field
 The **tinbergen section** (architecture 4; :func:`tinbergen_section`) follows the parameter
 records; the L layout records are the leaves. Nodes are numbered leaves first (layout
 order, 0 .. L-1), then the centers above them in layout order (L ..); every table is a
-leaf or a center, once. With C centers and M motivations its size is ``96 + 16 C + 8 M``:
+leaf or a center, once. With C centers, M motivations and D domains its size is ``96 + 16 C
++ 8 M + 8 D`` (D follows from the size: no count byte, so a reader that knows no domains
+refuses a section with them as one whose size does not fit its counts):
 
 ========  =====  ==============================================================
 offset    bytes  field
@@ -162,6 +164,12 @@ offset    bytes  field
 ...       8 M    per motivation, in leaf order: the leaf (1), the internal message
                  (1: :data:`INTERNAL_CODES`, 0 = ``hunger``), its bits (1, 1 .. 8),
                  5 zero bytes
+...       8 D    per leaf with a domain (``layout.params.domains``), in leaf order: the
+                 leaf (1), its stimulus field's bits (1, the first input's, 1 .. 5), the
+                 leaf it was split off (1: ``layout.params.split_from``, an earlier leaf
+                 with a domain disjoint from it and the same inputs; 0xFF none), 0 (1),
+                 the mask of its stimulus values (u32: bit v = stimulated by value v; bit
+                 0 clear, no bit at or above 2**bits)
 ========  =====  ==============================================================
 
 A loaded tinbergen rule set does not grow (``from_dict`` builds it without ``Growth``):
@@ -237,6 +245,7 @@ INTERNAL_CODES = {"hunger": 0}
 TINBERGEN_HEAD = 8 + 8 * 11
 TINBERGEN_CENTER = 16
 TINBERGEN_MOTIVATION = 8
+TINBERGEN_DOMAIN = 8
 #: The most children of a center (``controllers.tinbergen.MAX_CHILDREN``).
 TINBERGEN_MAX_CHILDREN = 8
 #: Bytes of the runtime block before its layout records.
@@ -1065,6 +1074,13 @@ def tinbergen_section(ctrl: Any, names: list[str]) -> bytes:
     for leaf, (modality, bits) in mots:
         rec = bytes([leaves.index(leaf), INTERNAL_CODES[modality], bits])
         out += rec.ljust(TINBERGEN_MOTIVATION, b"\0")
+    for k, spec in enumerate(ctrl.specs):
+        values = ctrl.domains.get(spec.name)
+        if values is not None:
+            mask = sum(1 << v for v in values)
+            source = ctrl.split_from.get(spec.name)
+            src = 0xFF if source is None else leaves.index(source)
+            out += struct.pack("<BBBxI", k, spec.inputs[0][1], src, mask)
     struct.pack_into("<I", out, 0, len(out))
     return bytes(out)
 

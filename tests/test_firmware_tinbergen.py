@@ -65,6 +65,8 @@ TINBERGEN = {
     # three rounds within the cycle
     "four-settle0": ("four-tinbergen", 400, ["arch.settle=0"]),
     "four-settle3": ("four-tinbergen", 400, ["arch.settle=3"]),
+    # extendibility on messages: the light leaf split (a domain each), accuracy learners
+    "moved": ("moved-tinbergen", 700, ["light.switch_cycle=400", "arch.novelty=150"]),
 }
 
 
@@ -79,6 +81,8 @@ def tinbergen(system: str) -> bytes:
         grown = [c for c in res.metrics["centers"] if c["created_at"] > 0]
         assert len(grown) >= 3 and grown[-1]["name"] == "light+food+preda", grown
         assert grown[-1]["level"] == 3, grown
+    if system == "moved":
+        assert "light'" in res.ruleset["layout"]["params"]["domains"], res.metrics["centers"]
     return pack_ruleset(res.ruleset)
 
 
@@ -284,7 +288,9 @@ def test_tinbergen_block_round_trip_and_layout(system):
     size, n_c, n_m, top, settle = struct.unpack_from("<IBBBB", block, s)
     assert (n_c, n_m, top) == (len(ctrl.centers), len(ctrl.motivations), ctrl.top)
     assert settle == ctrl.settle == (0 if system == "four-settle0" else 3)  # presets: 3
-    assert size == TINBERGEN_HEAD + TINBERGEN_CENTER * n_c + 8 * n_m == len(block) - s
+    n_d = len(ctrl.domains)
+    assert n_d == (2 if system == "moved" else 0)
+    assert size == TINBERGEN_HEAD + TINBERGEN_CENTER * n_c + 8 * n_m + 8 * n_d == len(block) - s
     params = struct.unpack_from("<11d", block, s + 8)
     assert params == (ctrl.threshold, ctrl.hysteresis, ctrl.inhibition, ctrl.stimulus_gain,
                       ctrl.motivation_gain, ctrl.parent_gain, *ctrl.parent_levels,
@@ -300,6 +306,64 @@ def test_tinbergen_block_round_trip_and_layout(system):
         assert list(r[8 : 8 + len(c.children)]) == [order.index(x) for x in c.children]
     m = block[s + TINBERGEN_HEAD + 16 * n_c :]
     assert m[:3] == bytes([leaves.index("food"), 0, 2]), "food's motivation: hunger, 2 bits"
+    d = m[8 * n_m :]
+    for k, leaf in enumerate(x for x in leaves if x in ctrl.domains):  # leaf order
+        index, bits, mask = struct.unpack_from("<BB2xI", d, 8 * k)
+        assert (index, bits) == (leaves.index(leaf), 4)
+        assert mask == sum(1 << v for v in ctrl.domains[leaf])
+
+
+def _c_takes_domains(records: bytes, layout: list[dict]) -> bool:
+    """What the runtime's checks of the domain records accept (afw_image.c)."""
+    inputs = [[tuple(i) for i in m["inputs"]] for m in layout]
+    masks: dict[int, int] = {}
+    split: set[int] = set()
+    last = -1
+    for k in range(0, len(records), 8):
+        leaf, bits, src, zero, mask = struct.unpack_from("<BBBBI", records, k)
+        if leaf >= len(layout) or leaf <= last or bits != inputs[leaf][0][1] or zero:
+            return False
+        if mask == 0 or mask & 1 or mask >> (1 << bits):
+            return False
+        if src != 0xFF:
+            if src >= leaf or src not in masks or src in split:
+                return False
+            if inputs[src] != inputs[leaf] or masks[src] & mask:
+                return False
+            split.add(leaf)
+        masks[leaf], last = mask, leaf
+    return True
+
+
+def test_a_bad_domain_record_is_refused_by_python_and_c():
+    """The leaves' domains and the leaf split off the light (extendibility on messages), in
+    the section's last records: any byte changed, Python refuses the block (it is not the
+    rule set's); the runtime refuses a record that names no leaf or leaves leaf order, a
+    width that is not the leaf's stimulus field, non-zero padding, a mask with bit 0 or
+    bits above the field's 15 values, and a split leaf whose source is not an earlier leaf
+    with a domain, reads other inputs or shares a value with it; it takes any other change
+    (a valid hierarchy, Python's to catch)."""
+    from test_firmware import Firmware
+
+    blob = tinbergen("moved")
+    rs = unpack_ruleset(blob)
+    layout = rs["layout"]["modules"]
+    s = _block_at(blob) + _section_at(rs)
+    n_c, n_m = blob[s + 4], blob[s + 5]
+    first = s + TINBERGEN_HEAD + TINBERGEN_CENTER * n_c + 8 * n_m
+    assert Firmware(blob).reason == "ok" and _c_takes_domains(blob[first : first + 16], layout)
+    assert blob[first + 10] == 0  # light' was split off leaf 0, the light
+    takes = 0
+    for pos in range(first, first + 16):
+        for flip in (0x01, 0x02, 0x10, 0x80):
+            b = bytearray(blob)
+            b[pos] ^= flip
+            bad = _with_crc(b)
+            assert _python_reason(bad) == "bad_layout", (pos - first, flip)
+            valid = _c_takes_domains(bytes(b[first : first + 16]), layout)
+            assert (Firmware(bad).reason == "ok") == valid, (pos - first, flip)
+            takes += valid
+    assert 0 < takes < 48
 
 
 def test_a_block_that_disagrees_with_its_rule_set_is_refused_by_python_and_c():

@@ -563,3 +563,172 @@ def test_allow_growth_takes_new_learners_from_the_loaded_ones():
     top = loaded.learners["light+food+preda"].config
     assert isinstance(top, LCSConfig) and top.population_size == 30
     assert all(loaded.learners[n] is lr for n, lr in old.items())
+
+
+# ---- extendibility on messages: a leaf's rules do not match a value it has not met ----------
+
+
+def moved(novelty=20, kind="accuracy", **params):
+    """One light leaf and a food leaf under a center, accuracy learners, growth on."""
+    cfg = XCSConfig(population_size=200) if kind == "accuracy" else LCSConfig(population_size=40)
+    params = {"centers": [{"name": "forage", "children": ["food", "light"]}],
+              "motivations": {"light": ["hunger", 2]}, "novelty": novelty, **params}  # fmt: skip
+    return A.build("tinbergen", THREE[:2], cfg, np.random.default_rng(0), params=params)
+
+
+def test_a_leaf_meeting_a_value_its_rules_do_not_match_splits_off_a_new_leaf():
+    arch = moved()
+    for k in range(40):  # the light only ever north, north-east or north-west
+        arch.decide(msgs(light=(0b1000, 0b1100, 0b1001)[k % 3], food=0b0001, hunger=1))
+        arch.reward(1.0)
+    assert arch.domains == {} and len(arch.specs) == 2
+    light = arch.learners["light"]
+    d = arch.decide(msgs(light=0b0010, food=0b0001, hunger=1))  # south: never met
+    assert "light" in d.proposals  # it answered this cycle (and covered the value)
+    assert arch.created_at["light'"] == 41
+    assert arch.domains["light"] == (0b1000, 0b1001, 0b1100)
+    assert arch.domains["light'"] == tuple(v for v in range(1, 16) if v not in (8, 9, 12))
+    assert arch.motivations["light'"] == ("hunger", 2)  # its source's motivation too
+    # in its source's place: no new center, the source's parents are its parents
+    assert [c.name for c in arch.centers] == ["forage"]
+    assert arch.describe_centers()[2] == {
+        "name": "light'", "level": 1, "parents": ["forage"], "created_at": 41,
+        "split_from": "light", "domain": list(arch.domains["light'"]),
+    }  # fmt: skip
+    assert arch.describe_centers()[0]["domain"] == [0b1000, 0b1001, 0b1100]
+    assert arch.split_from == {"light'": "light"} == arch.params["split_from"]
+    learned = arch.learners["forage"]
+    forage = fix(arch, forage=0b0011)["forage"]  # 00 to food (-1: inhibits), 11 to light
+    d = arch.decide(msgs(light=0b0110, food=0b0001, hunger=1))
+    assert forage.calls[-1] == [0b11]  # the light's bit: light' is stimulated
+    assert arch.excitation_in["light'"] == arch.excitation_in["light"] == 2.0  # 11: +1 x 2
+    assert arch.excitation_in["food"] == -2.0
+    assert d.proposals["forage"].behaviour == "light|food"  # its leaves' behaviours
+    assert "light" not in d.proposals and {"light'", "food"} <= set(d.proposals)
+    arch.learners["forage"] = learned
+    population = light.to_dict()["classifiers"]
+    for _ in range(20):  # the new values reach the new leaf only; the old ones the old leaf
+        d = arch.decide(msgs(light=0b0110, food=0, hunger=1))
+        assert set(d.proposals) == {"light'"}
+        arch.reward(1.0)
+    assert light.to_dict()["classifiers"] == population  # the source is not retrained
+    d = arch.decide(msgs(light=0b1100, food=0, hunger=1))
+    assert set(d.proposals) == {"light"}
+    assert [s.name for s in arch.specs] == ["light", "food", "light'"]
+    assert arch.params["domains"]["light'"] == list(arch.domains["light'"])
+
+
+def test_values_met_before_a_leaf_is_established_are_its_own_and_nothing_splits():
+    arch = moved(novelty=1000)
+    for k in range(60):
+        arch.decide(msgs(light=1 + k % 15, food=0b0001, hunger=0))
+        arch.reward(1.0)
+    assert arch.domains == {} and len(arch.specs) == 2
+    assert arch._known["light"] == set(range(1, 16))
+    off = moved(novelty=0)
+    for k in range(60):
+        off.decide(msgs(light=(0b1000, 0b0010)[k >= 30], food=0b0001, hunger=0))
+    assert off.domains == {} and len(off.specs) == 2
+
+
+class Covering(Fixed):
+    """A stand-in learner that covers (its rules do not match) the messages in ``covers``."""
+
+    def __init__(self, action, covers):
+        super().__init__(action)
+        self.covers, self.n_covered = covers, 0
+
+    def step(self, msgs):
+        self.n_covered += msgs[0] in self.covers
+        return super().step(msgs)
+
+
+def test_a_new_value_splits_only_if_the_leaf_covers_it():
+    """The trigger is the leaf's own learner: a value it has not met but whose rules match
+    it (no covering) becomes its own, and its repertoire settles again from there: what
+    it covers within ``novelty`` stimulated cycles of its last new value is learning, not
+    novelty; the first value it covers after that splits it."""
+    arch = moved(novelty=5)
+    arch.learners["light"] = Covering(N, covers={0b0010, 0b0001})
+    for _ in range(10):
+        arch.decide(msgs(light=0b1000, food=1, hunger=0))
+    arch.decide(msgs(light=0b0100, food=1, hunger=0))  # new, matched: its own
+    assert arch.domains == {} and arch._known["light"] == {0b1000, 0b0100}
+    arch.decide(msgs(light=0b0010, food=1, hunger=0))  # covered, but 1 cycle after a new one
+    assert arch.domains == {} and 0b0010 in arch._known["light"]
+    for _ in range(5):
+        arch.decide(msgs(light=0b1000, food=1, hunger=0))
+    arch.decide(msgs(light=0b0001, food=1, hunger=0))  # covered, 6 cycles on: a new leaf
+    assert arch.domains["light"] == (0b0010, 0b0100, 0b1000)
+    assert arch.created_at["light'"] == 18
+
+
+def test_domains_round_trip_and_bad_domains_are_refused():
+    arch = moved()
+    for k in range(41):
+        arch.decide(msgs(light=(0b1000, 0b1100)[k % 2] if k < 40 else 0b0010, food=1, hunger=1))
+        arch.reward(1.0)
+    assert "light'" in arch.domains
+    again = A.from_dict(json.loads(json.dumps(arch.to_dict())), np.random.default_rng(0))
+    assert again.domains == arch.domains and again.growth is None
+    assert again.decide(msgs(light=0b0010, food=0, hunger=1)).proposals.keys() == {"light'"}
+    for bad, message in (
+        ({"sun": [1]}, "not a leaf"),
+        ({"light": []}, "distinct stimulus values 1 to 15"),
+        ({"light": [0, 3]}, "distinct stimulus values"),
+        ({"light": [16]}, "distinct stimulus values"),
+        ({"light": [3, 3]}, "distinct stimulus values"),
+        ({"light": [True]}, "distinct stimulus values"),
+        ([1, 2], "takes {leaf"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            build(specs=THREE, domains=bad)
+    two = {"light": [8], "light'": [1, 2]}
+    twin = [*THREE, ModuleSpec("light'", (("light", 4),), "light")]
+    assert build(specs=twin, domains=two, split_from={"light'": "light"}).split_from == {
+        "light'": "light"
+    }
+    for split, domains, message in (
+        ({"light'": "sun"}, two, "takes another leaf"),
+        ({"light'": "light'"}, two, "takes another leaf"),
+        ({"light'": "food"}, {**two, "food": [4]}, "reads its source's inputs"),
+        ({"light'": "light"}, {"light'": [1, 2]}, "disjoint domains"),
+        ({"light'": "light"}, {"light": [1, 8], "light'": [1, 2]}, "disjoint domains"),
+        ({"light'": "light", "light": "light'"}, two, "was split off a leaf itself"),
+        (["light'"], two, "takes {leaf: source leaf}"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            build(specs=twin, domains=domains, split_from=split)
+    with pytest.raises(ValueError, match="novelty: takes whole cycles"):
+        build(novelty=2.5)
+    wide = [ModuleSpec("light", (("light", 4),), "light"),
+            ModuleSpec("us", (("us", 4),), "")]  # fmt: skip
+    assert build(centers=[], specs=wide, domains={"us": [1, 2]}).domains == {"us": (1, 2)}
+
+
+def test_moved_tinbergen_splits_its_light_leaf_after_the_light_moves(tmp_path):
+    import csv
+
+    sets = ["light.switch_cycle=400", "arch.novelty=150"]
+    res = run_episode("moved-tinbergen", cycles=700, seed=0, overrides=sets, progress=False,
+                      out_dir=str(tmp_path))  # fmt: skip
+    grown = {c["name"]: c for c in res.metrics["centers"]}
+    assert 400 < grown["light'"]["created_at"] <= 700
+    assert grown["light'"]["split_from"] == "light" and "split_from" not in grown["light"]
+    assert set(grown["light"]["domain"]).isdisjoint(grown["light'"]["domain"])
+    # the moved metrics, against episode.csv (a row's messages are those the next cycle sees)
+    rows = list(csv.DictReader(open(tmp_path / "episode.csv")))
+    seen = ["0000"] + [r["msg_light"] for r in rows[:-1]]
+    mv = res.metrics["moved"]
+    old = set(seen[:400])
+    first = next(k + 1 for k in range(400, 700) if seen[k] not in old)
+    assert mv["first_cycle"] == 401 and mv["first_new"] == first
+    window = range(560, 700)  # the evaluation window (the last 20 %), after the move
+    for key, pick in (("light_new", lambda m: m not in old), ("light_old", lambda m: m in old)):
+        ok = [res.correct[k] for k in window if res.behaviour[k] == "light" and pick(seen[k])]
+        assert mv[key] == pytest.approx(np.mean(ok), abs=1e-6), key
+    assert mv["after"] == res.metrics["behaviours"]
+    domains = res.ruleset["layout"]["params"]["domains"]
+    assert set(domains["light"]).isdisjoint(domains["light'"])
+    assert all(v & 0b1000 for v in domains["light"])  # the light was north until it moved
+    assert res.metrics["config"]["lcs"]["kind"] == "accuracy"  # the preset's learner kind

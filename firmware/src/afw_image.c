@@ -15,6 +15,8 @@
 #define TB_HEAD 96u   /* the tinbergen section's head: size, counts, 11 x f64 */
 #define TB_CENTER 16u /* a center's record */
 #define TB_MOTIVATION 8u
+#define TB_DOMAIN 8u     /* a leaf's domain record */
+#define TB_DOMAIN_BITS 5u /* the widest stimulus field a domain restricts */
 
 static const char *const ARCH_NAMES[5] = {"monolithic", "vectorial", "hierarchical", "switch",
                                           "tinbergen"};
@@ -375,10 +377,14 @@ static int in_range(double v, double lo, double hi) { return finite(v) && v >= l
 static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, uint8_t *used)
 {
     afw_tinbergen *tb = &rt->tb;
-    uint32_t L = rt->n_layout, C = s[4], M = s[5], k, j, top = 1;
+    uint32_t L = rt->n_layout, C = s[4], M = s[5], D, k, j, top = 1;
+    uint32_t fixed = TB_HEAD + TB_CENTER * C + TB_MOTIVATION * M;
     double v[11];
-    if (afw_u32(s) != TB_HEAD + TB_CENTER * C + TB_MOTIVATION * M)
+    /* the domains' count follows from the size (packing.py: no count byte) */
+    if (afw_u32(s) < fixed || (afw_u32(s) - fixed) % TB_DOMAIN != 0u ||
+        (afw_u32(s) - fixed) / TB_DOMAIN > L)
         FAIL(AFW_BAD_LAYOUT, "tinbergen section: its size does not fit its counts");
+    D = (afw_u32(s) - fixed) / TB_DOMAIN;
     if (s[7] > AFW_TB_MAX_SETTLE)
         FAIL(AFW_BAD_LAYOUT, "tinbergen section: more rounds of competition than 20");
     if (L + C != n_mod)
@@ -442,6 +448,7 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
         c->level = (uint8_t)lv;
         c->n_children = (uint8_t)n;
         c->field = field;
+        c->below = field;
         tb->level[L + k] = (uint8_t)lv;
         if (lv > top)
             top = lv;
@@ -467,6 +474,45 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
         tb->mot_bits[k] = r[2];
         rt->reads_internal |= 1u << r[1];
     }
+    tb->has_domain = 0;
+    for (k = 0; k < AFW_MAX_LAYOUT; k++)
+        tb->split_from[k] = 0xFFu;
+    for (k = 0; k < D; k++) {
+        const uint8_t *r = s + fixed + TB_DOMAIN * k;
+        const afw_layout_module *lm;
+        uint32_t mask = afw_u32(r + 4), w;
+        if (r[0] >= L || (tb->has_domain >> r[0]) != 0u)
+            FAIL(AFW_BAD_LAYOUT, "tinbergen domain: not a leaf, or out of leaf order");
+        lm = &rt->layout[r[0]];
+        w = lm->width[0];
+        if (r[1] != w || w > TB_DOMAIN_BITS || r[3] != 0)
+            FAIL(AFW_BAD_LAYOUT, "tinbergen domain: bits are not its stimulus field's (1..5)");
+        if (r[2] != 0xFFu) { /* split off an earlier leaf: same inputs, disjoint domains */
+            const afw_layout_module *src;
+            if (r[2] >= r[0] || !(tb->has_domain >> r[2] & 1u) || tb->split_from[r[2]] != 0xFFu)
+                FAIL(AFW_BAD_LAYOUT, "tinbergen domain: split off a leaf that is not an earlier "
+                                     "leaf with a domain of its own");
+            src = &rt->layout[r[2]];
+            if (src->n_inputs != lm->n_inputs || (tb->dom_mask[r[2]] & mask) != 0u)
+                FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a split leaf reads other inputs than "
+                                     "its source, or shares a value with it");
+            for (j = 0; j < lm->n_inputs; j++)
+                if (src->modality[j] != lm->modality[j])
+                    FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a split leaf reads other inputs "
+                                         "than its source, or shares a value with it");
+        }
+        if (mask == 0u || (mask & 1u) || (w < TB_DOMAIN_BITS && (mask >> (1u << w)) != 0u))
+            FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a mask of no stimulus value, of 0, or "
+                                 "of values wider than its field");
+        tb->has_domain |= 1u << r[0];
+        tb->dom_mask[r[0]] = mask;
+        tb->dom_shift[r[0]] = (uint8_t)(lm->bits - w);
+        tb->split_from[r[0]] = r[2];
+    }
+    for (k = 0; k < C; k++) /* a split leaf lies below every center its source does */
+        for (j = 0; j < L; j++)
+            if (tb->split_from[j] != 0xFFu && (tb->centers[k].field >> tb->split_from[j] & 1u))
+                tb->centers[k].below |= 1u << j;
     return AFW_OK;
 }
 
@@ -515,6 +561,7 @@ static int block_layout(afw_runtime *rt, const uint8_t *img, const uint8_t *b, u
     rt->reads_internal = 0;
     rt->tb.n_centers = 0;
     rt->tb.n_motivations = 0;
+    rt->tb.has_domain = 0;
     for (k = 0; k < L; k++) {
         const uint8_t *r = b + BLOCK_FIXED + 16u * k;
         afw_layout_module *lm = &rt->layout[k];

@@ -96,7 +96,7 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
     uint8_t stim[AFW_MAX_MODULES], rel[AFW_MAX_MODULES], acted[AFW_MAX_MODULES];
     double motiv[AFW_MAX_MODULES], act[AFW_MAX_MODULES], signal[AFW_MAX_MODULES];
     double set_a[AFW_MAX_MODULES], set_i[AFW_MAX_MODULES];
-    uint32_t stim_mask = 0;
+    uint32_t stim_mask = 0, slot_mask;
     unsigned n_acted = 0;
     double best_w = -1.0;
     int best = -1;
@@ -120,20 +120,34 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
     rt->acted = 0;
     rt->n_order = 0;
     rt->overruled = 0;
-    /* stimulus: a leaf's first input is not zero; a center's, any leaf below it */
-    for (k = 0; k < L; k++) {
+    /* stimulus: a leaf's first input is not zero (and, for a leaf with a domain, one of its
+     * values); a center's, any leaf below it */
+    for (k = 0; k < L && k < AFW_MAX_LAYOUT; k++) {
         stim[k] = active[k];
-        if (active[k])
+        if (stim[k] && (tb->has_domain >> k & 1u)) {
+            uint64_t v = msgs[k] >> tb->dom_shift[k]; /* below 2**5: decide checked it */
+            stim[k] = (uint8_t)(v < 32u && (tb->dom_mask[k] >> v & 1u));
+        }
+        if (stim[k])
             stim_mask |= 1u << k;
     }
+    /* a center reads a leaf's bit as "it or a leaf split off it is stimulated" */
+    slot_mask = stim_mask;
+    for (k = 0; k < L && k < AFW_MAX_LAYOUT; k++)
+        if (tb->split_from[k] != 0xFFu && stim[k])
+            slot_mask |= 1u << tb->split_from[k];
     for (k = 0; k < C; k++)
-        stim[L + k] = (uint8_t)((tb->centers[k].field & stim_mask) != 0u);
+        stim[L + k] = (uint8_t)((tb->centers[k].below & stim_mask) != 0u);
     for (k = 0; k < AFW_MAX_MODULES; k++) {
         act[k] = tb->act[k];
         rel[k] = tb->rel[k];
         signal[k] = 0.0;
     }
     for (lv = tb->top; lv >= 1u; lv--) {
+        if (lv == 1u) /* a split leaf gets what its parents send its source */
+            for (k = 0; k < L && k < AFW_MAX_LAYOUT; k++)
+                if (tb->split_from[k] != 0xFFu)
+                    signal[k] = signal[tb->split_from[k]];
         if (tb->settle)
             settle(tb, lv, N, stim, motiv, signal, set_a, set_i);
         for (n = 0; n < N; n++) {
@@ -170,11 +184,11 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
             uint64_t msg = 0;
             uint32_t code;
             unsigned kc = c->n_children;
-            if (tb->level[n] != lv || !rel[n] || afw_popcount(c->field & stim_mask) < 2u)
+            if (tb->level[n] != lv || !rel[n] || afw_popcount(c->below & stim_mask) < 2u)
                 continue; /* released, and a conflict below it: two stimulated leaves */
             for (k = 0; k < L; k++)
                 if (c->field >> k & 1u)
-                    msg = msg << 1 | stim[k];
+                    msg = msg << 1 | (slot_mask >> k & 1u);
             code = afw_step(rt, c->table, msg);
             for (j = 0; j < kc; j++) {
                 double x = tb->parent_gain * tb->parent_levels[(code >> (2u * (kc - 1u - j))) & 3u];
@@ -197,7 +211,7 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
     *motor = average(rt, (1u << L) - 1u, act, rel); /* every leaf (L <= 8) */
     for (k = 0; k < n_acted; k++) {
         const afw_tb_center *c = &tb->centers[acted[k]];
-        tb->center_motor[acted[k]] = average(rt, c->field, act, rel);
+        tb->center_motor[acted[k]] = average(rt, c->below, act, rel);
     }
     for (k = 0; k < N; k++) {
         tb->act[k] = act[k];
