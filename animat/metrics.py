@@ -23,6 +23,12 @@ the ceiling, distances and danger, collected by a hook.
   sensors (``first_sensed``), and each behaviour's performance ``before`` it (over as many
   cycles as the evaluation window, ending at its appearance) and ``after`` (the evaluation
   window, or its part after the appearance when it starts before).
+- **moved** (a light that changes its path, ``light.switch_cycle``): the ``first_cycle``
+  of its new path, ``first_new`` (the first cycle with a light message it never gave
+  before the change; None: none), each behaviour's performance ``before`` and ``after``
+  the change (as for ``novel``), and the light behaviour's performance in that window
+  on the messages it gave before the change (``light_old``) and on the new ones
+  (``light_new``; None where none governed a cycle).
 """
 
 from __future__ import annotations
@@ -109,6 +115,7 @@ class EpisodeMetrics(Hook):
         self.masks: list[int] = []
         self.in_control: list[str | None] = [None] * cycles
         self.first_sensed: int | None = None  # a late predator's first cycle on the sensors
+        self.light = np.zeros(cycles, dtype=np.int64)  # the light's message (``moved``)
         self.names_control = False
         self.done = 0
 
@@ -131,6 +138,7 @@ class EpisodeMetrics(Hook):
         self.governed[t] = j.behaviour
         if self.first_sensed is None and record.seen.get("predator"):
             self.first_sensed = record.cycle
+        self.light[t] = record.seen.get("light", 0)
         self.in_control[t] = ic = record.decision.in_control
         if ic is not None:
             self.names_control = True
@@ -150,6 +158,33 @@ class EpisodeMetrics(Hook):
             self.tuples.append(tuple(seen[m] for m in self.reads))
             self.masks.append(self.task.correct_moves(scene))
         self.done = t + 1
+
+    def _moved(self, change: int, start: int, correct, governed) -> dict[str, Any]:
+        """The ``moved`` metrics of a light that changed its path after cycle ``change``."""
+        info, n = self.info, self.done
+        w = n - start
+        after = max(start, change)
+        light = self.light[:n]
+        old = np.isin(light, np.unique(light[:change]))
+        new_at = np.flatnonzero(~old[change:])
+        light_gov = np.array([g == "light" for g in governed[after:n]], dtype=bool)
+
+        def share(mask: np.ndarray) -> float | None:
+            sel = light_gov & mask[after:n]
+            return round(float(np.mean(correct[after:n][sel])), 6) if sel.any() else None
+
+        return {
+            "stimulus": "light",
+            "first_cycle": info.offset + change + 1,
+            "first_new": None if not new_at.size else info.offset + change + int(new_at[0]) + 1,
+            "before": {b: window_performance(correct[:change], governed[:change],
+                                             max(0, change - w), b)
+                       for b in info.task.names},
+            "after": {b: window_performance(correct, governed, after, b)
+                      for b in info.task.names},
+            "light_old": share(old),
+            "light_new": share(~old),
+        }  # fmt: skip
 
     def result(self) -> dict[str, Any]:
         """The metrics of the cycles done (all of them, or those before an interruption)."""
@@ -209,6 +244,9 @@ class EpisodeMetrics(Hook):
             }  # fmt: skip
         elif appear:
             m["novel"] = {"stimulus": "predator", "first_cycle": None}  # not within the run
+        change = cfg.light.switch_cycle if cfg.light.enabled and cfg.light.switch_to else 0
+        if change and n > change:
+            m["moved"] = self._moved(change, start, correct, governed)
         if self.modules and cfg.training.rewards == "modules":
             m["modules"] = {
                 name: (

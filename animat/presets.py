@@ -70,6 +70,10 @@ class ArchConfig:
         unknown: tinbergen: modules (``predator``, ``food,predator``) the hand-given
             hierarchy lacks: the controller starts without them and creates a center for
             each the first cycle its stimulus appears (extendibility; "" none).
+        novelty: tinbergen: extendibility on messages (cycles; 0: off): a leaf stimulated
+            on this many cycles that meets a stimulus value it has not met, and that its
+            rules do not match (its learner covers it), splits: a new leaf takes every
+            value it has not met.
     """
 
     name: str = "monolithic"
@@ -91,6 +95,7 @@ class ArchConfig:
     # 0.955, novel-tinbergen 0.978 against 0.965 (README, "The complete model")
     settle: int = 3
     unknown: str = ""
+    novelty: int = TINBERGEN["novelty"]
 
     def __post_init__(self):
         check_choice("arch", "name", self.name, ARCHITECTURES)
@@ -117,6 +122,7 @@ class ArchConfig:
         check_range("arch", "associate", self.associate, 0, 10**6, whole="cycles")
         check_range("arch", "associate_threshold", self.associate_threshold, 0, 1)
         check_range("arch", "settle", self.settle, 0, MAX_SETTLE, whole="rounds")
+        check_range("arch", "novelty", self.novelty, 0, 10**6, whole="cycles")
         parse_centers(self.centers)
         parse_motivations(self.motivations)
         if not isinstance(self.unknown, str):
@@ -249,6 +255,7 @@ def arch_params(cfg: RunConfig) -> dict[str, Any]:
         associate=a.associate,
         associate_threshold=a.associate_threshold,
         settle=a.settle,
+        novelty=a.novelty,
         candidates=[m.to_dict() for m in every if m.name in unknown],
     )
     return params
@@ -414,6 +421,8 @@ class Preset:
         sections: the config sections it changes from the world's and the defaults (a dict
             of fields per world section; :class:`Learners` for ``lcs`` and
             ``coordinator``; a dataclass for ``task``, ``arch`` and ``training``).
+        lcs_kind: the modules' learner kind when ``lcs.kind`` is not set (``strength``,
+            the paper's, but for a preset that needs what only the other kind does).
     """
 
     name: str
@@ -421,9 +430,12 @@ class Preset:
     description: str
     cycles: int
     sections: dict[str, Any] = field(default_factory=dict)
+    lcs_kind: str = "strength"
 
-    def config(self, lcs: str = "strength", coordinator: str = "strength") -> RunConfig:
-        """The preset's default :class:`RunConfig` for these learner kinds."""
+    def config(self, lcs: str | None = None, coordinator: str = "strength") -> RunConfig:
+        """The preset's default :class:`RunConfig` for these learner kinds (``lcs`` None:
+        the preset's :attr:`lcs_kind`)."""
+        lcs = self.lcs_kind if lcs is None else lcs
         w = world_config(self.world)
         values: dict[str, Any] = {k: getattr(w, k) for k in WorldConfig.__dataclass_fields__}
         kinds = {"lcs": lcs, "coordinator": coordinator}
@@ -669,6 +681,18 @@ PRESETS: dict[str, Preset] = {
                            training=TrainingConfig(rewards="modules"), lcs=_MODULES,
                            coordinator=_CENTERS, sensors=dict(hunger_bits=2),
                            predator=dict(appear_at=20000))),
+        # accuracy modules: a strength module's rules match a value it has not met (its
+        # random rules' strength is enough for it not to cover), so it never splits (README)
+        Preset("moved-tinbergen", "three",
+               "Rob2: the complete model; the light stays at the north wall, then circles "
+               "from cycle 20,000: the light center meets messages its rules do not match "
+               "and a new center grows for them",
+               30000, dict(arch=ArchConfig(name="tinbergen", associate=500, novelty=5000),
+                           training=TrainingConfig(rewards="modules"), lcs=_MODULES,
+                           coordinator=_CENTERS, sensors=dict(hunger_bits=2),
+                           light=dict(path="static", x=0.0, y=1.95, switch_to="circle",
+                                      switch_cycle=20000)),
+               lcs_kind="accuracy"),
     )
 }  # fmt: skip
 

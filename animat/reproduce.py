@@ -189,6 +189,8 @@ EXPERIMENTS: tuple[Experiment, ...] = (
     ),  # fmt: skip
     Experiment("three-tinbergen-given", "three-tinbergen", ("arch.centers=default",), block=1000),
     Experiment("novel-tinbergen", "novel-tinbergen", block=500),
+    Experiment("moved-tinbergen", "moved-tinbergen", block=500),
+    Experiment("moved-tinbergen-nosplit", "moved-tinbergen", ("arch.novelty=0",), block=500),
     Experiment("four-tinbergen", "four-tinbergen", block=1000),
     Experiment("four-switch", "four-tinbergen", ("arch.name=switch",), block=1000),
 )
@@ -218,6 +220,7 @@ SCALED_KEYS = (
     "training.phase1_cycles",
     "light.switch_cycle",
     "predator.appear_at",
+    "arch.novelty",
 )
 
 
@@ -237,6 +240,7 @@ def scaled_sets(exp: Experiment, scale: float) -> tuple[list[str], int, int]:
         "training.phase1_cycles": cfg.training.phase1_cycles,
         "light.switch_cycle": cfg.light.switch_cycle,
         "predator.appear_at": cfg.predator.appear_at,
+        "arch.novelty": cfg.arch.novelty,
     }
     given = {x.split("=")[0]: int(x.split("=")[1]) for x in sets if x.split("=")[0] in defaults}
     sets = [x for x in sets if x.split("=")[0] not in defaults]
@@ -278,7 +282,7 @@ def run_one(exp: Experiment, seed: int, scale: float) -> dict[str, Any]:
         "wall_s": round(time.perf_counter() - t0, 3),
     }
     for k in ("mean_distance_first_100", "mean_distance_last_100", "danger_rate", "meals",
-              "switches_per_100", "novel", "centers"):  # fmt: skip
+              "switches_per_100", "novel", "moved", "centers"):  # fmt: skip
         if k in m:
             out[k] = m[k]
     names = sorted({g for g in res.behaviour if g})
@@ -676,6 +680,40 @@ def _novel(runs: Runs) -> Outcome:
     )
 
 
+def _moved(runs: Runs) -> Outcome:
+    rs = runs.by_exp["moved-tinbergen"]
+    delay, new, lost = [], [], []
+    for r in rs:
+        mv = r.get("moved") or {}
+        split = [c["created_at"] for c in r.get("centers") or [] if c.get("split_from") == "light"]
+        first = mv.get("first_new")
+        # a split before the light moved (on a rare message then) stands ready: 0 cycles
+        delay.append(None if first is None or not split else max(0, split[0] - first))
+        new.append(mv.get("light_new"))
+        before, after = mv.get("before", {}), mv.get("after", {})
+        drops = [before[b] - after[b] for b in ("food", "predator")
+                 if before.get(b) is not None and after.get(b) is not None]  # fmt: skip
+        if before.get("light") is not None and mv.get("light_old") is not None:
+            drops.append(before["light"] - mv["light_old"])
+        lost.append(max(drops) if drops else None)
+    new_mean, lost_mean = ci95(new)[0], ci95(lost)[0]
+    ok = (all(d is not None and d <= 100 for d in delay)
+          and new_mean >= 0.8 and lost_mean <= 0.05)  # fmt: skip
+    without = ""
+    if "moved-tinbergen-nosplit" in runs.by_exp:
+        rn = runs.by_exp["moved-tinbergen-nosplit"]
+        nn = [(r.get("moved") or {}).get("light_new") for r in rn]
+        without = f" (without the split {_fmt(nn)})"
+    return Outcome(
+        f"cycles from the light's first new message to the leaf split off it: "
+        f"{', '.join('never' if d is None else str(d) for d in delay)}; the light on its new "
+        f"messages in the evaluation window {_fmt(new)}{without}; the largest loss of food, "
+        f"predator or the light on its old messages against the window before the move "
+        f"{_fmt(lost)}",
+        "yes" if ok else "no",
+    )
+
+
 #: The claims, in the report's order.
 CLAIMS: tuple[Claim, ...] = (
     Claim("light-circle", "Fig. 11: good after 250 cycles, learned after 900",
@@ -739,6 +777,12 @@ CLAIMS: tuple[Claim, ...] = (
           "a center for the late predator within 100 cycles of its first sensing (every seed); "
           "predator >= 0.8 in the evaluation window, light and food lose <= 0.05 (means)",
           ("novel-tinbergen",), _novel),
+    Claim("complete-moved",
+          "IV-A, extendibility: a new classifier system where no center's rules match well",
+          "a leaf split off the light within 100 cycles of its first new message (every seed); "
+          "the light on its new messages >= 0.8 in the evaluation window, food, predator and "
+          "the light on its old messages lose <= 0.05 (means)",
+          ("moved-tinbergen", "moved-tinbergen-nosplit"), _moved),
     Claim("complete-four", "IV-A: a second level of coordination over four behaviours",
           "four-tinbergen above the switch over the same four behaviours (paired)",
           ("four-tinbergen", "four-switch"),
@@ -800,7 +844,8 @@ def _behaviour_runs(runs: list[dict], name: str) -> list[dict]:
 
 def figures(runs: Runs, out_dir: str) -> list[str]:
     """Redraw Figs. 11, 13, 18 (both two-lights readings), 20, 21 and 22 as PNG files, and
-    the complete model's (``complete_three.png``, ``complete_novel.png``)."""
+    the complete model's (``complete_three.png``, ``complete_novel.png``,
+    ``complete_moved.png``)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -886,6 +931,18 @@ def figures(runs: Runs, out_dir: str) -> list[str]:
         if first:
             ax.axvline(first, color="k", linestyle=":", label="the predator enters")
         save(fig, "complete_novel.png", "The complete model meets a predator", "cycle",
+             "performance")  # fmt: skip
+    if "moved-tinbergen" in by:
+        fig, ax = plt.subplots(figsize=(6, 3.6))
+        for key, label, c in (("moved-tinbergen", "light, a leaf split off", "C1"),
+                              ("moved-tinbergen-nosplit", "light, no split", "C7")):  # fmt: skip
+            br = _behaviour_runs(by.get(key, []), "light")
+            if br:
+                _band(ax, br, "bc", label, color=c)
+        first = (by["moved-tinbergen"][0].get("moved") or {}).get("first_cycle")
+        if first:
+            ax.axvline(first, color="k", linestyle=":", label="the light moves")
+        save(fig, "complete_moved.png", "The complete model: the light moves", "cycle",
              "performance")  # fmt: skip
     return made
 

@@ -96,7 +96,10 @@ def test_every_preset_runs_and_repeats(tmp_path, preset, controller):
         ).read_bytes()
         rs = json.loads((tmp_path / "a/ruleset.json").read_text())
         kinds = {n: m["kind"] for n, m in rs["modules"].items()}
-        want = "accuracy" if "lcs.kind=accuracy" in sets else "strength"
+        from animat.presets import get_preset
+
+        default = get_preset(preset).lcs_kind  # moved-tinbergen's modules: accuracy
+        want = "accuracy" if "lcs.kind=accuracy" in sets else default
         coord = rs["layout"]["coordinator"]
         # the coordinator, or the complete model's centers above the modules
         coords = {coord} | {c["name"] for c in rs["layout"]["params"].get("centers", [])}

@@ -29,7 +29,7 @@ CONTRACT = [
 
 
 #: The complete model's presets (issue 13), beyond the paper's experiments.
-COMPLETE_MODEL = ["three-tinbergen", "four-tinbergen", "novel-tinbergen"]
+COMPLETE_MODEL = ["three-tinbergen", "four-tinbergen", "novel-tinbergen", "moved-tinbergen"]
 
 
 def test_every_contract_preset_exists():
@@ -202,7 +202,7 @@ def test_experiments_cover_every_preset():
 
 
 def test_reproduce_reports_the_complete_model(tmp_path):
-    keys = ["three-tinbergen", "novel-tinbergen", "four-switch"]
+    keys = ["three-tinbergen", "novel-tinbergen", "four-switch", "moved-tinbergen"]
     res = reproduce(seeds=1, out_dir=str(tmp_path), jobs=1, scale=0.03, only=keys, log=None)
     data = json.loads((tmp_path / "results.json").read_text())
     assert set(data["runs"]) >= {
@@ -214,11 +214,16 @@ def test_reproduce_reports_the_complete_model(tmp_path):
     assert novel["novel"]["first_cycle"] == 601  # appear_at 20,000 scaled by 0.03, plus 1
     assert novel["cycles"] == 900 and "centers" in novel
     assert data["runs"]["three-tinbergen"][0]["switches_per_100"] >= 0
+    moved = data["runs"]["moved-tinbergen"][0]["moved"]
+    assert moved["first_cycle"] == 601 and moved["first_new"] >= 601  # switch_cycle scaled
+    assert "moved-tinbergen-nosplit" in data["runs"]
     rows = {c["id"]: c for c in res["claims"]}
-    for cid in ("complete-vs-two-phase", "complete-release", "complete-novel", "complete-four"):
+    for cid in ("complete-vs-two-phase", "complete-release", "complete-novel", "complete-four",
+                "complete-moved"):  # fmt: skip
         assert rows[cid]["verdict"] in ("yes", "no", "inconclusive"), rows[cid]
     assert "switches per 100 cycles" in rows["complete-release"]["ours"]
-    for fig in ("complete_three.png", "complete_novel.png"):
+    assert "the leaf split off it" in rows["complete-moved"]["ours"]
+    for fig in ("complete_three.png", "complete_novel.png", "complete_moved.png"):
         assert (tmp_path / fig).read_bytes()[:4] == b"\x89PNG"
 
 
