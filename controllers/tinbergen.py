@@ -273,6 +273,12 @@ class Tinbergen(Architecture):
         p["motivations"] = {k: [m, b] for k, (m, b) in self.motivations.items()}
         self.domains = self._domains(p.get("domains") or {}, specs)
         self.split_from = self._split_from(p.get("split_from") or {}, specs, self.domains)
+        under = [ch for c in self.centers for ch in c.children if ch in self.split_from]
+        if under:
+            raise ValueError(
+                f"layout.params.centers: {under} were split off a leaf and stand in its place "
+                "(layout.params.split_from): name their source as the child"
+            )
         cands = p.get("candidates") or []
         if not isinstance(cands, list | tuple):
             raise ValueError("layout.params.candidates: takes a list of modules")
@@ -555,7 +561,7 @@ class Tinbergen(Architecture):
                 covered = learner.n_covered
                 proposals[n] = Proposal(learner.step([leaf_msgs[n]]), s.behaviour)
                 value = leaf_msgs[n] >> shift
-                known = self._known[n]
+                known = self._known.setdefault(n, set())  # a candidate's leaf too
                 self._met[n] += 1
                 if value not in known:
                     if self._met[n] > self.novelty and learner.n_covered > covered:
@@ -687,7 +693,7 @@ class Tinbergen(Architecture):
             msg = _message(messages, spec.inputs)
             if not msg >> (spec.bits - spec.inputs[0][1]):
                 continue
-            tops = [n for n in self.names if not self.parents[n]]
+            tops = [n for n in self.names if not self.parents[n] and n not in self.split_from]
             self.candidates.remove(spec)
             self.specs = (*self.specs, spec)
             self.learners[spec.name] = self.growth.leaf(spec)

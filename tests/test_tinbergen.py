@@ -663,6 +663,34 @@ def test_a_new_value_splits_only_if_the_leaf_covers_it():
     assert arch.created_at["light'"] == 18
 
 
+def test_a_split_leaf_is_no_child_of_a_center_grown_later():
+    """Lone leaves (no centers): the light splits, then a candidate's stimulus appears; the
+    new center over the hierarchy's tops takes the light, not the leaf split off it (that
+    one stands in the light's place), which is then below it too."""
+    params = {"centers": [], "novelty": 5, "candidates": [THREE[2].to_dict()]}
+    arch = A.build("tinbergen", THREE[:2], XCSConfig(population_size=200),
+                   np.random.default_rng(0), params=params)  # fmt: skip
+    arch.learners["light"] = Covering(N, covers={0b0010})
+    for _ in range(10):
+        arch.decide(msgs(light=0b1000, food=1))
+    arch.decide(msgs(light=0b0010, food=1))
+    assert arch.split_from == {"light'": "light"} and arch.centers == ()
+    for _ in range(5):  # the new leaf's own values: it watches none (it has a domain)
+        arch.decide(msgs(light=0b0110, food=1))
+    d = arch.decide(msgs(light=0b0110, food=1, predator=0b0001))
+    (top,) = arch.centers
+    assert top.children == ("light", "food", "predator")
+    assert arch._below[top.name] == ["light", "food", "light'", "predator"]
+    assert {"light'", "predator"} <= set(d.proposals)
+    assert arch.describe_centers()[2]["parents"] == [top.name]  # light''s: the light's
+    with pytest.raises(ValueError, match="stand in its place"):
+        A.build("tinbergen", [*THREE, ModuleSpec("light'", (("light", 4),), "light")],
+                LCSConfig(population_size=20), np.random.default_rng(0),
+                params={"centers": [{"name": "c", "children": ["light'", "food"]}],
+                        "domains": {"light": [8], "light'": [2]},
+                        "split_from": {"light'": "light"}})  # fmt: skip
+
+
 def test_domains_round_trip_and_bad_domains_are_refused():
     arch = moved()
     for k in range(41):

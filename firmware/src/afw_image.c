@@ -500,6 +500,9 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
                 if (src->modality[j] != lm->modality[j])
                     FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a split leaf reads other inputs "
                                          "than its source, or shares a value with it");
+            for (j = 0; j < C; j++) /* it stands in its source's place, under no center */
+                if (tb->centers[j].field >> r[0] & 1u)
+                    FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a split leaf is a center's child");
         }
         if (mask == 0u || (mask & 1u) || (w < TB_DOMAIN_BITS && (mask >> (1u << w)) != 0u))
             FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a mask of no stimulus value, of 0, or "
