@@ -127,9 +127,9 @@ MAX_CHILDREN = 8
 #: The longest name a grown center gets: a module name in the rule-set binary holds 16 ASCII
 #: characters (``sim2real.packing``), so a grown hierarchy exports like a given one.
 NAME_MAX = 16
-#: The widest stimulus field a leaf's domain may restrict (its values fit a 32-bit mask in the
-#: rule-set binary: ``sim2real.packing``); a wider leaf never splits (``novelty``).
-DOMAIN_BITS = 5
+#: The widest stimulus field a leaf's domain may restrict (its 16 values fit the C runtime's
+#: 16-bit mask: ``sim2real.packing``); a wider leaf never splits (``novelty``).
+DOMAIN_BITS = 4
 
 
 @dataclass(frozen=True)

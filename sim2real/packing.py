@@ -165,7 +165,7 @@ offset    bytes  field
                  (1: :data:`INTERNAL_CODES`, 0 = ``hunger``), its bits (1, 1 .. 8),
                  5 zero bytes
 ...       8 D    per leaf with a domain (``layout.params.domains``), in leaf order: the
-                 leaf (1), its stimulus field's bits (1, the first input's, 1 .. 5), the
+                 leaf (1), its stimulus field's bits (1, the first input's, 1 .. 4), the
                  leaf it was split off (1: ``layout.params.split_from``, an earlier leaf
                  with a domain disjoint from it and the same inputs; 0xFF none), 0 (1),
                  the mask of its stimulus values (u32: bit v = stimulated by value v; bit

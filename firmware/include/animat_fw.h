@@ -217,7 +217,6 @@ typedef struct afw_tb_center {
     uint8_t n_children; /* 2..AFW_TB_MAX_CHILDREN */
     uint8_t child[AFW_TB_MAX_CHILDREN]; /* node numbers, earlier than it */
     uint32_t field;     /* bit k: leaf k lies below it (its receptive field, leaf order) */
-    uint32_t below;     /* field and the leaves split off its leaves (they stand in place) */
 } afw_tb_center;
 
 /* The tinbergen architecture's parameters and state (AFW_ARCH_TINBERGEN only). At most
@@ -230,12 +229,12 @@ typedef struct afw_tinbergen {
     afw_tb_center centers[AFW_MAX_MODULES];
     uint8_t level[AFW_MAX_MODULES]; /* by node */
     uint8_t mot_leaf[AFW_MAX_LAYOUT], mot_code[AFW_MAX_LAYOUT], mot_bits[AFW_MAX_LAYOUT];
-    /* domains: bit k of has_domain: leaf k is stimulated only by the stimulus values v
-     * (its message >> dom_shift[k]) with bit v of dom_mask[k] set */
-    uint32_t has_domain;
-    uint32_t dom_mask[AFW_MAX_LAYOUT];
-    uint8_t dom_shift[AFW_MAX_LAYOUT];
-    uint8_t split_from[AFW_MAX_LAYOUT]; /* the leaf it was split off (0xFF: none) */
+    /* domains (24 bytes: the RAM of a 16 KiB learning build is tight): a leaf with
+     * dom_mask[k] != 0 is stimulated only by the values v of its stimulus field (its first
+     * input, at most 4 bits) with bit v set; split_from[k]: the leaf it was split off, in
+     * whose place it stands (0xFF: none) */
+    uint16_t dom_mask[AFW_MAX_LAYOUT];
+    uint8_t split_from[AFW_MAX_LAYOUT];
     /* the previous cycle's activations and releases, by node (a fresh episode: 0) */
     double act[AFW_MAX_MODULES];
     uint8_t rel[AFW_MAX_MODULES];

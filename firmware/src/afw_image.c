@@ -16,7 +16,7 @@
 #define TB_CENTER 16u /* a center's record */
 #define TB_MOTIVATION 8u
 #define TB_DOMAIN 8u     /* a leaf's domain record */
-#define TB_DOMAIN_BITS 5u /* the widest stimulus field a domain restricts */
+#define TB_DOMAIN_BITS 4u /* the widest stimulus field a domain restricts */
 
 static const char *const ARCH_NAMES[5] = {"monolithic", "vectorial", "hierarchical", "switch",
                                           "tinbergen"};
@@ -448,7 +448,6 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
         c->level = (uint8_t)lv;
         c->n_children = (uint8_t)n;
         c->field = field;
-        c->below = field;
         tb->level[L + k] = (uint8_t)lv;
         if (lv > top)
             top = lv;
@@ -474,14 +473,18 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
         tb->mot_bits[k] = r[2];
         rt->reads_internal |= 1u << r[1];
     }
-    tb->has_domain = 0;
-    for (k = 0; k < AFW_MAX_LAYOUT; k++)
+    for (k = 0; k < AFW_MAX_LAYOUT; k++) {
+        tb->dom_mask[k] = 0;
         tb->split_from[k] = 0xFFu;
+    }
     for (k = 0; k < D; k++) {
         const uint8_t *r = s + fixed + TB_DOMAIN * k;
         const afw_layout_module *lm;
         uint32_t mask = afw_u32(r + 4), w;
-        if (r[0] >= L || (tb->has_domain >> r[0]) != 0u)
+        for (j = r[0]; j < L && j < AFW_MAX_LAYOUT; j++) /* leaf order: none at or after it */
+            if (tb->dom_mask[j] != 0u)
+                FAIL(AFW_BAD_LAYOUT, "tinbergen domain: not a leaf, or out of leaf order");
+        if (r[0] >= L)
             FAIL(AFW_BAD_LAYOUT, "tinbergen domain: not a leaf, or out of leaf order");
         lm = &rt->layout[r[0]];
         w = lm->width[0];
@@ -489,7 +492,7 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
             FAIL(AFW_BAD_LAYOUT, "tinbergen domain: bits are not its stimulus field's (1..5)");
         if (r[2] != 0xFFu) { /* split off an earlier leaf: same inputs, disjoint domains */
             const afw_layout_module *src;
-            if (r[2] >= r[0] || !(tb->has_domain >> r[2] & 1u) || tb->split_from[r[2]] != 0xFFu)
+            if (r[2] >= r[0] || tb->dom_mask[r[2]] == 0u || tb->split_from[r[2]] != 0xFFu)
                 FAIL(AFW_BAD_LAYOUT, "tinbergen domain: split off a leaf that is not an earlier "
                                      "leaf with a domain of its own");
             src = &rt->layout[r[2]];
@@ -504,18 +507,12 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
                 if (tb->centers[j].field >> r[0] & 1u)
                     FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a split leaf is a center's child");
         }
-        if (mask == 0u || (mask & 1u) || (w < TB_DOMAIN_BITS && (mask >> (1u << w)) != 0u))
+        if (mask == 0u || (mask & 1u) || (mask >> (1u << w)) != 0u)
             FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a mask of no stimulus value, of 0, or "
                                  "of values wider than its field");
-        tb->has_domain |= 1u << r[0];
-        tb->dom_mask[r[0]] = mask;
-        tb->dom_shift[r[0]] = (uint8_t)(lm->bits - w);
+        tb->dom_mask[r[0]] = (uint16_t)mask;
         tb->split_from[r[0]] = r[2];
     }
-    for (k = 0; k < C; k++) /* a split leaf lies below every center its source does */
-        for (j = 0; j < L; j++)
-            if (tb->split_from[j] != 0xFFu && (tb->centers[k].field >> tb->split_from[j] & 1u))
-                tb->centers[k].below |= 1u << j;
     return AFW_OK;
 }
 
@@ -564,7 +561,6 @@ static int block_layout(afw_runtime *rt, const uint8_t *img, const uint8_t *b, u
     rt->reads_internal = 0;
     rt->tb.n_centers = 0;
     rt->tb.n_motivations = 0;
-    rt->tb.has_domain = 0;
     for (k = 0; k < L; k++) {
         const uint8_t *r = b + BLOCK_FIXED + 16u * k;
         afw_layout_module *lm = &rt->layout[k];

@@ -24,6 +24,17 @@ void afw_tinbergen_reset(afw_runtime *rt)
     tb->in_control = -1;
 }
 
+/* Tinbergen._below: a center's field and the leaves split off its leaves (they stand in
+ * their sources' place). */
+static uint32_t below(const afw_tinbergen *tb, uint32_t field, unsigned L)
+{
+    unsigned k;
+    for (k = 0; k < L && k < AFW_MAX_LAYOUT; k++)
+        if (tb->split_from[k] != 0xFFu && (field >> tb->split_from[k] & 1u))
+            field |= 1u << k;
+    return field;
+}
+
 /* Tinbergen._average: the released ones of the leaves in `field` (a mask, leaf order). */
 static uint8_t average(const afw_runtime *rt, uint32_t field, const double *act,
                        const uint8_t *rel)
@@ -124,9 +135,11 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
      * values); a center's, any leaf below it */
     for (k = 0; k < L && k < AFW_MAX_LAYOUT; k++) {
         stim[k] = active[k];
-        if (stim[k] && (tb->has_domain >> k & 1u)) {
-            uint64_t v = msgs[k] >> tb->dom_shift[k]; /* below 2**5: decide checked it */
-            stim[k] = (uint8_t)(v < 32u && (tb->dom_mask[k] >> v & 1u));
+        if (stim[k] && tb->dom_mask[k] != 0u) { /* its stimulus field: below 2**4 */
+            const afw_layout_module *lm = &rt->layout[k];
+            uint64_t v = msgs[k] >> (unsigned)(lm->bits - lm->width[0]);
+            uint32_t mask = tb->dom_mask[k];
+            stim[k] = (uint8_t)(v < 16u && (mask >> v & 1u));
         }
         if (stim[k])
             stim_mask |= 1u << k;
@@ -137,7 +150,7 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
         if (tb->split_from[k] != 0xFFu && stim[k])
             slot_mask |= 1u << tb->split_from[k];
     for (k = 0; k < C; k++)
-        stim[L + k] = (uint8_t)((tb->centers[k].below & stim_mask) != 0u);
+        stim[L + k] = (uint8_t)((below(tb, tb->centers[k].field, L) & stim_mask) != 0u);
     for (k = 0; k < AFW_MAX_MODULES; k++) {
         act[k] = tb->act[k];
         rel[k] = tb->rel[k];
@@ -184,7 +197,8 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
             uint64_t msg = 0;
             uint32_t code;
             unsigned kc = c->n_children;
-            if (tb->level[n] != lv || !rel[n] || afw_popcount(c->below & stim_mask) < 2u)
+            if (tb->level[n] != lv || !rel[n] ||
+                afw_popcount(below(tb, c->field, L) & stim_mask) < 2u)
                 continue; /* released, and a conflict below it: two stimulated leaves */
             for (k = 0; k < L; k++)
                 if (c->field >> k & 1u)
@@ -211,7 +225,7 @@ int afw_tinbergen_decide(afw_runtime *rt, const uint64_t *msgs, const uint8_t *a
     *motor = average(rt, (1u << L) - 1u, act, rel); /* every leaf (L <= 8) */
     for (k = 0; k < n_acted; k++) {
         const afw_tb_center *c = &tb->centers[acted[k]];
-        tb->center_motor[acted[k]] = average(rt, c->below, act, rel);
+        tb->center_motor[acted[k]] = average(rt, below(tb, c->field, L), act, rel);
     }
     for (k = 0; k < N; k++) {
         tb->act[k] = act[k];
