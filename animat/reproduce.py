@@ -248,6 +248,8 @@ def scaled_sets(exp: Experiment, scale: float) -> tuple[list[str], int, int]:
         value = given.get(key, defaults[key])
         if value:
             sets.append(f"{key}={max(1, int(round(value * scale)))}")
+        elif key in given:  # an experiment's own 0 (moved-tinbergen-nosplit) stays 0
+            sets.append(f"{key}=0")
     return sets, cycles, block
 
 

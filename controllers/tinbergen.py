@@ -66,8 +66,9 @@ may have several parents (characteristic 11). Each cycle, from the top level dow
   values of its stimulus field (at most :data:`DOMAIN_BITS` bits) it meets. A value it has
   not met is its own (it learns it) unless the leaf has gone N stimulated cycles without
   meeting a new value *and* its learner covers the value on that cycle (its rules do not
-  match it: no rule for the strength kind's ZCS-style covering, fewer than ``theta_mna``
-  actions for the accuracy kind). Then, after the cycle, the leaf *splits*: it keeps the
+  match it: for the strength kind, no rule or their strength below ``cover_threshold`` of
+  the mean, its ZCS-style covering; for the accuracy kind, fewer than ``theta_mna``
+  actions). Then, after the cycle, the leaf *splits*: it keeps the
   values it has met as its domain (and what it learned: it is no longer stimulated by the
   others, so it is not retrained on them), and a new leaf (``light'``: same inputs,
   behaviour and motivation, a fresh learner) takes every other value. The new leaf stands
@@ -121,7 +122,8 @@ DEFAULTS: dict[str, Any] = {
 #: The most rounds of competition within a cycle (``settle``).
 MAX_SETTLE = 20
 #: The keys of a tinbergen layout's ``params``.
-PARAM_KEYS = (*DEFAULTS, "centers", "motivations", "candidates", "domains", "split_from")
+PARAM_KEYS = (*DEFAULTS, "centers", "motivations", "candidates", "domains", "split_from",
+              "known")  # fmt: skip
 #: The most children a higher center may have (its answer is 2 bits per child).
 MAX_CHILDREN = 8
 #: The longest name a grown center gets: a module name in the rule-set binary holds 16 ASCII
@@ -303,8 +305,10 @@ class Tinbergen(Architecture):
         self.cycle = 0
         self._together: collections.deque[tuple[str, ...]] = collections.deque()
         self._pairs: collections.Counter[tuple[str, str]] = collections.Counter()
-        #: ``novelty``: the stimulus values each leaf has met, and its stimulated cycles
-        self._known: dict[str, set[int]] = {n: set() for n in leaves}
+        #: ``novelty``: the stimulus values each leaf has met (``layout.params.known`` in a
+        #: rule set), and its stimulated cycles since its last new one (0 when loaded)
+        known = self._domains(p.get("known") or {}, specs, "known")
+        self._known: dict[str, set[int]] = {n: set(known.get(n, ())) for n in leaves}
         self._met: collections.Counter[str] = collections.Counter()
         self._rebuild()
         self.reset_state()
@@ -415,11 +419,19 @@ class Tinbergen(Architecture):
         inputs = {s.name: s.inputs for s in specs}
         for new, source in value.items():
             where = f"layout.params.split_from.{new}"
-            if new not in inputs or source not in inputs or new == source:
+            if (
+                not isinstance(source, str)
+                or new not in inputs
+                or source not in inputs
+                or (new == source)
+            ):
                 raise ValueError(f"{where}: takes another leaf (leaves: {list(inputs)}), "
                                  f"got {source!r}")  # fmt: skip
             if source in value:
                 raise ValueError(f"{where}: {source!r} was split off a leaf itself")
+            twins = [n for n, s in value.items() if s == source]
+            if len(twins) > 1:
+                raise ValueError(f"{where}: {twins} were split off {source!r}: a leaf splits once")
             if list(inputs).index(source) > list(inputs).index(new):
                 raise ValueError(f"{where}: a split leaf comes after its source in the layout")
             if inputs[new] != inputs[source]:
@@ -436,18 +448,20 @@ class Tinbergen(Architecture):
         return {str(k): str(v) for k, v in value.items()}
 
     @staticmethod
-    def _domains(value: Any, specs: Sequence[ModuleSpec]) -> dict[str, tuple[int, ...]]:
+    def _domains(
+        value: Any, specs: Sequence[ModuleSpec], key: str = "domains"
+    ) -> dict[str, tuple[int, ...]]:
         """Read ``layout.params.domains``: ``{leaf: [value, ...]}``, the stimulus values
         (the leaf's first input, not 0) a leaf is stimulated by; a leaf not named is
-        stimulated by every value but 0."""
+        stimulated by every value but 0. (``key`` ``known``: the values a leaf has met.)"""
         if not isinstance(value, Mapping):
-            raise ValueError("layout.params.domains: takes {leaf: [stimulus value, ...]}")
+            raise ValueError(f"layout.params.{key}: takes {{leaf: [stimulus value, ...]}}")
         width = {s.name: s.inputs[0][1] for s in specs}
         out = {}
         for leaf, vals in value.items():
             if leaf not in width:
                 raise ValueError(
-                    f"layout.params.domains: {leaf!r} is not a leaf (leaves: {list(width)})"
+                    f"layout.params.{key}: {leaf!r} is not a leaf (leaves: {list(width)})"
                 )
             w = width[leaf]
             top = (1 << w) - 1
@@ -457,7 +471,7 @@ class Tinbergen(Architecture):
                   and len(set(vals)) == len(vals))  # fmt: skip
             if not ok:
                 raise ValueError(
-                    f"layout.params.domains.{leaf}: takes distinct stimulus values 1 to {top} "
+                    f"layout.params.{key}.{leaf}: takes distinct stimulus values 1 to {top} "
                     f"(its first input's {w} bits; at most {DOMAIN_BITS} bits), got {vals!r}"
                 )
             out[leaf] = tuple(sorted(vals))
@@ -582,8 +596,8 @@ class Tinbergen(Architecture):
         self.excitation_in, self.inhibition_in, self.stimulus = signal, inhib, stim
         self.signals = signals
         if self.associate and self.growth is not None:  # a split leaf counts as its source
-            together = dict.fromkeys(self.split_from.get(n, n) for n in self.names if rel[n])
-            self._associate(list(together))
+            together = {self.split_from.get(n, n) for n in self.names if rel[n]}
+            self._associate([n for n in self.names if n in together])
         for n, _ in novel:
             self._split(n)
         overruled = tuple(n for n in proposals if n in self._leaf_index and not rel[n])
@@ -646,6 +660,17 @@ class Tinbergen(Architecture):
             info["stimulus"] = bool(self.stimulus[n])
             info.pop("excitation", None)
         return out
+
+    def to_dict(self) -> dict[str, Any]:
+        """The rule set; watching for novelty, it carries the values each leaf without a
+        domain has met (``layout.params.known``), so a loaded one that goes on learning
+        splits as this one would (its count of settled cycles starts again)."""
+        known = {n: sorted(v) for n, v in self._known.items() if v and n not in self.domains}
+        if self.novelty and known:
+            self.params["known"] = known
+        else:
+            self.params.pop("known", None)
+        return super().to_dict()
 
     def describe_centers(self) -> list[dict[str, Any]]:
         """Every center: ``name``, ``level``, ``parents`` and ``created_at`` (the
@@ -781,12 +806,13 @@ class Tinbergen(Architecture):
         longest = max(len(leaf) for leaf in below)
         for k in range(longest, 0, -1):
             name = "+".join(leaf[:k] for leaf in below)
-            while name in self.level and len(name) < NAME_MAX:
+            taken = {*self.level, *(c.name for c in self.candidates)}
+            while name in taken and len(name) < NAME_MAX:
                 name += "'"
-            if len(name) <= NAME_MAX and name not in self.level:
+            if len(name) <= NAME_MAX and name not in taken:
                 return name
         n = 1
-        while f"center{n}" in self.level:
+        while f"center{n}" in self.level or any(c.name == f"center{n}" for c in self.candidates):
             n += 1
         return f"center{n}"
 

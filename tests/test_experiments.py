@@ -197,6 +197,15 @@ def test_reproduce_pipeline_small(tmp_path):
         reproduce(seeds=1, out_dir=str(tmp_path), only=["nope"], log=None)
 
 
+def test_a_scaled_experiment_keeps_its_own_zero():
+    from animat.reproduce import _BY_KEY, scaled_sets
+
+    sets, cycles, _ = scaled_sets(_BY_KEY["moved-tinbergen-nosplit"], 0.5)
+    assert sorted(sets) == ["arch.novelty=0", "light.switch_cycle=10000"] and cycles == 15000
+    sets, _, _ = scaled_sets(_BY_KEY["moved-tinbergen"], 0.5)
+    assert sorted(sets) == ["arch.novelty=2500", "light.switch_cycle=10000"]
+
+
 def test_experiments_cover_every_preset():
     assert {e.preset for e in EXPERIMENTS} == set(CONTRACT + COMPLETE_MODEL)
 

@@ -302,6 +302,19 @@ def test_tinbergen_with_accuracy_learners_learns_as_python():
         assert sum(ga for _, ga in ls.events().values()) > 0, ls.events()
 
 
+def test_tinbergen_with_a_split_leaf_learns_as_python():
+    """moved-tinbergen's light split (accuracy leaves with domains, strength centers): the
+    split leaf stepped on its values only, its source's parents' signals and subtree moves,
+    learning with per-module and all-learner payoffs, bit for bit."""
+    from test_firmware_tinbergen import hunger_stream, tinbergen
+
+    blob = tinbergen("moved")
+    ls = XLockstep(blob, 6)
+    stream = hunger_stream(np.random.default_rng(14), 1500)
+    _run_lockstep(ls, stream, payoffs(np.random.default_rng(15), ls.names, len(stream)), 300)
+    assert "light'" in ls.xcs and ls.py.split_from == {"light'": "light"}
+
+
 def test_hierarchical_proposals_nobody_backs_stay_as_in_python():
     """Every payoff a punishment: the accuracy modules' predictions fall to 0 and below, so
     on many cycles no proposer backs its proposal (weight 0); the move is then "stay", in C

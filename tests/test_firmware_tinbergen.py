@@ -318,6 +318,7 @@ def _c_takes_domains(records: bytes, layout: list[dict]) -> bool:
     inputs = [[tuple(i) for i in m["inputs"]] for m in layout]
     masks: dict[int, int] = {}
     split: set[int] = set()
+    sources: set[int] = set()
     last = -1
     for k in range(0, len(records), 8):
         leaf, bits, src, zero, mask = struct.unpack_from("<BBBBI", records, k)
@@ -326,11 +327,12 @@ def _c_takes_domains(records: bytes, layout: list[dict]) -> bool:
         if mask == 0 or mask & 1 or mask >> (1 << bits):
             return False
         if src != 0xFF:
-            if src >= leaf or src not in masks or src in split:
+            if src >= leaf or src not in masks or src in split or src in sources:
                 return False
             if inputs[src] != inputs[leaf] or masks[src] & mask:
                 return False
             split.add(leaf)
+            sources.add(src)
         masks[leaf], last = mask, leaf
     return True
 

@@ -512,6 +512,8 @@ def test_a_grown_centers_name_fits_a_binary_module_name():
 
     arch = Tinbergen.__new__(Tinbergen)
     arch.level = {"light": 1, "food": 1, "predator": 1, "light+food": 2}
+    arch.candidates = [ModuleSpec("light'", (("light", 4),), "light")]  # a name to come
+    assert arch._name(["light"]) == "light''"  # a split leaf's: not a candidate's name
     assert arch._name(["light", "predator"]) == "light+predator"
     assert arch._name(["light", "food"]) == "light+food'"
     assert arch._name(["light", "food", "predator"]) == "light+food+preda"
@@ -691,6 +693,34 @@ def test_a_split_leaf_is_no_child_of_a_center_grown_later():
                         "split_from": {"light'": "light"}})  # fmt: skip
 
 
+def test_association_counts_a_split_leaf_as_its_source():
+    """Released together with food, the light or the leaf split off it count as one pair,
+    (light, food), whichever of the two it is: a center over light and food grows."""
+    two = {"light": [8], "light'": [2]}
+    twin = [*THREE[:2], ModuleSpec("light'", (("light", 4),), "light")]
+    arch = A.build("tinbergen", twin, LCSConfig(population_size=30), np.random.default_rng(0),
+                   params={"centers": [], "associate": 10, "associate_threshold": 0.6,
+                           "domains": two, "split_from": {"light'": "light"}})  # fmt: skip
+    for k in range(10):
+        arch.decide(msgs(light=(0b1000, 0b0010)[k % 2], food=1))
+    (c,) = arch.centers
+    assert c.children == ("light", "food") and arch._below[c.name] == ["light", "food", "light'"]
+
+
+def test_a_watching_rule_set_carries_the_values_its_leaves_met():
+    arch = moved(novelty=50)
+    for k in range(30):
+        arch.decide(msgs(light=(0b1000, 0b1100)[k % 2], food=0b0001, hunger=0))
+        arch.reward(1.0)
+    rs = json.loads(json.dumps(arch.to_dict()))
+    assert rs["layout"]["params"]["known"] == {"light": [8, 12], "food": [1]}
+    loaded = A.from_dict(rs, np.random.default_rng(0))
+    assert loaded._known["light"] == {8, 12} and loaded._met["light"] == 0
+    assert "known" not in moved(novelty=0).to_dict()["layout"]["params"]
+    with pytest.raises(ValueError, match="layout.params.known.light: takes distinct"):
+        build(known={"light": [0]})
+
+
 def test_domains_round_trip_and_bad_domains_are_refused():
     arch = moved()
     for k in range(41):
@@ -724,9 +754,14 @@ def test_domains_round_trip_and_bad_domains_are_refused():
         ({"light'": "light"}, {"light": [1, 8], "light'": [1, 2]}, "disjoint domains"),
         ({"light'": "light", "light": "light'"}, two, "was split off a leaf itself"),
         (["light'"], two, "takes {leaf: source leaf}"),
+        ({"light'": ["light"]}, two, "takes another leaf"),
     ):
         with pytest.raises(ValueError, match=message):
             build(specs=twin, domains=domains, split_from=split)
+    three = [*twin, ModuleSpec("light''", (("light", 4),), "light")]
+    with pytest.raises(ValueError, match="a leaf splits once"):
+        build(specs=three, domains={**two, "light''": [4]},
+              split_from={"light'": "light", "light''": "light"})  # fmt: skip
     with pytest.raises(ValueError, match="novelty: takes whole cycles"):
         build(novelty=2.5)
     wide = [ModuleSpec("light", (("light", 4),), "light"),

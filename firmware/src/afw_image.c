@@ -489,12 +489,15 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
         lm = &rt->layout[r[0]];
         w = lm->width[0];
         if (r[1] != w || w > TB_DOMAIN_BITS || r[3] != 0)
-            FAIL(AFW_BAD_LAYOUT, "tinbergen domain: bits are not its stimulus field's (1..5)");
+            FAIL(AFW_BAD_LAYOUT, "tinbergen domain: bits are not its stimulus field's (1..4)");
         if (r[2] != 0xFFu) { /* split off an earlier leaf: same inputs, disjoint domains */
             const afw_layout_module *src;
             if (r[2] >= r[0] || tb->dom_mask[r[2]] == 0u || tb->split_from[r[2]] != 0xFFu)
                 FAIL(AFW_BAD_LAYOUT, "tinbergen domain: split off a leaf that is not an earlier "
                                      "leaf with a domain of its own");
+            for (j = 0; j < r[0]; j++) /* a leaf splits once */
+                if (tb->split_from[j] == r[2])
+                    FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a second leaf split off one leaf");
             src = &rt->layout[r[2]];
             if (src->n_inputs != lm->n_inputs || (tb->dom_mask[r[2]] & mask) != 0u)
                 FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a split leaf reads other inputs than "
