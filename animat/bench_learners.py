@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 
-from animat.cliparse import OneLineParser, user_errors
-from animat.files import check_writable, write_json
+from animat.cliparse import OneLineParser, check_output_file, user_errors
+from animat.files import write_json
 from animat.reproduce import _reach as _reach_level
 from animat.reproduce import _say
 from controllers import Controller, Decision
@@ -396,8 +396,7 @@ def add_arguments(ap: argparse.ArgumentParser) -> None:
 def run_cli(args: argparse.Namespace) -> int:
     """Run with parsed options; print the table (and write the JSON)."""
     worlds = [w for w in args.worlds.split(",") if w]
-    if args.json:  # before the runs, not after them
-        check_writable(args.json, "give --json a file in a folder that takes files")
+    check_output_file(args.json)  # before the runs, not after them
     res = bench_learners(args.seeds, args.jobs, worlds, args.scale, first_seed=args.first_seed)
     seeds = res["meta"]["seeds"]
     missing = "" if res["meta"]["xcsf"] else " (xcsf not installed: its rows are missing)"

@@ -260,10 +260,9 @@ def cmd_transfer(args) -> int:
 def cmd_bench(args) -> int:
     if args.what == "sim":
         from animat.bench import bench_sim, print_sim
-        from animat.files import check_writable
+        from animat.cliparse import check_output_file
 
-        if args.json:  # before the runs, not after them (lcs and learners check their own)
-            check_writable(args.json, "give --json a file in a folder that takes files")
+        check_output_file(args.json)  # before the runs (lcs and learners check their own)
         res = bench_sim(cycles=args.cycles, repeats=args.repeats)
         print_sim(res)
         if args.json:

@@ -32,14 +32,21 @@ class OneLineParser(argparse.ArgumentParser):
 
     def check_output(self, path: str | None, flag: str = "--json") -> None:
         """Refuse, as an argument mistake, an output file (``flag``'s) that cannot be
-        written: checked before the work, so that minutes of it are not lost at the end."""
-        if path:
-            from animat.files import check_writable
+        written (:func:`check_output_file`)."""
+        try:
+            check_output_file(path, flag)
+        except ValueError as exc:
+            self.error(str(exc))
 
-            try:
-                check_writable(path, f"give {flag} a file in a folder that takes files")
-            except ValueError as exc:
-                self.error(str(exc))
+
+def check_output_file(path: str | None, flag: str = "--json") -> None:
+    """``ValueError`` when the output file ``path`` (``flag``'s; None: none asked for)
+    cannot be written: checked before the work, so that minutes of it are not lost at the
+    end."""
+    if path:
+        from animat.files import check_writable
+
+        check_writable(path, f"give {flag} a file in a folder that takes files")
 
 
 def error_line(prog: str, exc: BaseException) -> str:

@@ -127,6 +127,7 @@ class EpisodeMetrics(Hook):
         self.danger_r = cfg.heat.danger_radius if cfg.heat.enabled else None
         self.start = eval_start(self.n, cfg.task.eval_fraction)
         self.task = info.task
+        self.light_moves = bool(cfg.light.enabled and cfg.light.switch_to)  # ``moved``
         for m in info.controller.modules:
             if m.behaviour:
                 self.modules[m.name] = []
@@ -138,7 +139,8 @@ class EpisodeMetrics(Hook):
         self.governed[t] = j.behaviour
         if self.first_sensed is None and record.seen.get("predator"):
             self.first_sensed = record.cycle
-        self.light[t] = record.seen.get("light", 0)
+        if self.light_moves:
+            self.light[t] = record.seen.get("light", 0)
         self.in_control[t] = ic = record.decision.in_control
         if ic is not None:
             self.names_control = True

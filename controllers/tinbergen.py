@@ -272,7 +272,6 @@ class Tinbergen(Architecture):
                                    "release_hysteresis": "hysteresis"}.get(key, key))  # fmt: skip
             p[key] = list(value) if isinstance(value, tuple) else value
         self.motivations = self._motivations(p.get("motivations") or {}, leaves)
-        p["motivations"] = {k: [m, b] for k, (m, b) in self.motivations.items()}
         self.domains = self._domains(p.get("domains") or {}, specs)
         self.split_from = self._split_from(p.get("split_from") or {}, specs, self.domains)
         under = [ch for c in self.centers for ch in c.children if ch in self.split_from]
@@ -330,6 +329,7 @@ class Tinbergen(Architecture):
         self.params["centers"] = [{"name": c.name, "children": list(c.children)}
                                   for c in self.centers]  # fmt: skip
         self.params["candidates"] = [c.to_dict() for c in self.candidates]
+        self.params["motivations"] = {k: [m, b] for k, (m, b) in self.motivations.items()}
         self.params["domains"] = {n: list(v) for n, v in self.domains.items()}
         self.params["split_from"] = dict(self.split_from)
         #: per leaf, the mask of the stimulus values it is stimulated by (None: every one)
@@ -565,26 +565,25 @@ class Tinbergen(Architecture):
         proposals: dict[str, Proposal] = {}
         best, best_w = None, -1.0
         watch = self.novelty and self.growth is not None
-        novel: list[tuple[str, int]] = []
+        novel: list[str] = []
         for s, shift in zip(self.specs, self._stimulus_shift, strict=True):
             n = s.name
             if not stim[n]:
                 continue
             learner = self.learners[n]
-            if watch and n not in self.domains and s.inputs[0][1] <= DOMAIN_BITS:
-                covered = learner.n_covered
-                proposals[n] = Proposal(learner.step([leaf_msgs[n]]), s.behaviour)
+            watched = watch and n not in self.domains and s.inputs[0][1] <= DOMAIN_BITS
+            covered = learner.n_covered if watched else 0
+            proposals[n] = Proposal(learner.step([leaf_msgs[n]]), s.behaviour)
+            if watched:
                 value = leaf_msgs[n] >> shift
                 known = self._known.setdefault(n, set())  # a candidate's leaf too
                 self._met[n] += 1
                 if value not in known:
                     if self._met[n] > self.novelty and learner.n_covered > covered:
-                        novel.append((n, value))  # its rules did not match it: a new leaf
+                        novel.append(n)  # its rules did not match it: a new leaf
                     else:
                         known.add(value)  # its own: the repertoire settles again from here
                         self._met[n] = 0
-            else:
-                proposals[n] = Proposal(learner.step([leaf_msgs[n]]), s.behaviour)
             if rel[n] and act[n] > best_w:
                 best, best_w = n, act[n]
         motor = self._average(self._names, proposals, act, rel)
@@ -598,7 +597,7 @@ class Tinbergen(Architecture):
         if self.associate and self.growth is not None:  # a split leaf counts as its source
             together = {self.split_from.get(n, n) for n in self.names if rel[n]}
             self._associate([n for n in self.names if n in together])
-        for n, _ in novel:
+        for n in novel:
             self._split(n)
         overruled = tuple(n for n in proposals if n in self._leaf_index and not rel[n])
         stepped = tuple(n for n in proposals if n in self._leaf_index)
@@ -744,7 +743,6 @@ class Tinbergen(Architecture):
         self.split_from[name] = source
         if source in self.motivations:
             self.motivations[name] = self.motivations[source]
-            self.params["motivations"][name] = list(self.motivations[source])
         self.specs = (*self.specs, new)
         self._known[name] = set()
         self.learners[name] = self.growth.leaf(new)

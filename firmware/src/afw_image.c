@@ -492,6 +492,7 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
             FAIL(AFW_BAD_LAYOUT, "tinbergen domain: bits are not its stimulus field's (1..4)");
         if (r[2] != 0xFFu) { /* split off an earlier leaf: same inputs, disjoint domains */
             const afw_layout_module *src;
+            int same;
             if (r[2] >= r[0] || tb->dom_mask[r[2]] == 0u || tb->split_from[r[2]] != 0xFFu)
                 FAIL(AFW_BAD_LAYOUT, "tinbergen domain: split off a leaf that is not an earlier "
                                      "leaf with a domain of its own");
@@ -499,13 +500,12 @@ static int block_tinbergen(afw_runtime *rt, const uint8_t *s, uint32_t n_mod, ui
                 if (tb->split_from[j] == r[2])
                     FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a second leaf split off one leaf");
             src = &rt->layout[r[2]];
-            if (src->n_inputs != lm->n_inputs || (tb->dom_mask[r[2]] & mask) != 0u)
+            same = src->n_inputs == lm->n_inputs && (tb->dom_mask[r[2]] & mask) == 0u;
+            for (j = 0; same && j < lm->n_inputs; j++)
+                same = src->modality[j] == lm->modality[j];
+            if (!same)
                 FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a split leaf reads other inputs than "
                                      "its source, or shares a value with it");
-            for (j = 0; j < lm->n_inputs; j++)
-                if (src->modality[j] != lm->modality[j])
-                    FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a split leaf reads other inputs "
-                                         "than its source, or shares a value with it");
             for (j = 0; j < C; j++) /* it stands in its source's place, under no center */
                 if (tb->centers[j].field >> r[0] & 1u)
                     FAIL(AFW_BAD_LAYOUT, "tinbergen domain: a split leaf is a center's child");
