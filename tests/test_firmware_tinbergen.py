@@ -291,8 +291,8 @@ def test_tinbergen_block_round_trip_and_layout(system):
     assert settle == ctrl.settle == (0 if system == "four-settle0" else 3)  # presets: 3
     n_d = len(ctrl.domains)
     assert n_d == (2 if system == "moved" else 0)
-    assert size == (TINBERGEN_HEAD + TINBERGEN_CENTER * n_c + 8 * n_m + TINBERGEN_DOMAIN * n_d
-                    == len(block) - s)  # fmt: skip
+    want = TINBERGEN_HEAD + TINBERGEN_CENTER * n_c + 8 * n_m + TINBERGEN_DOMAIN * n_d
+    assert size == want == len(block) - s
     params = struct.unpack_from("<11d", block, s + 8)
     assert params == (ctrl.threshold, ctrl.hysteresis, ctrl.inhibition, ctrl.stimulus_gain,
                       ctrl.motivation_gain, ctrl.parent_gain, *ctrl.parent_levels,
